@@ -1,0 +1,77 @@
+"""Shared pieces of the command-line entry points: argument types, the error contract.
+
+A user's mistake prints one line on stderr and exits 2; Ctrl-C exits 130.
+"""
+
+from __future__ import annotations
+
+import argparse
+import re
+import sys
+from pathlib import Path
+from typing import Callable
+
+from .errors import ShakeheadError, UsageError
+
+DEFAULT_SCENE_NAME = "shakehead.toml"
+
+
+class ArgumentParser(argparse.ArgumentParser):
+    """argparse that reports a bad command line as one line (UsageError) instead of two."""
+
+    def error(self, message: str):
+        raise UsageError(f"{message} (see {self.prog} --help)")
+
+
+def default_scene() -> Path:
+    """scenes/shakehead.toml here, else the one beside the package (works from any folder)."""
+    here = Path("scenes") / DEFAULT_SCENE_NAME
+    if here.is_file():
+        return here
+    return Path(__file__).resolve().parent.parent / "scenes" / DEFAULT_SCENE_NAME
+
+
+def positive_int(text: str) -> int:
+    if not re.fullmatch(r"\+?\d+", text.strip()) or int(text) < 1:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}")
+    return int(text)
+
+
+def nonnegative_int(text: str) -> int:
+    if not re.fullmatch(r"\+?\d+", text.strip()):
+        raise argparse.ArgumentTypeError(f"must be an integer >= 0, got {text!r}")
+    return int(text)
+
+
+def positive_number(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        v = float("nan")
+    if not (v > 0 and v < float("inf")):
+        raise argparse.ArgumentTypeError(f"must be a positive number, got {text!r}")
+    return int(v) if v.is_integer() else v
+
+
+def size(text: str) -> list[int]:
+    m = re.fullmatch(r"\s*(\d+)\s*[xX]\s*(\d+)\s*", text)
+    if not m or int(m.group(1)) < 1 or int(m.group(2)) < 1 or max(int(m.group(1)), int(m.group(2))) > 16384:
+        raise argparse.ArgumentTypeError(f"must be WxH with positive integers up to 16384 (e.g. 320x240), got {text!r}")
+    return [int(m.group(1)), int(m.group(2))]
+
+
+def add_scene_argument(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("scene", nargs="?", type=Path, default=None, metavar="SCENE",
+                        help=f"scene file (TOML); default scenes/{DEFAULT_SCENE_NAME}")
+
+
+def run(main: Callable[[], int]) -> int:
+    """Call ``main``; turn a ShakeheadError into one line on stderr and exit code 2."""
+    try:
+        return main()
+    except ShakeheadError as err:
+        print(f"shakehead: error: {err}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("shakehead: interrupted", file=sys.stderr)
+        return 130

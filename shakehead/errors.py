@@ -1,0 +1,27 @@
+"""The one exception family of shakehead.
+
+Every error a user can cause (a bad scene file, a bad mesh, a bad flag, an
+unusable render setup) is a :class:`ShakeheadError`; the command-line entry
+points print its message as one line and exit with code 2. Anything else is
+a bug of ours and keeps its traceback.
+"""
+
+
+class ShakeheadError(Exception):
+    """Base class: a problem with the user's input or environment."""
+
+
+class SceneError(ShakeheadError):
+    """The scene file is missing, malformed or holds an invalid value."""
+
+
+class MeshError(ShakeheadError):
+    """The mesh file is missing, unreadable, empty or degenerate."""
+
+
+class RenderError(ShakeheadError):
+    """The render cannot run as asked (variant, output folder, ...)."""
+
+
+class UsageError(ShakeheadError):
+    """A command-line flag has an invalid value."""

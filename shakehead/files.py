@@ -1,0 +1,50 @@
+"""Atomic file output: write under a hidden temporary name, then rename.
+
+A crash or a kill at any moment leaves either the old file, the complete
+new one, or a hidden ``.name.partial-*`` file; never a truncated file under
+the real name.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+from pathlib import Path
+from typing import Iterator
+
+from .errors import RenderError
+
+
+@contextlib.contextmanager
+def atomic_path(path: str | Path) -> Iterator[Path]:
+    """Yield a temporary path beside ``path``; rename it to ``path`` on success.
+
+    On an exception the temporary file is removed and the exception goes on.
+    """
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.partial-{os.getpid()}")
+    try:
+        yield tmp
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            tmp.unlink()
+        raise
+
+
+def write_text(path: str | Path, text: str) -> None:
+    """Write ``text`` (UTF-8) to ``path`` atomically."""
+    with atomic_path(path) as tmp:
+        tmp.write_text(text, encoding="utf-8")
+
+
+def ensure_dir(path: str | Path) -> Path:
+    """Create the folder ``path`` (and its parents) or raise RenderError naming it."""
+    path = Path(path)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise RenderError(f"{path}: cannot create output folder ({err.strerror or err})") from err
+    if not os.access(path, os.W_OK | os.X_OK):
+        raise RenderError(f"{path}: output folder is not writable")
+    return path

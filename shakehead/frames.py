@@ -1,0 +1,104 @@
+"""Frame files: linear float EXR with the frame's metadata, 8-bit sRGB PNG.
+
+Both are written under a hidden temporary name and renamed into place
+(:func:`shakehead.files.atomic_path`), so a crash never leaves a truncated
+frame under a real name. EXR header attributes are named ``shakehead:*``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+
+from .files import atomic_path
+
+
+def frame_digits(frame_count: int) -> int:
+    """Zero-padding of frame file names: 4 digits, more for jobs of 10,000+ frames."""
+    return max(4, len(str(max(frame_count - 1, 0))))
+
+
+def frame_stem(index: int, digits: int) -> str:
+    return f"{index:0{digits}d}"
+
+
+def to_srgb8(rgb: np.ndarray) -> np.ndarray:
+    """(H, W, 3) linear float -> (H, W, 3) uint8 sRGB (IEC 61966-2-1 transfer, clipped)."""
+    c = np.clip(np.nan_to_num(rgb, nan=0.0, posinf=1.0, neginf=0.0), 0.0, 1.0)
+    s = np.where(c <= 0.0031308, 12.92 * c, 1.055 * np.power(c, 1.0 / 2.4) - 0.055)
+    return (s * 255.0 + 0.5).astype(np.uint8)
+
+
+def _attribute(spec, name: str, value: Any) -> None:
+    import OpenImageIO as oiio
+
+    if isinstance(value, bool):
+        spec.attribute(name, int(value))
+    elif isinstance(value, (int, np.integer)):
+        spec.attribute(name, oiio.TypeDesc("int64") if abs(int(value)) >= 2**31 else oiio.TypeInt, int(value))
+    elif isinstance(value, (float, np.floating)):
+        spec.attribute(name, oiio.TypeDesc("double"), float(value))
+    elif isinstance(value, str):
+        spec.attribute(name, value)
+    else:
+        arr = np.asarray(value, dtype=np.float64).ravel()
+        spec.attribute(name, oiio.TypeDesc(f"double[{len(arr)}]"), tuple(arr.tolist()))
+
+
+def _write(path: Path, fmt: str, pixels: np.ndarray, attrs: Mapping[str, Any], compression: str) -> None:
+    import OpenImageIO as oiio
+
+    h, w, c = pixels.shape
+    spec = oiio.ImageSpec(w, h, c, oiio.FLOAT if pixels.dtype == np.float32 else oiio.UINT8)
+    spec.attribute("compression", compression)
+    spec.attribute("Software", "shakehead")
+    for k, v in attrs.items():
+        _attribute(spec, f"shakehead:{k}", v)
+    with atomic_path(path) as tmp:
+        out = oiio.ImageOutput.create(fmt)
+        if out is None or not out.open(str(tmp), spec):
+            raise OSError(f"{path}: cannot write {fmt}: {oiio.geterror()}")
+        ok = out.write_image(np.ascontiguousarray(pixels))
+        ok = out.close() and ok
+        if not ok:
+            raise OSError(f"{path}: cannot write {fmt}: {out.geterror()}")
+
+
+def write_exr(path: Path, rgb: np.ndarray, attrs: Mapping[str, Any]) -> None:
+    """(H, W, 3) float32 linear RGB -> lossless (zip) float EXR with ``shakehead:`` attributes."""
+    _write(path, "exr", rgb.astype(np.float32, copy=False), attrs, "zip")
+
+
+def write_png(path: Path, srgb8: np.ndarray) -> None:
+    """(H, W, 3) uint8 sRGB -> PNG."""
+    _write(path, "png", srgb8, {}, "zip")
+
+
+def read_exr(path: Path) -> tuple[np.ndarray, dict[str, Any]]:
+    """(H, W, 3) float32 pixels and the ``shakehead:*`` attributes (prefix removed).
+
+    Raises
+    ------
+    OSError
+        If the file cannot be read as an image.
+    """
+    import OpenImageIO as oiio
+
+    inp = oiio.ImageInput.open(str(path))
+    if inp is None:
+        raise OSError(f"{path}: cannot read: {oiio.geterror()}")
+    try:
+        spec = inp.spec()
+        pixels = inp.read_image(0, 0, 0, 3, oiio.FLOAT)
+        if pixels is None:
+            raise OSError(f"{path}: cannot read pixels: {inp.geterror()}")
+        attrs = {}
+        for p in spec.extra_attribs:
+            if p.name.startswith("shakehead:"):
+                v = p.value
+                attrs[p.name[len("shakehead:"):]] = list(v) if isinstance(v, tuple) else v
+    finally:
+        inp.close()
+    return np.asarray(pixels, dtype=np.float32).reshape(spec.height, spec.width, 3), attrs

@@ -1,0 +1,69 @@
+"""``python -m shakehead.render [SCENE] [flags]``: render a scene to frames, a video and a report."""
+
+from __future__ import annotations
+
+import time
+
+_STARTED = time.perf_counter()
+
+import sys  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+from . import cli  # noqa: E402
+from .scene import VARIANTS, load_scene  # noqa: E402
+
+
+def build_parser() -> cli.ArgumentParser:
+    p = cli.ArgumentParser(prog="python -m shakehead.render",
+                           description="Render a keyframed mesh to EXR/PNG frames, an MP4 and a report. "
+                                       "Flags override the scene file.")
+    cli.add_scene_argument(p)
+    p.add_argument("--frames", type=cli.positive_int, metavar="N",
+                   help="frames per keyframe interval (scene: animation.frames_per_key, default 50)")
+    p.add_argument("--out", type=Path, metavar="DIR", help="output folder (default out/<scene name>)")
+    p.add_argument("--spp", type=cli.positive_int, metavar="N", help="samples per pixel (render.spp)")
+    p.add_argument("--size", type=cli.size, metavar="WxH", help="frame size in pixels (render.size)")
+    p.add_argument("--seed", type=cli.nonnegative_int, metavar="N", help="scene seed (render.seed)")
+    p.add_argument("--fps", type=cli.positive_number, metavar="N", help="frames per second (animation.fps)")
+    p.add_argument("--loops", type=cli.positive_int, metavar="N", help="passes over a looping track (animation.loops)")
+    p.add_argument("--variant", choices=VARIANTS, help="Mitsuba variant (render.variant, default auto)")
+    p.add_argument("--threads", type=cli.nonnegative_int, metavar="N", help="render threads, 0 = all cores (render.threads)")
+    p.add_argument("--no-video", action="store_true", help="do not encode the MP4")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    return p
+
+
+_FLAGS = {"frames": "animation.frames_per_key", "spp": "render.spp", "size": "render.size",
+          "seed": "render.seed", "fps": "animation.fps", "loops": "animation.loops",
+          "variant": "render.variant", "threads": "render.threads"}
+
+
+def overrides(args) -> dict:
+    """The scene keys that the given flags replace."""
+    return {key: getattr(args, flag) for flag, key in _FLAGS.items() if getattr(args, flag) is not None}
+
+
+def _main(argv: list[str] | None) -> int:
+    from .job import plan, run
+
+    args = build_parser().parse_args(argv)
+    if args.seed is not None and args.seed >= 2**32:
+        raise cli.UsageError(f"argument --seed: must be below 2**32, got {args.seed}")
+    scene = load_scene(args.scene or cli.default_scene(), overrides(args))
+    out_dir = args.out if args.out is not None else Path("out") / scene.name
+    report = run(plan(scene, out_dir), video=not args.no_video, progress=not args.no_progress,
+                 started=_STARTED)
+    video = report["outputs"]["video"]
+    where = f" -> {out_dir / video}" if video else f" -> {out_dir}"
+    print(f"shakehead: {report['frame_count']} frames in {report['total_seconds']:.1f} s "
+          f"({report['fps']:.2f} fps, {report['render_seconds'] / max(report['frame_count'], 1):.3f} s "
+          f"per frame rendering, {report['startup_seconds']:.1f} s start-up){where}")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    return cli.run(lambda: _main(argv))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,54 @@
+"""``python -m shakehead.spline [SCENE]``: the spline stage alone, no renderer.
+
+Writes transforms.json, euler.csv and euler.png (or prints the JSON with
+``--stdout``). Needs numpy (and matplotlib for the plot) only.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+from . import cli
+from .files import ensure_dir
+from .scene import load_scene
+from .track import build_track, write_track
+
+
+def build_parser() -> cli.ArgumentParser:
+    p = cli.ArgumentParser(prog="python -m shakehead.spline",
+                           description="Interpolate a scene's keyframes into the per-frame transform list.")
+    cli.add_scene_argument(p)
+    p.add_argument("--frames", type=cli.positive_int, metavar="N",
+                   help="frames per keyframe interval (animation.frames_per_key)")
+    p.add_argument("--fps", type=cli.positive_number, metavar="N", help="frames per second (animation.fps)")
+    p.add_argument("--loops", type=cli.positive_int, metavar="N", help="passes over a looping track")
+    p.add_argument("--out", type=Path, metavar="DIR", help="output folder (default out/<scene name>)")
+    p.add_argument("--stdout", action="store_true", help="print transforms.json instead of writing files")
+    return p
+
+
+def _main(argv: list[str] | None) -> int:
+    args = build_parser().parse_args(argv)
+    over = {k: v for k, v in (("animation.frames_per_key", args.frames), ("animation.fps", args.fps),
+                              ("animation.loops", args.loops)) if v is not None}
+    scene = load_scene(args.scene or cli.default_scene(), over)
+    track = build_track(scene.name, scene.animation, scene.render.seed)
+    if args.stdout:
+        json.dump(track.to_json(), sys.stdout, indent=1)
+        sys.stdout.write("\n")
+        return 0
+    out_dir = args.out if args.out is not None else Path("out") / scene.name
+    ensure_dir(out_dir)
+    write_track(track, out_dir)
+    print(f"shakehead: {len(track)} frames -> {out_dir}/transforms.json, euler.csv, euler.png")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    return cli.run(lambda: _main(argv))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

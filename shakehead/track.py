@@ -1,0 +1,185 @@
+"""The spline stage: keyframes + timing -> :class:`Track`, the per-frame transform list.
+
+The Track is the renderer's only input about motion and what a distributed
+worker receives; ``transforms.json`` is its serialized form (format version
+1) and ``euler.csv`` its spreadsheet view. Pure numpy.
+
+Timing (fixed semantics): keyframe k sits at frame k * frames_per_key, and
+frame f at time f / fps seconds. An open track of K keys has
+(K - 1) * frames_per_key + 1 frames. A looping track closes on keyframe 0 at
+frame K * frames_per_key and emits frames 0 .. K * frames_per_key - 1,
+``loops`` times over.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from . import cubic, rotation
+from .files import write_text
+from .scene import Animation
+
+FORMAT = "shakehead.transforms"
+FORMAT_VERSION = 1
+
+
+def _readonly(a: np.ndarray) -> np.ndarray:
+    a = np.ascontiguousarray(a)
+    a.setflags(write=False)
+    return a
+
+
+def frame_seeds(scene_seed: int, index: np.ndarray) -> np.ndarray:
+    """(F,) frame indices -> (F,) uint32 seeds, a splitmix64 hash of (scene seed, frame)."""
+    with np.errstate(over="ignore"):
+        z = (np.uint64(scene_seed) << np.uint64(32)) + index.astype(np.uint64) + np.uint64(0x9E3779B97F4A7C15)
+        z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+        z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+        z = z ^ (z >> np.uint64(31))
+    return (z & np.uint64(0xFFFFFFFF)).astype(np.uint32)
+
+
+@dataclass(frozen=True)
+class Track:
+    """The per-frame transform list of one job. Arrays are read-only.
+
+    Attributes
+    ----------
+    scene : str
+        The scene's name.
+    animation : Animation
+        The keyframes and timing that made it.
+    knot_times : (n+1,) float64
+        Spline knots in seconds (a looping track has K + 1, the last closing on key 0).
+    index : (F,) int64
+        Frame numbers, 0 .. F-1.
+    time : (F,) float64
+        Seconds, index / fps.
+    euler : (F, 3) float64
+        Euler angles in radians, in ``animation.euler_order``.
+    quaternion : (F, 4) float64
+        Unit quaternions, w first, sign continuous from frame to frame.
+    matrix : (F, 4, 4) float64
+        Row-major to-world transform of the normalized mesh.
+    seed : (F,) uint32
+        Per-frame sampler seeds, derived from the scene seed.
+    """
+
+    scene: str
+    animation: Animation
+    scene_seed: int
+    knot_times: np.ndarray
+    index: np.ndarray
+    time: np.ndarray
+    euler: np.ndarray
+    quaternion: np.ndarray
+    matrix: np.ndarray
+    seed: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.index)
+
+    @property
+    def period(self) -> int:
+        """Frames in one pass over the keys (one loop, or the whole open track)."""
+        a = self.animation
+        return len(a.keyframes) * a.frames_per_key if a.loop else len(self.index)
+
+    def header(self) -> dict[str, Any]:
+        a = self.animation
+        return {
+            "format": FORMAT,
+            "version": FORMAT_VERSION,
+            "scene": self.scene,
+            "keyframes": a.keyframes.tolist(),
+            "keyframe_times": self.knot_times.tolist(),
+            "timing": {"fps": a.fps, "frames_per_key": a.frames_per_key, "loop": a.loop,
+                       "loops": a.loops, "frame_count": len(self)},
+            "boundary": a.boundary,
+            "euler_order": a.euler_order,
+            "end_slopes": a.end_slopes.tolist() if a.boundary == "clamped" else None,
+            "scene_seed": self.scene_seed,
+        }
+
+    def frame_record(self, i: int) -> dict[str, Any]:
+        """One frame's entry of transforms.json."""
+        return {
+            "index": int(self.index[i]),
+            "time": float(self.time[i]),
+            "euler": self.euler[i].tolist(),
+            "quaternion": self.quaternion[i].tolist(),
+            "matrix": self.matrix[i].tolist(),
+            "seed": int(self.seed[i]),
+        }
+
+    def _body(self) -> tuple[dict[str, Any], list[dict[str, Any]]]:
+        return self.header(), [self.frame_record(i) for i in range(len(self))]
+
+    @property
+    def content_hash(self) -> str:
+        """sha256 (hex) over the header and every frame record."""
+        return _digest(*self._body())
+
+    def to_json(self) -> dict[str, Any]:
+        """The transforms.json document."""
+        head, frames = self._body()
+        return {**head, "content_hash": _digest(head, frames), "frames": frames}
+
+    def euler_csv(self) -> str:
+        """frame, time, alpha, beta, gamma; one row per frame, with a header row."""
+        buf = io.StringIO()
+        buf.write("frame,time,alpha,beta,gamma\n")
+        for i in range(len(self)):
+            a, b, g = self.euler[i]
+            buf.write(f"{self.index[i]},{self.time[i]:.6f},{a:.9f},{b:.9f},{g:.9f}\n")
+        return buf.getvalue()
+
+
+def _digest(head: dict[str, Any], frames: list[dict[str, Any]]) -> str:
+    return hashlib.sha256(json.dumps({"header": head, "frames": frames}, sort_keys=True).encode()).hexdigest()
+
+
+def build_track(name: str, animation: Animation, scene_seed: int = 0) -> Track:
+    """Interpolate the keyframes into one transform per frame (see module docstring)."""
+    a = animation
+    keys = np.asarray(a.keyframes, dtype=np.float64)
+    n_keys = len(keys)
+    if a.loop:
+        knot_frames = np.arange(n_keys + 1) * a.frames_per_key
+        values = np.vstack([keys, keys[:1]])
+        period = n_keys * a.frames_per_key
+        index = np.arange(period * a.loops, dtype=np.int64)
+        local = index % period
+    else:
+        knot_frames = np.arange(n_keys) * a.frames_per_key
+        values = keys
+        index = np.arange((n_keys - 1) * a.frames_per_key + 1, dtype=np.int64)
+        local = index
+    knot_times = knot_frames / a.fps
+    spline = cubic.fit(knot_times, values, a.boundary, a.end_slopes)
+    euler = spline(local / a.fps)
+    quat = rotation.continuous_sign(rotation.euler_to_quaternion(euler, a.euler_order))
+    matrix = rotation.to_homogeneous(rotation.quaternion_to_matrix(quat))
+    return Track(
+        scene=name, animation=a, scene_seed=scene_seed,
+        knot_times=_readonly(knot_times), index=_readonly(index), time=_readonly(index / a.fps),
+        euler=_readonly(euler), quaternion=_readonly(quat), matrix=_readonly(matrix),
+        seed=_readonly(frame_seeds(scene_seed, index)),
+    )
+
+
+def write_track(track: Track, out_dir: Path, plot: bool = True) -> None:
+    """Write transforms.json, euler.csv and (with ``plot``) euler.png into ``out_dir``."""
+    write_text(out_dir / "transforms.json", json.dumps(track.to_json(), indent=1) + "\n")
+    write_text(out_dir / "euler.csv", track.euler_csv())
+    if plot:
+        from .plot import plot_euler
+
+        plot_euler(track, out_dir / "euler.png")
