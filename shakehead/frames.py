@@ -7,6 +7,7 @@ frame under a real name. EXR header attributes are named ``shakehead:*``.
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -32,19 +33,20 @@ def to_srgb8(rgb: np.ndarray) -> np.ndarray:
 
 
 def _attribute(spec, name: str, value: Any) -> None:
-    import OpenImageIO as oiio
+    """Store ints that fit 32 bits natively, everything else as exact JSON text.
 
-    if isinstance(value, bool):
+    EXR through OpenImageIO keeps int, float32, float[3], matrix44 and string
+    attributes and silently drops doubles and 64-bit ints; JSON text keeps the
+    seeds and double-precision times and transforms exact.
+    """
+    if isinstance(value, (bool, int, np.integer)) and -(2**31) <= int(value) < 2**31:
         spec.attribute(name, int(value))
-    elif isinstance(value, (int, np.integer)):
-        spec.attribute(name, oiio.TypeDesc("int64") if abs(int(value)) >= 2**31 else oiio.TypeInt, int(value))
-    elif isinstance(value, (float, np.floating)):
-        spec.attribute(name, oiio.TypeDesc("double"), float(value))
-    elif isinstance(value, str):
-        spec.attribute(name, value)
-    else:
-        arr = np.asarray(value, dtype=np.float64).ravel()
-        spec.attribute(name, oiio.TypeDesc(f"double[{len(arr)}]"), tuple(arr.tolist()))
+        return
+    if isinstance(value, np.ndarray):
+        value = value.tolist()
+    elif isinstance(value, (np.floating, np.integer)):
+        value = value.item()
+    spec.attribute(name, json.dumps(value))
 
 
 def _write(path: Path, fmt: str, pixels: np.ndarray, attrs: Mapping[str, Any], compression: str) -> None:
@@ -77,7 +79,7 @@ def write_png(path: Path, srgb8: np.ndarray) -> None:
 
 
 def read_exr(path: Path) -> tuple[np.ndarray, dict[str, Any]]:
-    """(H, W, 3) float32 pixels and the ``shakehead:*`` attributes (prefix removed).
+    """(H, W, 3) float32 pixels and the ``shakehead:*`` attributes (prefix removed, values decoded).
 
     Raises
     ------
@@ -98,7 +100,7 @@ def read_exr(path: Path) -> tuple[np.ndarray, dict[str, Any]]:
         for p in spec.extra_attribs:
             if p.name.startswith("shakehead:"):
                 v = p.value
-                attrs[p.name[len("shakehead:"):]] = list(v) if isinstance(v, tuple) else v
+                attrs[p.name[len("shakehead:"):]] = json.loads(v) if isinstance(v, str) else v
     finally:
         inp.close()
     return np.asarray(pixels, dtype=np.float32).reshape(spec.height, spec.width, 3), attrs

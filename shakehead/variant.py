@@ -28,7 +28,7 @@ _SEARCH = (
     "/usr/lib/x86_64-linux-gnu", "/usr/lib/aarch64-linux-gnu", "/usr/lib64", "/usr/lib",
     "/usr/local/lib", "/usr/lib/llvm-*/lib", "/opt/homebrew/opt/llvm/lib", "/usr/local/opt/llvm/lib",
 )
-_NAME = re.compile(r"libLLVM(?:-(\d+)(?:\.[\d.]+)?)?\.(?:so|dylib)(?:\.(\d+))?")
+_NAME = re.compile(r"libLLVM(?:-(\d+)(?:\.[\d.]+)?)?\.(?:so|dylib)(?:\.(\d+)(?:\.\d+)*)?")
 
 
 @dataclass(frozen=True)
@@ -66,7 +66,7 @@ def find_llvm_libraries() -> list[str]:
 _PROBE = """
 import mitsuba as mi
 mi.set_variant("llvm_ad_rgb")
-s = mi.load_dict({"type": "scene", "sensor": {"type": "perspective",
+s = mi.load_dict({"type": "scene", "integrator": {"type": "path"}, "sensor": {"type": "perspective",
     "film": {"type": "hdrfilm", "width": 2, "height": 2}}, "e": {"type": "constant"}})
 mi.render(s, spp=1).numpy()
 """

@@ -1,0 +1,47 @@
+"""Shared helpers: run a shakehead command in a child process, write small scenes."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def run_module(module: str, *args: str, cwd: Path | None = None, timeout: float = 600):
+    """Run ``python -m module args`` and return the CompletedProcess (text)."""
+    env = dict(os.environ)
+    env["PYTHONPATH"] = str(ROOT) + os.pathsep + env.get("PYTHONPATH", "")
+    return subprocess.run([sys.executable, "-m", module, *args], cwd=cwd or ROOT, env=env,
+                          capture_output=True, text=True, timeout=timeout)
+
+
+TINY = """
+name = "{name}"
+[mesh]
+path = "{mesh}"
+orientation = [3.141592653589793, 0, 0]
+[animation]
+frames_per_key = {fpk}
+[render]
+size = [{w}, {h}]
+spp = 4
+max_depth = 3
+"""
+
+
+@pytest.fixture
+def tiny_scene(tmp_path):
+    """Write a tiny scene of the default head (4 keys looping) and return its path."""
+
+    def make(name: str = "tiny", fpk: int = 2, w: int = 32, h: int = 24, extra: str = "") -> Path:
+        p = tmp_path / f"{name}.toml"
+        p.write_text(TINY.format(name=name, mesh=(ROOT / "scenes" / "head.ply").as_posix(),
+                                 fpk=fpk, w=w, h=h) + extra)
+        return p
+
+    return make
