@@ -56,6 +56,7 @@ def _write(path: Path, fmt: str, pixels: np.ndarray, attrs: Mapping[str, Any], c
     spec = oiio.ImageSpec(w, h, c, oiio.FLOAT if pixels.dtype == np.float32 else oiio.UINT8)
     spec.attribute("compression", compression)
     spec.attribute("Software", "shakehead")
+    spec.attribute("DateTime", "")  # no timestamp: the same frame is the same file, byte for byte
     for k, v in attrs.items():
         _attribute(spec, f"shakehead:{k}", v)
     with atomic_path(path) as tmp:

@@ -6,7 +6,8 @@ transform (``mi.traverse`` + ``update()``): the BVH is built once and the JIT
 compiles the render kernel once per run (the transform and the seed reach the
 kernel as opaque values, not literals). A box reconstruction filter keeps
 every sample inside its own pixel, which makes the film's accumulation order
-fixed: the same seed gives bit-identical frames on one machine and variant.
+fixed, and the scene is loaded in dict order, which fixes the emitters' order: the
+same seed gives bit-identical frames on one machine and variant.
 """
 
 from __future__ import annotations
@@ -126,7 +127,9 @@ class Renderer:
     def __init__(self, scene: Scene, mesh: NormalizedMesh, choice: variant_mod.Choice):
         self.mi = mi = variant_mod.activate(choice, scene.render.threads)
         self.variant = choice.variant
-        self.mi_scene = mi.load_dict(scene_dict(mi, scene, _mitsuba_mesh(mi, mesh, _bsdf(scene))))
+        # Mitsuba's parallel, optimizing loader can order the shapes and emitters differently
+        # from run to run, which changes which light a random number picks: load in dict order
+        self.mi_scene = mi.load_dict(scene_dict(mi, scene, _mitsuba_mesh(mi, mesh, _bsdf(scene))), parallel=False, optimize=False)
         #: samples per pixel actually taken (some samplers round the scene's spp up)
         self.spp = int(self.mi_scene.sensors()[0].sampler().sample_count())
         self._params = mi.traverse(self.mi_scene)

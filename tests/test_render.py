@@ -90,6 +90,9 @@ def test_same_seed_is_bit_identical_other_seed_is_not(rendered, tmp_path):
         c, _ = frames.read_exr(other / "frames" / f"{i:04d}.exr")
         np.testing.assert_array_equal(a, b)
         assert not np.array_equal(a, c)
+        for ext in ("exr", "png"):  # the files too, byte for byte
+            name = f"frames/{i:04d}.{ext}"
+            assert (out / name).read_bytes() == (again / name).read_bytes(), name
 
 
 def test_frame_zero_is_upright_and_front_on():
@@ -118,3 +121,18 @@ def test_frame_zero_is_upright_and_front_on():
     rows = np.flatnonzero(front.any(axis=1))
     cols = np.flatnonzero(front.any(axis=0))
     assert len(rows) > len(cols)  # taller than wide: upright, not on its side
+
+
+def test_scene_loads_shapes_and_lights_in_a_fixed_order():
+    """The order of emitters decides which light a random number picks: it must not vary."""
+    from shakehead import variant
+    from shakehead.mesh import load_mesh
+    from shakehead.renderer import Renderer
+    from shakehead.scene import load_scene
+    from conftest import ROOT
+
+    scene = load_scene(ROOT / "scenes" / "shakehead.toml", {"render.size": [8, 8], "render.spp": 1})
+    mesh = load_mesh(scene.mesh.path, scene.mesh.orientation)
+    for _ in range(6):
+        r = Renderer(scene, mesh, variant.choose("auto"))
+        assert [s.id() for s in r.mi_scene.shapes()] == ["object", "light_0", "light_1", "light_2"]
