@@ -50,7 +50,7 @@ class Plan:
     out_dir: Path
 
 
-def plan(scene: Scene, out_dir: Path) -> Plan:
+def plan(scene: Scene, out_dir: Path, make_output: bool = True) -> Plan:
     """Validate and load everything a job needs; writes nothing but the output folder.
 
     Raises
@@ -61,7 +61,8 @@ def plan(scene: Scene, out_dir: Path) -> Plan:
     track = build_track(scene.name, scene.animation, scene.render.seed)
     mesh = load_mesh(scene.mesh.path, scene.mesh.orientation, scene.animation.euler_order, scene.mesh.smooth)
     choice = variant.choose(scene.render.variant)
-    ensure_dir(out_dir / "frames")
+    if make_output:
+        ensure_dir(out_dir / "frames")
     return Plan(scene, track, mesh, choice, out_dir)
 
 
@@ -162,12 +163,17 @@ def run(p: Plan, video: bool = True, progress: bool = True, started: float | Non
                               scene.animation.fps, scene.video.crf)
     writer = _Writer(p, video=encoder, spp=renderer.spp)
     per_frame: list[dict[str, Any]] = []
-    t_loop = time.perf_counter()
+    compiled: list[int] = []
+    t_loop = last = time.perf_counter()
     try:
         with _progress(len(frames), scene.name, progress) as bar:
             for result in renderer.render_frames(track, frames):
                 writer.put(result)
-                per_frame.append({"index": result.index, "render_seconds": round(result.seconds, 6)})
+                now = time.perf_counter()
+                per_frame.append({"index": result.index, "render_seconds": round(result.seconds, 6),
+                                  "wall_seconds": round(now - last, 6)})
+                compiled.append(result.kernels_compiled)
+                last = now
                 bar.update(1)
             writer.finish()
         if encoder is not None:
@@ -193,6 +199,8 @@ def run(p: Plan, video: bool = True, progress: bool = True, started: float | Non
         "frames": per_frame,
         "startup_seconds": round(startup, 4),
         "first_frame_seconds": per_frame[0]["render_seconds"] if per_frame else None,
+        "kernels_compiled_first_frame": compiled[0] if compiled else 0,
+        "kernels_compiled_after_first_frame": sum(compiled[1:]),
         "render_seconds": round(sum(f["render_seconds"] for f in per_frame), 4),
         "write_seconds": round(sum(writer.seconds), 4),
         "loop_seconds": round(loop_seconds, 4),
@@ -203,6 +211,15 @@ def run(p: Plan, video: bool = True, progress: bool = True, started: float | Non
     }
     write_text(p.out_dir / "report.json", json.dumps(report, indent=1) + "\n")
     return report
+
+
+def export(p: Plan, path: Path) -> Path:
+    """Write frame 0's Mitsuba scene (XML + PLY) to ``path``; returns the PLY path."""
+    from .export import export_mitsuba
+
+    ensure_dir(Path(path).parent)
+    mi = variant.activate(p.choice, p.scene.render.threads)
+    return export_mitsuba(p.scene, p.mesh, p.track.matrix[0], int(p.track.seed[0]), path, mi)
 
 
 def render_scene(scene: Scene, out_dir: Path, **kwargs) -> dict[str, Any]:

@@ -30,6 +30,8 @@ def build_parser() -> cli.ArgumentParser:
     p.add_argument("--threads", type=cli.nonnegative_int, metavar="N", help="render threads, 0 = all cores (render.threads)")
     p.add_argument("--no-video", action="store_true", help="do not encode the MP4")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--export-mitsuba", type=Path, metavar="PATH",
+                   help="write frame 0's Mitsuba scene (PATH as XML, a .ply beside it) and exit")
     return p
 
 
@@ -44,13 +46,17 @@ def overrides(args) -> dict:
 
 
 def _main(argv: list[str] | None) -> int:
-    from .job import plan, run
+    from .job import export, plan, run
 
     args = build_parser().parse_args(argv)
     if args.seed is not None and args.seed >= 2**32:
         raise cli.UsageError(f"argument --seed: must be below 2**32, got {args.seed}")
     scene = load_scene(args.scene or cli.default_scene(), overrides(args))
     out_dir = args.out if args.out is not None else Path("out") / scene.name
+    if args.export_mitsuba is not None:
+        ply = export(plan(scene, out_dir, make_output=False), args.export_mitsuba)
+        print(f"shakehead: wrote {args.export_mitsuba} and {ply}; render with mi.load_file")
+        return 0
     report = run(plan(scene, out_dir), video=not args.no_video, progress=not args.no_progress,
                  started=_STARTED)
     video = report["outputs"]["video"]

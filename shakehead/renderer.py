@@ -27,11 +27,13 @@ from .track import Track
 
 @dataclass(frozen=True)
 class FrameResult:
-    """One rendered frame: (H, W, 3) float32 linear RGB and the seconds it took."""
+    """One rendered frame: (H, W, 3) float32 linear RGB, the seconds it took and its JIT kernels."""
 
     index: int
     rgb: np.ndarray
     seconds: float
+    kernels_launched: int = 0
+    kernels_compiled: int = 0  # JIT kernels not found in Dr.Jit's cache: compiled for this frame
 
 
 def _rgb(value) -> dict[str, Any]:
@@ -105,7 +107,7 @@ def scene_dict(mi, scene: Scene, mesh_shape) -> dict[str, Any]:
                      "pixel_format": "rgb", "rfilter": {"type": "box"}},
             "sampler": {"type": r.sampler, "sample_count": r.spp},
         },
-        "object_group": {"type": "shapegroup", "object": mesh_shape},
+        "object_group": {"type": "shapegroup", "mesh": mesh_shape},
         "object": {"type": "instance", "shapegroup": {"type": "ref", "id": "object_group"}},
     }
     for i, light in enumerate(scene.lights):
@@ -133,6 +135,16 @@ class Renderer:
         #: samples per pixel actually taken (some samplers round the scene's spp up)
         self.spp = int(self.mi_scene.sensors()[0].sampler().sample_count())
         self._params = mi.traverse(self.mi_scene)
+        import drjit as dr
+
+        self._dr = dr
+        dr.set_flag(dr.JitFlag.KernelHistory, True)
+        dr.kernel_history()  # drop what the scene build launched
+
+    def _kernels(self) -> tuple[int, int]:
+        """(launched, compiled) JIT kernels since the last call; drains Dr.Jit's history."""
+        jit = [k for k in self._dr.kernel_history() if k.get("type") == self._dr.KernelType.JIT]
+        return len(jit), sum(1 for k in jit if not k.get("cache_hit"))
 
     def render(self, matrix: np.ndarray, seed: int) -> np.ndarray:
         """Render the object under the (4, 4) row-major ``matrix``: (H, W, 3) float32 linear RGB."""
@@ -147,4 +159,6 @@ class Renderer:
         for i in frames:
             t0 = time.perf_counter()
             rgb = self.render(track.matrix[i], int(track.seed[i]))
-            yield FrameResult(index=int(i), rgb=rgb, seconds=time.perf_counter() - t0)
+            seconds = time.perf_counter() - t0
+            launched, compiled = self._kernels()
+            yield FrameResult(int(i), rgb, seconds, launched, compiled)

@@ -1,6 +1,9 @@
 """End to end through the real Mitsuba: tiny frames, real EXR, real PNG, real MP4."""
 
 import json
+import os
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -136,3 +139,37 @@ def test_scene_loads_shapes_and_lights_in_a_fixed_order():
     for _ in range(6):
         r = Renderer(scene, mesh, variant.choose("auto"))
         assert [s.id() for s in r.mi_scene.shapes()] == ["object", "light_0", "light_1", "light_2"]
+
+
+def test_no_kernel_compiled_after_frame_zero(rendered):
+    _, out, _ = rendered
+    rep = json.loads((out / "report.json").read_text())
+    if rep["variant"] == "scalar_rgb":
+        pytest.skip("scalar_rgb compiles no kernels")
+    assert rep["kernels_compiled_after_first_frame"] == 0
+
+
+def test_export_mitsuba_renders_the_same_frame_with_mitsuba_alone(rendered, tmp_path):
+    scene, out, _ = rendered
+    xml = tmp_path / "exp" / "frame0.xml"
+    r = run_module("shakehead.render", str(scene), "--export-mitsuba", str(xml))
+    assert r.returncode == 0, r.stderr
+    assert (tmp_path / "exp" / "frame0.ply").stat().st_size > 0
+    code = (
+        "import sys, re, numpy as np, mitsuba as mi\n"
+        "from shakehead import variant\n"
+        "mi = variant.activate(variant.choose('auto'))\n"
+        "p = sys.argv[1]; seed = int(re.search(r'seed=(\\d+)', open(p).read()).group(1))\n"
+        "img = np.array(mi.render(mi.load_file(p, parallel=False, optimize=False), seed=seed))\n"
+        "np.save(sys.argv[2], img)\n"
+    )
+    from conftest import ROOT
+
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    res = subprocess.run([sys.executable, "-c", code, str(xml), str(tmp_path / "img.npy")],
+                         capture_output=True, text=True, env=env, timeout=300)
+    assert res.returncode == 0, res.stderr
+    img = np.load(tmp_path / "img.npy")
+    ref, _ = frames.read_exr(out / "frames" / "0000.exr")
+    assert img.shape == ref.shape
+    assert np.max(np.abs(img - ref)) < 1e-4
