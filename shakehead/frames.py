@@ -55,6 +55,7 @@ def _write(path: Path, fmt: str, pixels: np.ndarray, attrs: Mapping[str, Any], c
     h, w, c = pixels.shape
     spec = oiio.ImageSpec(w, h, c, oiio.FLOAT if pixels.dtype == np.float32 else oiio.UINT8)
     spec.attribute("compression", compression)
+    spec.attribute("png:compressionLevel", 1)  # 4x faster than zlib's default for 10% more bytes
     spec.attribute("Software", "shakehead")
     spec.attribute("DateTime", "")  # no timestamp: the same frame is the same file, byte for byte
     for k, v in attrs.items():

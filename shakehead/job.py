@@ -9,7 +9,9 @@ short queue (memory stays flat however long the job).
 
 from __future__ import annotations
 
+import contextlib
 import json
+import os
 import platform
 import queue
 import sys
@@ -74,7 +76,7 @@ class _Writer:
     video: Any = None
     spp: int = 0
     error: BaseException | None = None
-    seconds: list[float] = field(default_factory=list)
+    seconds: list[float] = field(default_factory=list)  # CPU seconds of this thread per frame
 
     def __post_init__(self) -> None:
         self._q: queue.Queue = queue.Queue(maxsize=3)
@@ -95,13 +97,18 @@ class _Writer:
             raise self.error
 
     def _run(self) -> None:
+        # below the render threads: the writing fills the gaps between their bursts instead of
+        # slowing them (Linux nice values are per thread; the encoder's threads inherit it)
+        if hasattr(os, "setpriority"):
+            with contextlib.suppress(OSError):
+                os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), 10)
         while (result := self._q.get()) is not None:
             if self.error is not None:
                 continue  # drain after a failure
             try:
-                t0 = time.perf_counter()
+                t0 = time.thread_time()
                 self._write(result)
-                self.seconds.append(time.perf_counter() - t0)
+                self.seconds.append(time.thread_time() - t0)
             except BaseException as err:  # re-raised in the main thread
                 self.error = err
 
@@ -202,7 +209,7 @@ def run(p: Plan, video: bool = True, progress: bool = True, started: float | Non
         "kernels_compiled_first_frame": compiled[0] if compiled else 0,
         "kernels_compiled_after_first_frame": sum(compiled[1:]),
         "render_seconds": round(sum(f["render_seconds"] for f in per_frame), 4),
-        "write_seconds": round(sum(writer.seconds), 4),
+        "write_cpu_seconds": round(sum(writer.seconds), 4),
         "loop_seconds": round(loop_seconds, 4),
         "total_seconds": round(total, 4),
         "fps": round(len(frames) / loop_seconds, 4) if loop_seconds > 0 else None,

@@ -50,7 +50,10 @@ class VideoWriter:
         self._stream.height = height + height % 2
         self._stream.pix_fmt = "yuv420p"
         self._stream.time_base = 1 / rate
-        self._stream.options = {"crf": str(crf), "preset": "medium"}
+        # one encoder thread (niced with the writer) and a short lookahead, so that encoding keeps
+        # pace with rendering instead of piling up for the final flush
+        self._stream.options = {"crf": str(crf), "preset": "medium", "threads": "1",
+                                "x264-params": "rc-lookahead=10"}
         self._stream.codec_context.color_range = 1  # MPEG (limited) range, as players expect
         self.frames = 0
         self._av = av
