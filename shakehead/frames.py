@@ -49,11 +49,16 @@ def _attribute(spec, name: str, value: Any) -> None:
     spec.attribute(name, json.dumps(value))
 
 
+VARIANCE_CHANNELS = ("variance.R", "variance.G", "variance.B")
+
+
 def _write(path: Path, fmt: str, pixels: np.ndarray, attrs: Mapping[str, Any], compression: str) -> None:
     import OpenImageIO as oiio
 
     h, w, c = pixels.shape
     spec = oiio.ImageSpec(w, h, c, oiio.FLOAT if pixels.dtype == np.float32 else oiio.UINT8)
+    if c == 6:
+        spec.channelnames = ("R", "G", "B") + VARIANCE_CHANNELS
     spec.attribute("compression", compression)
     spec.attribute("png:compressionLevel", 1)  # 4x faster than zlib's default for 10% more bytes
     spec.attribute("Software", "shakehead")
@@ -70,9 +75,14 @@ def _write(path: Path, fmt: str, pixels: np.ndarray, attrs: Mapping[str, Any], c
             raise OSError(f"{path}: cannot write {fmt}: {out.geterror()}")
 
 
-def write_exr(path: Path, rgb: np.ndarray, attrs: Mapping[str, Any]) -> None:
-    """(H, W, 3) float32 linear RGB -> lossless (zip) float EXR with ``shakehead:`` attributes."""
-    _write(path, "exr", rgb.astype(np.float32, copy=False), attrs, "zip")
+def write_exr(path: Path, rgb: np.ndarray, attrs: Mapping[str, Any], variance: np.ndarray | None = None) -> None:
+    """(H, W, 3) float32 linear RGB -> lossless (zip) float EXR with ``shakehead:`` attributes.
+
+    A golden frame also stores its (H, W, 3) per-pixel ``variance`` as channels
+    variance.R, variance.G, variance.B.
+    """
+    pixels = rgb if variance is None else np.concatenate([rgb, variance], axis=2)
+    _write(path, "exr", pixels.astype(np.float32, copy=False), attrs, "zip")
 
 
 def write_png(path: Path, srgb8: np.ndarray) -> None:
@@ -80,8 +90,10 @@ def write_png(path: Path, srgb8: np.ndarray) -> None:
     _write(path, "png", srgb8, {}, "zip")
 
 
-def read_exr(path: Path) -> tuple[np.ndarray, dict[str, Any]]:
+def read_exr(path: Path, variance: bool = False):
     """(H, W, 3) float32 pixels and the ``shakehead:*`` attributes (prefix removed, values decoded).
+
+    With ``variance``, returns (rgb, variance or None, attributes).
 
     Raises
     ------
@@ -95,7 +107,11 @@ def read_exr(path: Path) -> tuple[np.ndarray, dict[str, Any]]:
         raise OSError(f"{path}: cannot read: {oiio.geterror()}")
     try:
         spec = inp.spec()
-        pixels = inp.read_image(0, 0, 0, 3, oiio.FLOAT)
+        channels = list(spec.channelnames)
+        nch = 6 if variance and channels[3:6] == list(VARIANCE_CHANNELS) else 3
+        if len(channels) < 3:
+            raise OSError(f"{path}: has {len(channels)} channels, not RGB")
+        pixels = inp.read_image(0, 0, 0, nch, oiio.FLOAT)
         if pixels is None:
             raise OSError(f"{path}: cannot read pixels: {inp.geterror()}")
         attrs = {}
@@ -105,4 +121,7 @@ def read_exr(path: Path) -> tuple[np.ndarray, dict[str, Any]]:
                 attrs[p.name[len("shakehead:"):]] = json.loads(v) if isinstance(v, str) else v
     finally:
         inp.close()
-    return np.asarray(pixels, dtype=np.float32).reshape(spec.height, spec.width, 3), attrs
+    pixels = np.asarray(pixels, dtype=np.float32).reshape(spec.height, spec.width, nch)
+    if not variance:
+        return pixels, attrs
+    return pixels[..., :3], (pixels[..., 3:] if nch == 6 else None), attrs

@@ -10,6 +10,7 @@ short queue (memory stays flat however long the job).
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import json
 import os
 import platform
@@ -39,6 +40,21 @@ def package_versions() -> dict[str, str]:
         except metadata.PackageNotFoundError:
             out[name] = "not installed"
     return out
+
+
+def render_key(scene: Scene, mesh: NormalizedMesh, variant_name: str, spp: int, golden_batches: int = 0) -> str:
+    """sha256 (hex) of everything but the motion that decides a frame's pixels."""
+    d = scene.to_dict()
+    key = {"camera": d["camera"], "lights": d["lights"], "material": d["material"],
+           "render": {k: d["render"][k] for k in ("size", "max_depth", "sampler")}, "spp": spp,
+           "variant": variant_name, "mesh": mesh.digest, "golden_batches": golden_batches, "version": __version__}
+    return hashlib.sha256(json.dumps(key, sort_keys=True).encode()).hexdigest()
+
+
+def frame_hash(key: str, track: Track, i: int) -> str:
+    """sha256 (hex) of one frame's record: the render key, its transform and its seed."""
+    rec = {"key": key, "matrix": track.matrix[i].tolist(), "seed": int(track.seed[i])}
+    return hashlib.sha256(json.dumps(rec, sort_keys=True).encode()).hexdigest()
 
 
 @dataclass
@@ -75,6 +91,7 @@ class _Writer:
     plan: Plan
     video: Any = None
     spp: int = 0
+    golden_batches: int = 0
     error: BaseException | None = None
     seconds: list[float] = field(default_factory=list)  # CPU seconds of this thread per frame
 
@@ -82,6 +99,8 @@ class _Writer:
         self._q: queue.Queue = queue.Queue(maxsize=3)
         self._digits = frames_io.frame_digits(len(self.plan.track))
         self._hash = self.plan.track.content_hash
+        self._key = render_key(self.plan.scene, self.plan.mesh, self.plan.choice.variant, self.spp,
+                               self.golden_batches)
         self._thread = threading.Thread(target=self._run, name="shakehead-writer", daemon=True)
         self._thread.start()
 
@@ -119,9 +138,10 @@ class _Writer:
             "frame": i, "time": float(tr.time[i]), "euler": tr.euler[i], "quaternion": tr.quaternion[i],
             "matrix": tr.matrix[i], "seed": int(tr.seed[i]), "spp": self.spp,
             "variant": p.choice.variant, "scene": p.scene.name, "track_hash": self._hash,
+            "frame_hash": frame_hash(self._key, tr, i), "golden_batches": self.golden_batches,
             "version": __version__,
         }
-        frames_io.write_exr(stem.with_suffix(".exr"), result.rgb, attrs)
+        frames_io.write_exr(stem.with_suffix(".exr"), result.rgb, attrs, result.variance)
         srgb8 = frames_io.to_srgb8(result.rgb)
         frames_io.write_png(stem.with_suffix(".png"), srgb8)
         if self.video is not None:
@@ -138,7 +158,8 @@ def _progress(total: int, name: str, enabled: bool):
 
 
 def run(p: Plan, video: bool = True, progress: bool = True, started: float | None = None,
-        frames: Sequence[int] | None = None, log: Callable[[str], None] | None = None) -> dict[str, Any]:
+        frames: Sequence[int] | None = None, log: Callable[[str], None] | None = None,
+        golden_batches: int = 0) -> dict[str, Any]:
     """Render the job planned in ``p``; returns the report (also written as report.json).
 
     Parameters
@@ -150,6 +171,9 @@ def run(p: Plan, video: bool = True, progress: bool = True, started: float | Non
         the start-up figure; defaults to now.
     frames : sequence of int, optional
         The frame indices to render; all of them by default.
+    golden_batches : int
+        0 for ordinary frames; K > 1 renders reference frames for ``shakehead.diff``:
+        the mean of K renders at the scene's spp and their per-pixel variance.
     """
     from .renderer import Renderer
     from .video import VideoWriter
@@ -168,13 +192,13 @@ def run(p: Plan, video: bool = True, progress: bool = True, started: float | Non
     if video and scene.video.enabled:
         encoder = VideoWriter(video_path, scene.render.width, scene.render.height,
                               scene.animation.fps, scene.video.crf)
-    writer = _Writer(p, video=encoder, spp=renderer.spp)
+    writer = _Writer(p, video=encoder, spp=renderer.spp, golden_batches=golden_batches)
     per_frame: list[dict[str, Any]] = []
     compiled: list[int] = []
     t_loop = last = time.perf_counter()
     try:
         with _progress(len(frames), scene.name, progress) as bar:
-            for result in renderer.render_frames(track, frames):
+            for result in renderer.render_frames(track, frames, golden_batches):
                 writer.put(result)
                 now = time.perf_counter()
                 per_frame.append({"index": result.index, "render_seconds": round(result.seconds, 6),
@@ -198,6 +222,8 @@ def run(p: Plan, video: bool = True, progress: bool = True, started: float | Non
         "variant": p.choice.variant,
         "variant_reason": p.choice.reason,
         "spp": renderer.spp,
+        "golden_batches": golden_batches,
+        "render_key": render_key(scene, p.mesh, p.choice.variant, renderer.spp, golden_batches),
         "versions": package_versions(),
         "mesh": {"path": str(p.mesh.source), "vertices": len(p.mesh.vertices), "faces": len(p.mesh.faces),
                  "center": p.mesh.center.tolist(), "scale": p.mesh.scale},

@@ -8,6 +8,7 @@ sphere in every orientation, and the camera frames that sphere.
 
 from __future__ import annotations
 
+import hashlib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -42,6 +43,14 @@ class NormalizedMesh:
     center: np.ndarray
     scale: float
     source: Path
+
+    @property
+    def digest(self) -> str:
+        """sha256 (hex) of what is rendered: vertices, faces and normals."""
+        h = hashlib.sha256()
+        for a in (self.vertices, self.faces, self.normals):
+            h.update(b"-" if a is None else np.ascontiguousarray(a).tobytes())
+        return h.hexdigest()
 
 
 def _read(path: Path):

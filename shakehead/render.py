@@ -30,6 +30,11 @@ def build_parser() -> cli.ArgumentParser:
     p.add_argument("--threads", type=cli.nonnegative_int, metavar="N", help="render threads, 0 = all cores (render.threads)")
     p.add_argument("--no-video", action="store_true", help="do not encode the MP4")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--golden", action="store_true",
+                   help="render reference frames for python -m shakehead.diff: per frame the mean and "
+                        "variance of --golden-batches renders at the scene's spp")
+    p.add_argument("--golden-batches", type=cli.positive_int, default=16, metavar="K",
+                   help="renders per golden frame (default 16, at least 2)")
     p.add_argument("--export-mitsuba", type=Path, metavar="PATH",
                    help="write frame 0's Mitsuba scene (PATH as XML, a .ply beside it) and exit")
     return p
@@ -57,8 +62,10 @@ def _main(argv: list[str] | None) -> int:
         ply = export(plan(scene, out_dir, make_output=False), args.export_mitsuba)
         print(f"shakehead: wrote {args.export_mitsuba} and {ply}; render with mi.load_file")
         return 0
+    if args.golden and args.golden_batches < 2:
+        raise cli.UsageError(f"argument --golden-batches: must be at least 2, got {args.golden_batches}")
     report = run(plan(scene, out_dir), video=not args.no_video, progress=not args.no_progress,
-                 started=_STARTED)
+                 started=_STARTED, golden_batches=args.golden_batches if args.golden else 0)
     video = report["outputs"]["video"]
     where = f" -> {out_dir / video}" if video else f" -> {out_dir}"
     print(f"shakehead: {report['frame_count']} frames in {report['total_seconds']:.1f} s "

@@ -22,7 +22,7 @@ import numpy as np
 from . import variant as variant_mod
 from .mesh import NormalizedMesh
 from .scene import Light, Scene
-from .track import Track
+from .track import Track, frame_seeds
 
 
 @dataclass(frozen=True)
@@ -34,6 +34,7 @@ class FrameResult:
     seconds: float
     kernels_launched: int = 0
     kernels_compiled: int = 0  # JIT kernels not found in Dr.Jit's cache: compiled for this frame
+    variance: np.ndarray | None = None  # golden frames: (H, W, 3) variance of one render at this spp
 
 
 def _rgb(value) -> dict[str, Any]:
@@ -154,11 +155,31 @@ class Renderer:
         img = mi.render(self.mi_scene, seed=int(seed))
         return np.array(img, dtype=np.float32)
 
-    def render_frames(self, track: Track, frames: Iterable[int]) -> Iterator[FrameResult]:
-        """Render exactly the given frame indices of ``track``, in the order given."""
+    def render_golden(self, matrix: np.ndarray, seed: int, batches: int) -> tuple[np.ndarray, np.ndarray]:
+        """A reference frame: the mean of ``batches`` renders with independent seeds, and the
+        per-pixel variance of one such render (unbiased, over the batches); both (H, W, 3) float32."""
+        seeds = frame_seeds(seed, np.arange(batches))
+        total = total_sq = None
+        for s in seeds:
+            img = self.render(matrix, int(s)).astype(np.float64)
+            total = img if total is None else total + img
+            total_sq = img * img if total_sq is None else total_sq + img * img
+        mean = total / batches
+        var = np.maximum(total_sq - batches * mean * mean, 0.0) / (batches - 1)
+        return mean.astype(np.float32), var.astype(np.float32)
+
+    def render_frames(self, track: Track, frames: Iterable[int], golden_batches: int = 0) -> Iterator[FrameResult]:
+        """Render exactly the given frame indices of ``track``, in the order given.
+
+        With ``golden_batches`` > 1 each frame is a reference (see :meth:`render_golden`).
+        """
         for i in frames:
             t0 = time.perf_counter()
-            rgb = self.render(track.matrix[i], int(track.seed[i]))
+            var = None
+            if golden_batches > 1:
+                rgb, var = self.render_golden(track.matrix[i], int(track.seed[i]), golden_batches)
+            else:
+                rgb = self.render(track.matrix[i], int(track.seed[i]))
             seconds = time.perf_counter() - t0
             launched, compiled = self._kernels()
-            yield FrameResult(int(i), rgb, seconds, launched, compiled)
+            yield FrameResult(int(i), rgb, seconds, launched, compiled, var)

@@ -128,20 +128,24 @@ class Scene:
     video: VideoSettings
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON-ready settings (arrays as lists, paths as strings)."""
-
-        def clean(v: Any) -> Any:
+        """The resolved settings in the scene file's own layout: ``parse_scene(to_dict())`` round-trips."""
+        def plain(v: Any) -> Any:
             if isinstance(v, np.ndarray):
                 return v.tolist()
             if isinstance(v, Path):
                 return str(v)
-            if isinstance(v, dict):
-                return {k: clean(x) for k, x in v.items()}
-            if isinstance(v, (list, tuple)):
-                return [clean(x) for x in v]
+            if isinstance(v, tuple):
+                return list(v)
             return v
 
-        return clean(asdict(self))
+        def table(obj: Any) -> dict[str, Any]:
+            return {k: plain(v) for k, v in asdict(obj).items()}
+
+        render = table(self.render)
+        render["size"] = [render.pop("width"), render.pop("height")]
+        return {"name": self.name, "mesh": table(self.mesh), "animation": table(self.animation),
+                "camera": table(self.camera), "lights": [table(x) for x in self.lights],
+                "material": table(self.material), "render": render, "video": table(self.video)}
 
 
 # --------------------------------------------------------------------------
