@@ -67,7 +67,7 @@ def test_report(rendered):
     assert rep["frame_count"] == 8 and len(rep["frames"]) == 8
     assert all(f["render_seconds"] > 0 for f in rep["frames"])
     assert rep["total_seconds"] > 0 and rep["fps"] > 0 and rep["variant"] and rep["variant_reason"]
-    assert rep["versions"]["mitsuba"] != "not installed" and rep["settings"]["render"]["width"] == 33
+    assert rep["versions"]["mitsuba"] != "not installed" and rep["settings"]["render"]["size"] == [33, 25]
     assert rep["spp"] == 4
 
 
