@@ -1,0 +1,303 @@
+"""``python -m shakehead.diff GOLDEN TEST``: did a change alter the pictures, or is it noise?
+
+GOLDEN and TEST are render output folders. Per frame:
+
+- identical settings (the same per-frame hash: scene content, mesh,
+  transform, seed, spp, size, variant, version): the pixels must match bit
+  for bit;
+- otherwise GOLDEN must be a reference set (``render --golden``) and the
+  frame goes through the noise-aware tests of :mod:`shakehead.stats`;
+- the motion itself: a frame whose transform differs from GOLDEN's fails;
+- over time: the change of the mean residual from frame to frame (flicker);
+- severity (reported, never the verdict): NVIDIA FLIP and OpenImageIO's
+  compare statistics.
+
+Exit 0 when every frame passes, 1 on a regression, 2 on a usage or input
+error (missing, unreadable or differently sized frames, different frame
+sets). ``--update`` re-renders (or copies) only the golden frames that failed
+or are new.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+import shutil
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from . import cli, frames as frames_io, stats
+from .errors import UsageError
+
+_FRAME = re.compile(r"(\d+)\.exr")
+
+
+@dataclass
+class Folder:
+    """A render output folder: its frames by index, transforms and report."""
+
+    path: Path
+    frames: dict[int, Path]
+    transforms: dict[str, Any] | None
+    report: dict[str, Any] | None
+
+
+def load_folder(path: Path, role: str) -> Folder:
+    if not (path / "frames").is_dir():
+        raise UsageError(f"{role} {path}: not a render output folder (no frames/ in it)")
+    found = {int(m.group(1)): p for p in (path / "frames").iterdir() if (m := _FRAME.fullmatch(p.name))}
+    if not found:
+        raise UsageError(f"{role} {path}: frames/ holds no .exr frame")
+
+    def read_json(name: str):
+        f = path / name
+        if not f.exists():
+            return None
+        try:
+            return json.loads(f.read_text())
+        except (OSError, ValueError) as err:
+            raise UsageError(f"{role} {f}: unreadable ({err})") from err
+
+    return Folder(path, dict(sorted(found.items())), read_json("transforms.json"), read_json("report.json"))
+
+
+def parse_only(text: str) -> list[int]:
+    """Render-farm frame tokens: '0-9,20,30-32' -> [0..9, 20, 30, 31, 32]."""
+    out: set[int] = set()
+    for part in text.split(","):
+        m = re.fullmatch(r"\s*(\d+)\s*(?:-\s*(\d+)\s*)?", part)
+        if not m or (m.group(2) is not None and int(m.group(2)) < int(m.group(1))):
+            raise UsageError(f"argument --only: {part!r} is not a frame or range like 0-9,20 (ascending)")
+        a = int(m.group(1))
+        out.update(range(a, int(m.group(2) or a) + 1))
+    return sorted(out)
+
+
+@dataclass
+class FrameDiff:
+    index: int
+    mode: str  # identical | statistical | new
+    failures: list[str] = field(default_factory=list)
+    fail_fraction: float = 0.0
+    max_block_z: float = 0.0
+    global_z: float = 0.0
+    temporal_z: float = 0.0
+    flip_mean: float = 0.0
+    compare: dict[str, float] = field(default_factory=dict)
+    images: dict[str, np.ndarray] = field(default_factory=dict, repr=False)
+    _stats: Any = field(default=None, repr=False)
+
+    @property
+    def passed(self) -> bool:
+        return not self.failures and self.mode != "new"
+
+    def severity(self) -> float:
+        return (0 if self.passed else 1e6) + abs(self.global_z) + self.max_block_z + 100 * self.fail_fraction
+
+    def to_json(self) -> dict[str, Any]:
+        return {"index": self.index, "passed": self.passed, "mode": self.mode, "failures": self.failures,
+                "pixel_fail_fraction": self.fail_fraction, "max_block_z": self.max_block_z,
+                "global_z": self.global_z, "temporal_z": self.temporal_z, "flip_mean": self.flip_mean,
+                "compare": self.compare}
+
+
+def _read(path: Path, role: str):
+    try:
+        return frames_io.read_exr(path, variance=True)
+    except OSError as err:
+        raise UsageError(f"{role} frame {path}: unreadable ({err})") from err
+
+
+def _severity(mu: np.ndarray, x: np.ndarray) -> tuple[float, dict[str, float], np.ndarray]:
+    import OpenImageIO as oiio
+
+    a, b = oiio.ImageBuf(np.ascontiguousarray(mu)), oiio.ImageBuf(np.ascontiguousarray(x))
+    flip = oiio.ImageBufAlgo.FLIP_diff(a, b).get_pixels(oiio.FLOAT)[..., 0]
+    c = oiio.ImageBufAlgo.compare(a, b, 1e-3, 1e-4)
+    psnr = float(c.PSNR) if math.isfinite(c.PSNR) else 999.0
+    return float(flip.mean()), {"mean": float(c.meanerror), "rms": float(c.rms_error), "psnr": psnr,
+                                "max": float(c.maxerror)}, flip
+
+
+def _rotation_deg(a, b) -> float:
+    ra, rb = np.asarray(a)[:3, :3], np.asarray(b)[:3, :3]
+    c = (np.trace(ra.T @ rb) - 1) / 2
+    return math.degrees(math.acos(max(-1.0, min(1.0, c))))
+
+
+def diff(golden: Folder, test: Folder, only: list[int] | None = None, allow_new: bool = False) -> list[FrameDiff]:
+    """Compare the frames of ``test`` with ``golden`` (see the module docstring).
+
+    Raises
+    ------
+    UsageError
+        On different frame sets, sizes, missing or unreadable frames, or a
+        GOLDEN without variance where settings differ.
+    """
+    if only is not None:
+        missing = [i for i in only if i not in test.frames]
+        if missing:
+            raise UsageError(f"TEST {test.path}: frames {_ranges(missing)} asked for with --only are missing")
+        indices = only
+    else:
+        if set(test.frames) != set(golden.frames) and not (allow_new and set(golden.frames) <= set(test.frames)):
+            raise UsageError(f"different frame sets: GOLDEN has {len(golden.frames)} frames, TEST has "
+                             f"{len(test.frames)}; only in GOLDEN: {_ranges(sorted(set(golden.frames) - set(test.frames)))}"
+                             f"; only in TEST: {_ranges(sorted(set(test.frames) - set(golden.frames)))}")
+        indices = sorted(test.frames)
+    g_tr = {f["index"]: f for f in (golden.transforms or {}).get("frames", [])}
+    t_tr = {f["index"]: f for f in (test.transforms or {}).get("frames", [])}
+    out: list[FrameDiff] = []
+    prev: FrameDiff | None = None
+    for i in indices:
+        if i not in golden.frames:
+            if not allow_new:
+                raise UsageError(f"GOLDEN {golden.path}: frame {i} is missing")
+            out.append(FrameDiff(i, "new", ["new frame: not in GOLDEN"]))
+            prev = None
+            continue
+        mu, var, ga = _read(golden.frames[i], "GOLDEN")
+        x, _, ta = _read(test.frames[i], "TEST")
+        if mu.shape != x.shape:
+            raise UsageError(f"frame {i}: GOLDEN is {mu.shape[1]}x{mu.shape[0]}, TEST is {x.shape[1]}x{x.shape[0]}")
+        d = FrameDiff(i, "statistical")
+        if ga.get("frame_hash") and ga.get("frame_hash") == ta.get("frame_hash"):
+            d.mode = "identical"
+            if not np.array_equal(mu, x):
+                n = int(np.count_nonzero(np.any(mu != x, axis=2)))
+                d.failures.append(f"identical settings but {n} pixels differ (must match bit for bit)")
+            d.images["fail"] = np.any(mu != x, axis=2)
+        else:
+            if var is None:
+                raise UsageError(f"GOLDEN frame {golden.frames[i]}: has no variance and TEST's settings differ; "
+                                 f"render GOLDEN with python -m shakehead.render --golden")
+            st = stats.frame_stats(x, mu, var, int(ga.get("golden_batches") or 2), int(ga.get("spp") or 1),
+                                   int(ta.get("spp") or 1), frames_tested=len(indices))
+            d.failures += st.failures
+            d.fail_fraction, d.max_block_z = st.pixel_fail_fraction, st.max_block_z
+            d.global_z = max(st.global_z, key=abs)
+            d.images["fail"] = st.pixel_fail_mask
+            d._stats = st
+            if prev is not None and prev._stats is not None and prev.index == i - 1:
+                d.temporal_z = stats.temporal_z(prev._stats, st)
+                limit = stats.critical_z(stats.sidak(stats.ALPHA, 3 * len(indices)))
+                # a jump out of a frame that failed on its own is that frame's failure, not flicker
+                if abs(d.temporal_z) > limit and prev.passed:
+                    d.failures.append(f"flicker: the mean residual jumps from frame {i - 1} (z = {d.temporal_z:+.1f})")
+        if i in g_tr and i in t_tr:
+            deg = _rotation_deg(g_tr[i]["matrix"], t_tr[i]["matrix"])
+            if deg > 1e-6:
+                d.failures.append(f"motion: the object is turned {deg:.3f} degrees from GOLDEN's pose")
+        d.flip_mean, d.compare, flip = _severity(mu, x)
+        d.images.update(golden=mu, test=x, flip=flip)
+        out.append(d)
+        prev = d
+    return out
+
+
+def _ranges(ix: list[int]) -> str:
+    if not ix:
+        return "none"
+    parts, start = [], ix[0]
+    for a, b in zip(ix, ix[1:] + [None]):
+        if b != a + 1:
+            parts.append(f"{start}" if start == a else f"{start}-{a}")
+            start = b
+    return ",".join(parts)
+
+
+def table(results: list[FrameDiff]) -> str:
+    rows = [f"{'frame':>6}  {'verdict':<7} {'mode':<11} {'px fail':>8} {'block z':>8} {'mean z':>8} "
+            f"{'flicker z':>9} {'FLIP':>7} {'PSNR':>7}  reason"]
+    for d in sorted(results, key=lambda d: -d.severity()):
+        rows.append(f"{d.index:>6}  {'pass' if d.passed else 'FAIL':<7} {d.mode:<11} "
+                    f"{100 * d.fail_fraction:>7.2f}% {d.max_block_z:>8.1f} {d.global_z:>+8.1f} {d.temporal_z:>+9.1f} "
+                    f"{d.flip_mean:>7.4f} {d.compare.get('psnr', 0):>7.1f}  {'; '.join(d.failures)}")
+    return "\n".join(rows)
+
+
+def summary(golden: Folder, test: Folder, results: list[FrameDiff]) -> dict[str, Any]:
+    failed = [d.index for d in results if not d.passed]
+    return {"golden": str(golden.path), "test": str(test.path), "passed": not failed,
+            "frames": len(results), "failed_frames": failed,
+            "results": [d.to_json() for d in sorted(results, key=lambda d: -d.severity())]}
+
+
+def update(golden: Folder, test: Folder, results: list[FrameDiff], log) -> list[int]:
+    """Rewrite the golden frames that failed or are new; returns their indices."""
+    todo = [d.index for d in results if not d.passed]
+    if not todo:
+        return []
+    any_golden = next(iter(golden.frames.values()))
+    _, var, attrs = frames_io.read_exr(any_golden, variance=True)
+    if var is None:  # an ordinary render as golden: take the test's frames as they are
+        for i in todo:
+            for ext in ("exr", "png"):
+                src = test.frames[i].with_suffix(f".{ext}")
+                if src.exists():
+                    shutil.copyfile(src, golden.path / "frames" / src.name)
+        log(f"shakehead.diff: copied {len(todo)} frames from TEST into GOLDEN")
+        return todo
+    from . import job
+    from .scene import parse_scene
+
+    if not test.report or "settings" not in test.report:
+        raise UsageError(f"TEST {test.path}: no report.json with settings, cannot re-render golden frames")
+    settings = test.report["settings"]
+    scene = parse_scene(settings, overrides={"render.spp": int(attrs.get("spp") or settings["render"]["spp"])})
+    p = job.plan(scene, golden.path)
+    job.run(p, video=False, progress=False, frames=todo, golden_batches=int(attrs.get("golden_batches") or 16),
+            log=log)
+    log(f"shakehead.diff: re-rendered {len(todo)} golden frames ({_ranges(todo)})")
+    return todo
+
+
+def build_parser() -> cli.ArgumentParser:
+    p = cli.ArgumentParser(prog="python -m shakehead.diff",
+                           description="Regression-diff two render output folders, telling real changes from noise.")
+    p.add_argument("golden", type=Path, metavar="GOLDEN", help="reference output folder (render --golden)")
+    p.add_argument("test", type=Path, metavar="TEST", help="output folder to test")
+    p.add_argument("--report", type=Path, metavar="DIR", help="write a self-contained HTML report and summary.json")
+    p.add_argument("--json", type=Path, metavar="FILE", help="write the JSON summary")
+    p.add_argument("--update", action="store_true", help="rewrite only the golden frames that failed or are new")
+    p.add_argument("--only", metavar="FRAMES", help="frames to compare, e.g. 0-9,20")
+    return p
+
+
+def _main(argv: list[str] | None) -> int:
+    from .files import ensure_dir, write_text
+
+    args = build_parser().parse_args(argv)
+    only = parse_only(args.only) if args.only else None
+    golden, test = load_folder(args.golden, "GOLDEN"), load_folder(args.test, "TEST")
+    results = diff(golden, test, only, allow_new=args.update)
+    print(table(results))
+    summ = summary(golden, test, results)
+    if args.json:
+        write_text(args.json, json.dumps(summ, indent=1) + "\n")
+    if args.report:
+        from .report_html import write_report
+
+        ensure_dir(args.report)
+        write_text(args.report / "summary.json", json.dumps(summ, indent=1) + "\n")
+        write_report(args.report / "index.html", summ, results)
+    failed = summ["failed_frames"]
+    print(f"shakehead.diff: {len(results) - len(failed)} of {len(results)} frames pass"
+          + (f"; failed: {_ranges(failed)}" if failed else ""))
+    if args.update:
+        done = update(golden, test, results, log=lambda s: print(s, file=sys.stderr))
+        return 0 if done or not failed else 1
+    return 0 if not failed else 1
+
+
+def main(argv: list[str] | None = None) -> int:
+    return cli.run(lambda: _main(argv))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,120 @@
+"""Per-frame statistics of the regression diff: noise-aware tests on linear RGB.
+
+Golden frames (``render --golden``) carry, per pixel, the mean of K renders
+and the variance of one render at their spp. A test frame x rendered at
+spp_t is compared with the golden mean mu by
+
+    z = (x - mu) / sqrt(var * spp_g / spp_t + var / K)
+
+(the test's own noise plus the golden mean's), as Mitsuba's render tests do:
+
+- per pixel: a pixel fails when a channel's |z| exceeds the Sidak-corrected
+  critical value (alpha = 0.01 over all pixel channels); the frame passes
+  when at least 99.75% of its pixels pass;
+- per block of 2x2, 4x4 and 8x8 pixels: residuals and variances summed, the
+  same Sidak rule over all blocks of all sizes (finds small structured
+  changes, such as a slight turn, that hide in per-pixel noise);
+- whole image: the mean residual per channel (finds small global shifts,
+  such as a 5% brighter light).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+ALPHA = 0.01
+PASS_FRACTION = 0.9975
+BLOCKS = (2, 4, 8)
+
+
+def sidak(alpha: float, tests: int) -> float:
+    """Per-test significance keeping the family-wise error at ``alpha`` over ``tests`` tests."""
+    return -math.expm1(math.log1p(-alpha) / max(tests, 1))
+
+
+def critical_z(alpha: float) -> float:
+    """|z| beyond which a two-sided normal test rejects at ``alpha`` (bisection on erfc)."""
+    lo, hi = 0.0, 40.0
+    for _ in range(200):
+        mid = (lo + hi) / 2
+        if math.erfc(mid / math.sqrt(2)) > alpha:
+            lo = mid
+        else:
+            hi = mid
+    return hi
+
+
+def p_value(z: float) -> float:
+    return math.erfc(abs(z) / math.sqrt(2))
+
+
+@dataclass(frozen=True)
+class FrameStats:
+    """The noise-aware tests of one frame (see the module docstring)."""
+
+    pixel_fail_fraction: float
+    pixel_fail_mask: np.ndarray  # (H, W) bool
+    block_fails: int
+    block_allowed: int
+    max_block_z: float
+    global_z: tuple[float, float, float]
+    global_z_crit: float
+    residual_sum: np.ndarray  # (3,) sum of x - mu per channel
+    variance_sum: np.ndarray  # (3,) sum of the variance of x - mu per channel
+
+    @property
+    def failures(self) -> list[str]:
+        out = []
+        if self.pixel_fail_fraction > 1 - PASS_FRACTION:
+            out.append(f"{100 * self.pixel_fail_fraction:.2f}% of pixels outside the noise "
+                       f"(at most {100 * (1 - PASS_FRACTION):.2f}% allowed)")
+        if self.block_fails > self.block_allowed:
+            out.append(f"{self.block_fails} pixel blocks outside the noise (max |z| {self.max_block_z:.1f})")
+        gz = max(self.global_z, key=abs)
+        if abs(gz) > self.global_z_crit:
+            out.append(f"image mean shifted (z = {gz:+.1f}, limit {self.global_z_crit:.1f})")
+        return out
+
+
+def frame_stats(x: np.ndarray, mu: np.ndarray, var: np.ndarray, batches: int, spp_golden: int,
+                spp_test: int, frames_tested: int = 1) -> FrameStats:
+    """Run the three tests on one frame; all arrays (H, W, 3) float, linear RGB."""
+    x, mu, var = (np.asarray(a, dtype=np.float64) for a in (x, mu, var))
+    tot = var * (spp_golden / spp_test) + var / batches
+    tot = tot + 1e-12 + (1e-6 * np.abs(mu)) ** 2  # zero-variance pixels: only float rounding may differ
+    r = x - mu
+    z = r / np.sqrt(tot)
+    h, w, _ = x.shape
+    z_px = critical_z(sidak(ALPHA, h * w * 3))
+    fail = np.any(np.abs(z) > z_px, axis=2)
+
+    zbs = []
+    for b in BLOCKS:
+        hb, wb = h // b, w // b
+        if hb and wb:
+            rs = r[: hb * b, : wb * b].reshape(hb, b, wb, b, 3).sum(axis=(1, 3))
+            vs = tot[: hb * b, : wb * b].reshape(hb, b, wb, b, 3).sum(axis=(1, 3))
+            zbs.append(np.abs(rs / np.sqrt(vs)).reshape(-1, 3))
+    if zbs:
+        zb = np.concatenate(zbs)
+        z_blk = critical_z(sidak(ALPHA, zb.size))
+        block_fails = int(np.count_nonzero(np.any(zb > z_blk, axis=1)))
+        max_block_z = float(zb.max())
+        allowed = int(math.floor((1 - PASS_FRACTION) * len(zb)))
+    else:
+        block_fails, max_block_z, allowed = 0, 0.0, 0
+    rsum, vsum = r.sum(axis=(0, 1)), tot.sum(axis=(0, 1))
+    gz = tuple(float(v) for v in rsum / np.sqrt(vsum))
+    return FrameStats(
+        pixel_fail_fraction=float(np.mean(fail)), pixel_fail_mask=fail, block_fails=block_fails,
+        block_allowed=allowed, max_block_z=max_block_z, global_z=gz,
+        global_z_crit=critical_z(sidak(ALPHA, 3 * frames_tested)), residual_sum=rsum, variance_sum=vsum)
+
+
+def temporal_z(prev: FrameStats, cur: FrameStats) -> float:
+    """z of the change of the mean residual from one frame to the next (flicker), worst channel."""
+    d = (cur.residual_sum - prev.residual_sum) / np.sqrt(cur.variance_sum + prev.variance_sum)
+    return float(d[np.argmax(np.abs(d))])
