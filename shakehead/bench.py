@@ -62,9 +62,12 @@ def bench_mesh(label: str, mesh_path: Path, scene, frames: int, rounds: int, wor
     from .renderer import Renderer, _bsdf, scene_dict
     from .track import build_track
 
-    scene = replace(scene, name=f"bench-{label}", mesh=replace(scene.mesh, path=mesh_path))
+    # a loop of exactly ``frames`` frames (4 keys), so that the real loop streams its video
+    anim = replace(scene.animation, frames_per_key=max(1, frames // len(scene.animation.keyframes)))
+    scene = replace(scene, name=f"bench-{label}", mesh=replace(scene.mesh, path=mesh_path), animation=anim)
     mesh = load_mesh(mesh_path, scene.mesh.orientation, scene.animation.euler_order, scene.mesh.smooth)
     track = build_track(scene.name, scene.animation, scene.render.seed)
+    frames = len(track)
     choice = variant.choose(scene.render.variant)
     renderer = Renderer(scene, mesh, choice)
     mi = renderer.mi
@@ -95,7 +98,7 @@ def bench_mesh(label: str, mesh_path: Path, scene, frames: int, rounds: int, wor
 
     def run_shakehead(k: int) -> tuple[list[float], dict[str, Any]]:  # the real loop, files and video
         p = job.Plan(scene, track, mesh, choice, job.ensure_dir(workdir / f"{label}-{k}" / "frames").parent)
-        rep = job.run(p, video=True, progress=False, frames=range(frames), log=lambda s: None)
+        rep = job.run(p, video=True, progress=False, log=lambda s: None)
         walls = [f["wall_seconds"] for f in rep["frames"]]
         walls[-1] += rep["loop_seconds"] - sum(walls)  # the encoder's flush belongs to the loop too
         return walls, rep

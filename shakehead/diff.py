@@ -250,9 +250,8 @@ def update(golden: Folder, test: Folder, results: list[FrameDiff], log) -> list[
         raise UsageError(f"TEST {test.path}: no report.json with settings, cannot re-render golden frames")
     settings = test.report["settings"]
     scene = parse_scene(settings, overrides={"render.spp": int(attrs.get("spp") or settings["render"]["spp"])})
-    p = job.plan(scene, golden.path)
-    job.run(p, video=False, progress=False, frames=todo, golden_batches=int(attrs.get("golden_batches") or 16),
-            log=log)
+    p = job.plan(scene, golden.path, golden_batches=int(attrs.get("golden_batches") or 16))
+    job.run(p, video=False, progress=False, frames=todo, force=True, log=log)
     log(f"shakehead.diff: re-rendered {len(todo)} golden frames ({_ranges(todo)})")
     return todo
 

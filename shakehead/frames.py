@@ -90,6 +90,42 @@ def write_png(path: Path, srgb8: np.ndarray) -> None:
     _write(path, "png", srgb8, {}, "zip")
 
 
+def _decode(spec) -> dict[str, Any]:
+    attrs = {}
+    for p in spec.extra_attribs:
+        if p.name.startswith("shakehead:"):
+            v = p.value
+            attrs[p.name[len("shakehead:"):]] = json.loads(v) if isinstance(v, str) else v
+    return attrs
+
+
+def read_attrs(path: Path) -> dict[str, Any] | None:
+    """The ``shakehead:*`` header attributes of an EXR (pixels unread), or None if unreadable."""
+    import OpenImageIO as oiio
+
+    inp = oiio.ImageInput.open(str(path))
+    if inp is None:
+        oiio.geterror()
+        return None
+    try:
+        return _decode(inp.spec())
+    except ValueError:
+        return None
+    finally:
+        inp.close()
+
+
+def read_png(path: Path) -> np.ndarray:
+    """(H, W, 3) uint8 from a PNG; raises OSError if unreadable."""
+    import OpenImageIO as oiio
+
+    buf = oiio.ImageBuf(str(path))
+    px = buf.get_pixels(oiio.UINT8) if not buf.has_error else None
+    if px is None or buf.has_error:
+        raise OSError(f"{path}: cannot read: {buf.geterror()}")
+    return np.asarray(px)[..., :3]
+
+
 def read_exr(path: Path, variance: bool = False):
     """(H, W, 3) float32 pixels and the ``shakehead:*`` attributes (prefix removed, values decoded).
 
@@ -114,11 +150,7 @@ def read_exr(path: Path, variance: bool = False):
         pixels = inp.read_image(0, 0, 0, nch, oiio.FLOAT)
         if pixels is None:
             raise OSError(f"{path}: cannot read pixels: {inp.geterror()}")
-        attrs = {}
-        for p in spec.extra_attribs:
-            if p.name.startswith("shakehead:"):
-                v = p.value
-                attrs[p.name[len("shakehead:"):]] = json.loads(v) if isinstance(v, str) else v
+        attrs = _decode(spec)
     finally:
         inp.close()
     pixels = np.asarray(pixels, dtype=np.float32).reshape(spec.height, spec.width, nch)

@@ -23,7 +23,10 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
+import numpy as np
+
 from . import __version__, frames as frames_io, variant
+from .errors import UsageError
 from .files import ensure_dir, write_text
 from .mesh import NormalizedMesh, load_mesh
 from .scene import Scene
@@ -42,11 +45,11 @@ def package_versions() -> dict[str, str]:
     return out
 
 
-def render_key(scene: Scene, mesh: NormalizedMesh, variant_name: str, spp: int, golden_batches: int = 0) -> str:
+def render_key(scene: Scene, mesh: NormalizedMesh, variant_name: str, golden_batches: int = 0) -> str:
     """sha256 (hex) of everything but the motion that decides a frame's pixels."""
     d = scene.to_dict()
     key = {"camera": d["camera"], "lights": d["lights"], "material": d["material"],
-           "render": {k: d["render"][k] for k in ("size", "max_depth", "sampler")}, "spp": spp,
+           "render": {k: d["render"][k] for k in ("size", "spp", "max_depth", "sampler")},
            "variant": variant_name, "mesh": mesh.digest, "golden_batches": golden_batches, "version": __version__}
     return hashlib.sha256(json.dumps(key, sort_keys=True).encode()).hexdigest()
 
@@ -66,9 +69,41 @@ class Plan:
     mesh: NormalizedMesh
     choice: variant.Choice
     out_dir: Path
+    golden_batches: int = 0
+
+    def __post_init__(self) -> None:
+        self.key = render_key(self.scene, self.mesh, self.choice.variant, self.golden_batches)
+        self.digits = frames_io.frame_digits(len(self.track))
+
+    def stem(self, i: int) -> Path:
+        return self.out_dir / "frames" / frames_io.frame_stem(i, self.digits)
+
+    def attrs(self, i: int, spp: int) -> dict[str, Any]:
+        """The EXR header record of frame ``i``: what made it, and its hash (for resume and diff)."""
+        tr = self.track
+        return {"frame": i, "time": float(tr.time[i]), "euler": tr.euler[i], "quaternion": tr.quaternion[i],
+                "matrix": tr.matrix[i], "seed": int(tr.seed[i]), "spp": spp, "variant": self.choice.variant,
+                "scene": self.scene.name, "track_hash": tr.content_hash, "frame_hash": frame_hash(self.key, tr, i),
+                "golden_batches": self.golden_batches, "version": __version__}
+
+    def is_done(self, i: int) -> bool:
+        """Frame ``i`` is on disk, complete, and was made by exactly this job's settings."""
+        stem = self.stem(i)
+        if not stem.with_suffix(".png").is_file() or not stem.with_suffix(".exr").is_file():
+            return False
+        attrs = frames_io.read_attrs(stem.with_suffix(".exr"))
+        return attrs is not None and attrs.get("frame_hash") == frame_hash(self.key, self.track, i)
+
+    def write(self, result, spp: int) -> np.ndarray:
+        """Write one rendered frame's EXR and PNG (atomically); returns the 8-bit sRGB pixels."""
+        stem = self.stem(result.index)
+        frames_io.write_exr(stem.with_suffix(".exr"), result.rgb, self.attrs(result.index, spp), result.variance)
+        srgb8 = frames_io.to_srgb8(result.rgb)
+        frames_io.write_png(stem.with_suffix(".png"), srgb8)
+        return srgb8
 
 
-def plan(scene: Scene, out_dir: Path, make_output: bool = True) -> Plan:
+def plan(scene: Scene, out_dir: Path, make_output: bool = True, golden_batches: int = 0) -> Plan:
     """Validate and load everything a job needs; writes nothing but the output folder.
 
     Raises
@@ -81,7 +116,38 @@ def plan(scene: Scene, out_dir: Path, make_output: bool = True) -> Plan:
     choice = variant.choose(scene.render.variant)
     if make_output:
         ensure_dir(out_dir / "frames")
-    return Plan(scene, track, mesh, choice, out_dir)
+    return Plan(scene, track, mesh, choice, out_dir, golden_batches)
+
+
+def select_frames(p: Plan, only: Sequence[int] | None = None, force: bool = False) -> tuple[list[int], list[int]]:
+    """(frames to render, frames already done) among ``only`` (default: all); ``force`` renders all.
+
+    Raises
+    ------
+    UsageError
+        If ``only`` names a frame the track does not have.
+    """
+    n = len(p.track)
+    wanted = list(range(n)) if only is None else list(only)
+    bad = [i for i in wanted if not 0 <= i < n]
+    if bad:
+        raise UsageError(f"argument --only: frame {bad[0]} is outside this job's frames 0-{n - 1}")
+    if force:
+        return wanted, []
+    done = [i for i in wanted if p.is_done(i)]
+    skip = set(done)
+    return [i for i in wanted if i not in skip], done
+
+
+def clean_partials(out_dir: Path) -> int:
+    """Remove the hidden partial files an earlier, killed run left behind; returns how many."""
+    n = 0
+    for d in (out_dir, out_dir / "frames"):
+        for f in d.glob(".*.partial-*"):
+            with contextlib.suppress(OSError):
+                f.unlink()
+                n += 1
+    return n
 
 
 @dataclass
@@ -89,18 +155,13 @@ class _Writer:
     """Writes frames and feeds the encoder in a thread of its own, in frame order."""
 
     plan: Plan
+    spp: int
     video: Any = None
-    spp: int = 0
-    golden_batches: int = 0
     error: BaseException | None = None
     seconds: list[float] = field(default_factory=list)  # CPU seconds of this thread per frame
 
     def __post_init__(self) -> None:
         self._q: queue.Queue = queue.Queue(maxsize=3)
-        self._digits = frames_io.frame_digits(len(self.plan.track))
-        self._hash = self.plan.track.content_hash
-        self._key = render_key(self.plan.scene, self.plan.mesh, self.plan.choice.variant, self.spp,
-                               self.golden_batches)
         self._thread = threading.Thread(target=self._run, name="shakehead-writer", daemon=True)
         self._thread.start()
 
@@ -126,54 +187,104 @@ class _Writer:
                 continue  # drain after a failure
             try:
                 t0 = time.thread_time()
-                self._write(result)
+                srgb8 = self.plan.write(result, self.spp)
+                if self.video is not None:
+                    self.video.write(srgb8)
                 self.seconds.append(time.thread_time() - t0)
             except BaseException as err:  # re-raised in the main thread
                 self.error = err
 
-    def _write(self, result) -> None:
-        p, tr, i = self.plan, self.plan.track, result.index
-        stem = p.out_dir / "frames" / frames_io.frame_stem(i, self._digits)
-        attrs = {
-            "frame": i, "time": float(tr.time[i]), "euler": tr.euler[i], "quaternion": tr.quaternion[i],
-            "matrix": tr.matrix[i], "seed": int(tr.seed[i]), "spp": self.spp,
-            "variant": p.choice.variant, "scene": p.scene.name, "track_hash": self._hash,
-            "frame_hash": frame_hash(self._key, tr, i), "golden_batches": self.golden_batches,
-            "version": __version__,
-        }
-        frames_io.write_exr(stem.with_suffix(".exr"), result.rgb, attrs, result.variance)
-        srgb8 = frames_io.to_srgb8(result.rgb)
-        frames_io.write_png(stem.with_suffix(".png"), srgb8)
-        if self.video is not None:
-            self.video.write(srgb8)
 
-
-def _progress(total: int, name: str, enabled: bool):
+def progress_bar(total: int, name: str, enabled: bool, initial: int = 0):
     from tqdm import tqdm
 
-    return tqdm(total=total, desc=name, unit="frame", file=sys.stderr, mininterval=1.0,
+    return tqdm(total=total, initial=initial, desc=name, unit="frame", file=sys.stderr, mininterval=1.0,
                 disable=not enabled, dynamic_ncols=True,
                 bar_format="{desc}: {percentage:3.0f}%|{bar}| {n_fmt}/{total_fmt} frames "
                            "[{elapsed}<{remaining}, {rate_fmt}]")
 
 
+def _video_path(p: Plan) -> Path:
+    return p.out_dir / f"{p.scene.name}.mp4"
+
+
+def encode_from_disk(p: Plan) -> Path | None:
+    """Encode the video from the PNGs on disk; None (and no file) if a frame is missing."""
+    from .video import VideoWriter
+
+    stems = [p.stem(i) for i in range(len(p.track))]
+    if not all(s.with_suffix(".png").is_file() for s in stems):
+        return None
+    r = p.scene.render
+    with VideoWriter(_video_path(p), r.width, r.height, p.scene.animation.fps, p.scene.video.crf) as v:
+        for s in stems:
+            v.write(frames_io.read_png(s.with_suffix(".png")))
+    return _video_path(p)
+
+
+def finish(p: Plan, records: dict[int, dict[str, Any]], timing: dict[str, Any], video: str | None,
+           extra: dict[str, Any] | None = None) -> dict[str, Any]:
+    """Write report.json from the frames on disk and this run's ``records``; returns the report."""
+    scene, track = p.scene, p.track
+    frames = []
+    for i in range(len(track)):
+        if i in records:
+            frames.append(records[i])
+        elif p.stem(i).with_suffix(".exr").is_file():
+            frames.append({"index": i, "render_seconds": None, "reused": True})
+    rendered = [f for f in frames if not f.get("reused")]
+    compiled = [f.get("kernels_compiled", 0) for f in rendered]
+    loop = timing.get("loop_seconds") or 0.0
+    report = {
+        "shakehead": __version__,
+        "scene_file": str(scene.source) if scene.source else None,
+        "settings": scene.to_dict(),
+        "variant": p.choice.variant,
+        "variant_reason": p.choice.reason,
+        "spp": timing.get("spp"),
+        "golden_batches": p.golden_batches,
+        "render_key": p.key,
+        "versions": package_versions(),
+        "mesh": {"path": str(p.mesh.source), "vertices": len(p.mesh.vertices), "faces": len(p.mesh.faces),
+                 "center": p.mesh.center.tolist(), "scale": p.mesh.scale},
+        "track_hash": track.content_hash,
+        "track_frames": len(track),
+        "frame_count": len(rendered),
+        "frames_on_disk": len(frames),
+        "frames_reused": len(frames) - len(rendered),
+        "frames": frames,
+        "first_frame_seconds": rendered[0]["render_seconds"] if rendered else None,
+        "kernels_compiled_first_frame": compiled[0] if compiled else 0,
+        "kernels_compiled_after_first_frame": sum(compiled[1:]),
+        "render_seconds": round(sum(f["render_seconds"] for f in rendered), 4),
+        **timing,
+        "fps": round(len(rendered) / loop, 4) if loop > 0 else None,
+        **(extra or {}),
+        "outputs": {"frames": "frames/", "transforms": "transforms.json", "euler_csv": "euler.csv",
+                    "euler_plot": "euler.png", "video": video},
+    }
+    write_text(p.out_dir / "report.json", json.dumps(report, indent=1) + "\n")
+    return report
+
+
 def run(p: Plan, video: bool = True, progress: bool = True, started: float | None = None,
         frames: Sequence[int] | None = None, log: Callable[[str], None] | None = None,
-        golden_batches: int = 0) -> dict[str, Any]:
-    """Render the job planned in ``p``; returns the report (also written as report.json).
+        force: bool = False) -> dict[str, Any]:
+    """Render the job planned in ``p`` in this process; returns the report (also report.json).
+
+    Frames already on disk with this job's record are kept (resume) unless
+    ``force``; the video is streamed while rendering when every frame is
+    rendered now, in order, else encoded from the frames on disk afterwards.
 
     Parameters
     ----------
     video : bool
-        Encode <name>.mp4 (needs every frame of the track).
+        Encode <name>.mp4 (once every frame of the track exists).
     started : float, optional
         ``time.perf_counter()`` when the job started (imports included), for
         the start-up figure; defaults to now.
     frames : sequence of int, optional
-        The frame indices to render; all of them by default.
-    golden_batches : int
-        0 for ordinary frames; K > 1 renders reference frames for ``shakehead.diff``:
-        the mean of K renders at the scene's spp and their per-pixel variance.
+        The frame indices to render (``--only``); all of them by default.
     """
     from .renderer import Renderer
     from .video import VideoWriter
@@ -181,29 +292,31 @@ def run(p: Plan, video: bool = True, progress: bool = True, started: float | Non
     started = time.perf_counter() if started is None else started
     log = log or (lambda s: print(s, file=sys.stderr))
     scene, track = p.scene, p.track
-    frames = list(range(len(track))) if frames is None else list(frames)
+    clean_partials(p.out_dir)
+    todo, done = select_frames(p, frames, force)
     log(f"shakehead: variant {p.choice.variant} ({p.choice.reason})")
+    if done:
+        log(f"shakehead: {len(done)} frames already rendered with these settings, {len(todo)} to go")
     write_track(track, p.out_dir)
     renderer = Renderer(scene, p.mesh, p.choice)
     startup = time.perf_counter() - started
 
-    video_path = p.out_dir / f"{scene.name}.mp4"
+    want_video = video and scene.video.enabled
     encoder = None
-    if video and scene.video.enabled:
-        encoder = VideoWriter(video_path, scene.render.width, scene.render.height,
+    if want_video and todo == list(range(len(track))):
+        encoder = VideoWriter(_video_path(p), scene.render.width, scene.render.height,
                               scene.animation.fps, scene.video.crf)
-    writer = _Writer(p, video=encoder, spp=renderer.spp, golden_batches=golden_batches)
-    per_frame: list[dict[str, Any]] = []
-    compiled: list[int] = []
+    writer = _Writer(p, renderer.spp, video=encoder)
+    records: dict[int, dict[str, Any]] = {}
     t_loop = last = time.perf_counter()
     try:
-        with _progress(len(frames), scene.name, progress) as bar:
-            for result in renderer.render_frames(track, frames, golden_batches):
+        with progress_bar(len(todo), scene.name, progress) as bar:
+            for result in renderer.render_frames(track, todo, p.golden_batches):
                 writer.put(result)
                 now = time.perf_counter()
-                per_frame.append({"index": result.index, "render_seconds": round(result.seconds, 6),
-                                  "wall_seconds": round(now - last, 6)})
-                compiled.append(result.kernels_compiled)
+                records[result.index] = {"index": result.index, "render_seconds": round(result.seconds, 6),
+                                         "wall_seconds": round(now - last, 6),
+                                         "kernels_compiled": result.kernels_compiled}
                 last = now
                 bar.update(1)
             writer.finish()
@@ -214,36 +327,13 @@ def run(p: Plan, video: bool = True, progress: bool = True, started: float | Non
             encoder.abort()
         raise
     loop_seconds = time.perf_counter() - t_loop
-    total = time.perf_counter() - started
-    report = {
-        "shakehead": __version__,
-        "scene_file": str(scene.source) if scene.source else None,
-        "settings": scene.to_dict(),
-        "variant": p.choice.variant,
-        "variant_reason": p.choice.reason,
-        "spp": renderer.spp,
-        "golden_batches": golden_batches,
-        "render_key": render_key(scene, p.mesh, p.choice.variant, renderer.spp, golden_batches),
-        "versions": package_versions(),
-        "mesh": {"path": str(p.mesh.source), "vertices": len(p.mesh.vertices), "faces": len(p.mesh.faces),
-                 "center": p.mesh.center.tolist(), "scale": p.mesh.scale},
-        "track_hash": track.content_hash,
-        "frame_count": len(frames),
-        "frames": per_frame,
-        "startup_seconds": round(startup, 4),
-        "first_frame_seconds": per_frame[0]["render_seconds"] if per_frame else None,
-        "kernels_compiled_first_frame": compiled[0] if compiled else 0,
-        "kernels_compiled_after_first_frame": sum(compiled[1:]),
-        "render_seconds": round(sum(f["render_seconds"] for f in per_frame), 4),
-        "write_cpu_seconds": round(sum(writer.seconds), 4),
-        "loop_seconds": round(loop_seconds, 4),
-        "total_seconds": round(total, 4),
-        "fps": round(len(frames) / loop_seconds, 4) if loop_seconds > 0 else None,
-        "outputs": {"frames": "frames/", "transforms": "transforms.json", "euler_csv": "euler.csv",
-                    "euler_plot": "euler.png", "video": video_path.name if encoder else None},
-    }
-    write_text(p.out_dir / "report.json", json.dumps(report, indent=1) + "\n")
-    return report
+    video_path = _video_path(p) if encoder is not None else (encode_from_disk(p) if want_video else None)
+    if want_video and video_path is None:
+        log(f"shakehead: video not written: some of the {len(track)} frames are not rendered yet")
+    timing = {"spp": renderer.spp, "startup_seconds": round(startup, 4), "loop_seconds": round(loop_seconds, 4),
+              "write_cpu_seconds": round(sum(writer.seconds), 4),
+              "total_seconds": round(time.perf_counter() - started, 4)}
+    return finish(p, records, timing, video_path.name if video_path else None)
 
 
 def export(p: Plan, path: Path) -> Path:

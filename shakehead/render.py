@@ -30,6 +30,16 @@ def build_parser() -> cli.ArgumentParser:
     p.add_argument("--threads", type=cli.nonnegative_int, metavar="N", help="render threads, 0 = all cores (render.threads)")
     p.add_argument("--no-video", action="store_true", help="do not encode the MP4")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--only", metavar="FRAMES", help="render just these frames, e.g. 0-99,150,200-210")
+    p.add_argument("--force", action="store_true",
+                   help="render every frame, also those already on disk with matching records")
+    p.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="send the frames to this Dask cluster")
+    p.add_argument("--workers", type=cli.positive_int, metavar="N",
+                   help="start a local Dask cluster of N worker processes")
+    p.add_argument("--chunk", type=cli.positive_int, default=8, metavar="K",
+                   help="frames per Dask task (default 8)")
+    p.add_argument("--retries", type=cli.nonnegative_int, default=2, metavar="N",
+                   help="retries of a failed Dask task (default 2)")
     p.add_argument("--golden", action="store_true",
                    help="render reference frames for python -m shakehead.diff: per frame the mean and "
                         "variance of --golden-batches renders at the scene's spp")
@@ -51,6 +61,7 @@ def overrides(args) -> dict:
 
 
 def _main(argv: list[str] | None) -> int:
+    from .diff import parse_only
     from .job import export, plan, run
 
     args = build_parser().parse_args(argv)
@@ -64,14 +75,29 @@ def _main(argv: list[str] | None) -> int:
         return 0
     if args.golden and args.golden_batches < 2:
         raise cli.UsageError(f"argument --golden-batches: must be at least 2, got {args.golden_batches}")
-    report = run(plan(scene, out_dir), video=not args.no_video, progress=not args.no_progress,
-                 started=_STARTED, golden_batches=args.golden_batches if args.golden else 0)
+    if args.scheduler and args.workers:
+        raise cli.UsageError("arguments --scheduler and --workers: use one or the other")
+    only = parse_only(args.only) if args.only else None
+    p = plan(scene, out_dir, golden_batches=args.golden_batches if args.golden else 0)
+    if args.scheduler or args.workers:
+        from .scheduler import run_dask
+
+        report = run_dask(p, scheduler=args.scheduler, workers=args.workers, chunk=args.chunk,
+                          retries=args.retries, video=not args.no_video, progress=not args.no_progress,
+                          frames=only, force=args.force, started=_STARTED)
+    else:
+        report = run(p, video=not args.no_video, progress=not args.no_progress, started=_STARTED,
+                     frames=only, force=args.force)
     video = report["outputs"]["video"]
     where = f" -> {out_dir / video}" if video else f" -> {out_dir}"
-    print(f"shakehead: {report['frame_count']} frames in {report['total_seconds']:.1f} s "
-          f"({report['fps']:.2f} fps, {report['render_seconds'] / max(report['frame_count'], 1):.3f} s "
-          f"per frame rendering, {report['startup_seconds']:.1f} s start-up){where}")
-    return 0
+    for f in report.get("failed_frames", []):
+        print(f"shakehead: frame {f['index']} failed: {f['error']}", file=sys.stderr)
+    n = report["frame_count"]
+    reused = f", {report['frames_reused']} kept from an earlier run" if report["frames_reused"] else ""
+    print(f"shakehead: {n} frames in {report['total_seconds']:.1f} s "
+          f"({report['fps'] or 0:.2f} fps, {report['render_seconds'] / max(n, 1):.3f} s "
+          f"per frame rendering, {report['startup_seconds']:.1f} s start-up{reused}){where}")
+    return 1 if report.get("failed_frames") else 0
 
 
 def main(argv: list[str] | None = None) -> int:
