@@ -126,6 +126,22 @@ def bench_mesh(label: str, mesh_path: Path, scene, frames: int, rounds: int, wor
     return out
 
 
+def bench_dask(args, work: Path) -> dict[str, Any] | None:
+    """Per-frame scheduling overhead: one local Dask worker against one process, same job."""
+    try:
+        import distributed  # noqa: F401
+    except ImportError:
+        return None
+    common = ["--frames", str(max(1, args.frames // 4)), "--size", f"{args.size[0]}x{args.size[1]}",
+              "--spp", str(args.spp), "--variant", args.variant, "--no-video"]
+    single, _ = _child_report(common, work / "dask-single")
+    dask, _ = _child_report([*common, "--workers", "1", "--chunk", "4"], work / "dask-one-worker")
+    n = single["frame_count"]
+    return {"frames": n, "single_loop_seconds": single["loop_seconds"], "dask_loop_seconds": dask["loop_seconds"],
+            "dask_startup_seconds": dask["startup_seconds"],
+            "overhead_per_frame_seconds": round((dask["loop_seconds"] - single["loop_seconds"]) / n, 5)}
+
+
 def _table(results: list[dict[str, Any]], extra: dict[str, Any]) -> str:
     rows = [f"{'mesh':<7}{'faces':>9}  {'run':<10}{'median s':>10}{'p10..p90 s':>18}{'frame 0 s':>11}"]
     for r in results:
@@ -141,6 +157,11 @@ def _table(results: list[dict[str, Any]], extra: dict[str, Any]) -> str:
                     f"writer CPU {1000 * r['write_cpu_seconds_per_frame']:.1f} ms/frame")
     if "startup_seconds" in extra:
         rows.append(f"start-up before frame 0 (default scene, fresh process): {extra['startup_seconds']:.2f} s")
+    if extra.get("dask"):
+        d = extra["dask"]
+        rows.append(f"Dask (1 local worker, chunks of 4) vs one process, {d['frames']} frames: "
+                    f"{d['dask_loop_seconds']:.2f} s vs {d['single_loop_seconds']:.2f} s, "
+                    f"{1000 * d['overhead_per_frame_seconds']:+.1f} ms per frame")
     if "peak_rss_mib" in extra:
         m = extra["peak_rss_mib"]
         rows.append(f"peak RSS: {m['short_frames']} frames {m['short']:.0f} MiB, {m['long_frames']} frames "
@@ -158,6 +179,7 @@ def build_parser() -> cli.ArgumentParser:
     p.add_argument("--variant", default="auto", choices=("auto", "scalar_rgb", "llvm_ad_rgb", "cuda_ad_rgb"))
     p.add_argument("--meshes", default="small,large", help="small, large or both (default)")
     p.add_argument("--no-memory", action="store_true", help="skip the start-up and peak-memory runs")
+    p.add_argument("--no-dask", action="store_true", help="skip the Dask scheduling-overhead run")
     p.add_argument("--json", type=Path, metavar="FILE", help="also write the results as JSON")
     return p
 
@@ -188,6 +210,8 @@ def _main(argv: list[str] | None) -> int:
             _, long = _child_report(["--frames", "100", *common], work / "mem-long")
             extra["peak_rss_mib"] = {"short_frames": 20, "short": short / 1024, "long_frames": 400,
                                      "long": long / 1024}
+        if not args.no_dask:
+            extra["dask"] = bench_dask(args, work)
         results = [bench_mesh(m, meshes[m], scene, args.frames, args.rounds, work) for m in labels]
     settings = {"frames": args.frames, "rounds": args.rounds, "size": args.size, "spp": args.spp, "sampler": "independent",
                 "max_depth": scene.render.max_depth, "lights": len(scene.lights)}
