@@ -117,7 +117,8 @@ def fit(x: np.ndarray, y: np.ndarray, boundary: str = "natural",
         Strictly increasing knots, n >= 1.
     y : (n+1, C) or (n+1,) float
         Values; for ``periodic``, ``y[-1]`` must equal ``y[0]``.
-    boundary : {"natural", "periodic", "clamped"}
+    boundary : {"natural", "periodic", "clamped"} or (start, end)
+        A tuple sets the two ends apart, each "natural" or "clamped".
     end_slopes : (2, C) float, optional
         First derivatives at x_0 and x_n for ``clamped`` (zero if omitted).
 
@@ -149,23 +150,26 @@ def fit(x: np.ndarray, y: np.ndarray, boundary: str = "natural",
         s_prev = np.roll(slope, 1, axis=0)
         m = _cyclic(h_prev, 2.0 * (h_prev + h), h.copy(), 6.0 * (slope - s_prev))
         m = np.vstack([m, m[:1]])
-    elif boundary in ("natural", "clamped"):
+    elif boundary in ("natural", "clamped") or (isinstance(boundary, tuple) and len(boundary) == 2
+                                                  and set(boundary) <= {"natural", "clamped"}):
+        start, end = (boundary, boundary) if isinstance(boundary, str) else boundary
         lower = np.concatenate([[0.0], h])  # coefficient of m_{i-1} in row i
         upper = np.concatenate([h, [0.0]])  # coefficient of m_{i+1} in row i
         diag = np.empty(n + 1)
         diag[1:-1] = 2.0 * (h[:-1] + h[1:])
         rhs = np.zeros_like(y)
         rhs[1:-1] = 6.0 * (slope[1:] - slope[:-1])
-        if boundary == "natural":
-            diag[0] = diag[-1] = 1.0
-            upper[0] = lower[-1] = 0.0  # rows 0 and n read m_0 = 0 and m_n = 0
+        s = np.zeros((2, y.shape[1])) if end_slopes is None else np.asarray(end_slopes, np.float64)
+        if s.shape != (2, y.shape[1]):
+            raise ValueError(f"end_slopes must be (2, {y.shape[1]}), got {s.shape}")
+        if start == "natural":  # row 0 reads m_0 = 0
+            diag[0], upper[0] = 1.0, 0.0
         else:
-            s = np.zeros((2, y.shape[1])) if end_slopes is None else np.asarray(end_slopes, np.float64)
-            if s.shape != (2, y.shape[1]):
-                raise ValueError(f"end_slopes must be (2, {y.shape[1]}), got {s.shape}")
-            diag[0], diag[-1] = 2.0 * h[0], 2.0 * h[-1]
-            rhs[0] = 6.0 * (slope[0] - s[0])
-            rhs[-1] = 6.0 * (s[1] - slope[-1])
+            diag[0], rhs[0] = 2.0 * h[0], 6.0 * (slope[0] - s[0])
+        if end == "natural":  # row n reads m_n = 0
+            diag[-1], lower[-1] = 1.0, 0.0
+        else:
+            diag[-1], rhs[-1] = 2.0 * h[-1], 6.0 * (s[1] - slope[-1])
         m = _thomas(lower, diag, upper, rhs)
     else:
         raise ValueError(f"unknown boundary {boundary!r}; use natural, periodic or clamped")

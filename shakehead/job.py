@@ -25,7 +25,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from . import __version__, frames as frames_io, variant
+from . import __version__, frames as frames_io, motion, variant
 from .errors import UsageError
 from .files import ensure_dir, write_text
 from .mesh import NormalizedMesh, load_mesh
@@ -249,6 +249,7 @@ def finish(p: Plan, records: dict[int, dict[str, Any]], timing: dict[str, Any], 
                  "center": p.mesh.center.tolist(), "scale": p.mesh.scale},
         "track_hash": track.content_hash,
         "track_frames": len(track),
+        "motion": motion.summary(track),
         "frame_count": len(rendered),
         "frames_on_disk": len(frames),
         "frames_reused": len(frames) - len(rendered),
@@ -261,7 +262,7 @@ def finish(p: Plan, records: dict[int, dict[str, Any]], timing: dict[str, Any], 
         "fps": round(len(rendered) / loop, 4) if loop > 0 else None,
         **(extra or {}),
         "outputs": {"frames": "frames/", "transforms": "transforms.json", "euler_csv": "euler.csv",
-                    "euler_plot": "euler.png", "video": video},
+                    "euler_plot": "euler.png", "motion_plot": "motion.png", "video": video},
     }
     write_text(p.out_dir / "report.json", json.dumps(report, indent=1) + "\n")
     return report

@@ -35,3 +35,33 @@ def plot_euler(track: Track, path: Path) -> None:
     fig.tight_layout()
     with atomic_path(path) as tmp:
         fig.savefig(tmp, format="png")
+
+
+def plot_motion(track: Track, path: Path) -> None:
+    """Angular speed and acceleration (and distance to gimbal lock) against time."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from matplotlib.figure import Figure
+
+    a = track.animation
+    rows = 3 if track.gimbal_distance is not None else 2
+    fig = Figure(figsize=(8, 2.2 * rows), dpi=100)
+    axes = fig.subplots(rows, 1, sharex=True)
+    axes[0].plot(track.time, track.angular_speed, lw=1.5)
+    axes[0].set_ylabel("speed (rad/s)")
+    axes[1].plot(track.time, track.angular_acceleration, lw=1.5, color="tab:orange")
+    axes[1].set_ylabel("accel. (rad/s²)")
+    if track.gimbal_distance is not None:
+        axes[2].plot(track.time, np.degrees(track.gimbal_distance), lw=1.5, color="tab:green")
+        axes[2].set_ylabel("to gimbal lock (°)")
+        axes[2].set_ylim(bottom=0)
+    for ax in axes:
+        ax.grid(True, alpha=0.3)
+        for t in track.knot_times:
+            ax.axvline(t, color="0.6", lw=0.6, ls=":")
+    axes[-1].set_xlabel("time (s)")
+    axes[0].set_title(f"{track.scene}: motion ({'turntable' if a.turntable else a.rotation})", fontsize=10)
+    fig.tight_layout()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png")

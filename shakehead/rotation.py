@@ -87,3 +87,72 @@ def to_homogeneous(r: np.ndarray) -> np.ndarray:
     m[..., :3, :3] = r
     m[..., 3, 3] = 1.0
     return m
+
+
+def quaternion_conjugate(q: np.ndarray) -> np.ndarray:
+    """The inverse rotation of unit quaternions (..., 4), w first."""
+    return q * np.array([1.0, -1.0, -1.0, -1.0])
+
+
+def quaternion_to_rotvec(q: np.ndarray) -> np.ndarray:
+    """(N, 4) unit quaternions -> (N, 3) rotation vectors (axis * angle, angle in [0, pi])."""
+    q = np.where(q[:, :1] < 0, -q, q)  # the short way
+    v = q[:, 1:]
+    s = np.linalg.norm(v, axis=1)
+    angle = 2.0 * np.arctan2(s, q[:, 0])
+    # angle / sin(angle / 2), with its limit 2 + angle^2 / 12 near zero
+    scale = np.where(s > 1e-8, angle / np.where(s > 1e-8, s, 1.0), 2.0 + angle ** 2 / 12.0)
+    return v * scale[:, None]
+
+
+def rotvec_to_quaternion(r: np.ndarray) -> np.ndarray:
+    """(N, 3) rotation vectors -> (N, 4) unit quaternions, w first."""
+    angle = np.linalg.norm(r, axis=1)
+    half = angle / 2.0
+    # sin(angle / 2) / angle, with its limit 1/2 - angle^2 / 48 near zero
+    scale = np.where(angle > 1e-8, np.sin(half) / np.where(angle > 1e-8, angle, 1.0), 0.5 - angle ** 2 / 48.0)
+    return np.concatenate([np.cos(half)[:, None], r * scale[:, None]], axis=1)
+
+
+def quaternion_to_euler(q: np.ndarray, order: str = "xyz") -> np.ndarray:
+    """(N, 4) unit quaternions, w first -> (N, 3) Euler angles (radians) in scipy's ``order``.
+
+    The direct method of Bernardes and Viollet (2022), as scipy uses: the
+    middle angle in [0, pi] for proper Euler sequences (xyx, ...) and in
+    [-pi/2, pi/2] for Tait-Bryan ones (xyz, ...); at gimbal lock the third
+    angle is set to zero.
+    """
+    q = np.atleast_2d(np.asarray(q, dtype=np.float64))
+    extrinsic = order.islower()
+    seq = order.lower()
+    if not extrinsic:
+        seq = seq[::-1]
+    i, j = _AXIS[seq[0]], _AXIS[seq[1]]
+    k = _AXIS[seq[2]]
+    symmetric = i == k
+    if symmetric:
+        k = 3 - i - j
+    sign = float((i - j) * (j - k) * (k - i) // 2)
+    w, v = q[:, 0], q[:, 1:]
+    if symmetric:
+        a, b, c, d = w, v[:, i], v[:, j], v[:, k] * sign
+    else:
+        a, b = w - v[:, j], v[:, i] + v[:, k] * sign
+        c, d = v[:, j] + w, v[:, k] * sign - v[:, i]
+    angles = np.empty((len(q), 3))
+    angles[:, 1] = 2.0 * np.arctan2(np.hypot(c, d), np.hypot(a, b))
+    half_sum, half_diff = np.arctan2(b, a), np.arctan2(d, c)
+    first, third = (0, 2) if extrinsic else (2, 0)
+    angles[:, first] = half_sum - half_diff
+    angles[:, third] = half_sum + half_diff
+    eps = 1e-7
+    lock0 = np.abs(angles[:, 1]) <= eps
+    lock_pi = np.abs(angles[:, 1] - np.pi) <= eps
+    lock = lock0 | lock_pi
+    angles[lock, 2] = 0.0
+    angles[lock0, 0] = 2 * half_sum[lock0]
+    angles[lock_pi, 0] = 2 * half_diff[lock_pi] * (-1.0 if extrinsic else 1.0)
+    if not symmetric:
+        angles[:, third] *= sign
+        angles[:, 1] -= np.pi / 2
+    return (angles + np.pi) % (2 * np.pi) - np.pi

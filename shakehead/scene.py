@@ -28,6 +28,9 @@ ORIGINAL_KEYFRAMES = (
 )
 
 BOUNDARIES = ("natural", "periodic", "clamped")
+ROTATIONS = ("euler", "quaternion")
+INTERPOLATIONS = ("cubic", "linear", "constant")
+EASES = ("none", "in", "out", "both")
 VARIANTS = ("auto", "scalar_rgb", "llvm_ad_rgb", "cuda_ad_rgb")
 MATERIALS = ("diffuse", "plastic", "roughplastic", "principled")
 LIGHT_TYPES = ("area", "point", "constant", "directional")
@@ -70,6 +73,22 @@ class Animation:
     euler_order: str = "xyz"
     fps: float = 30.0
     end_slopes: np.ndarray = field(default_factory=lambda: _frozen(np.zeros(6), (2, 3)))  # (2, 3) rad/s
+    key_times: np.ndarray | None = None  # (K,) seconds, strictly increasing; None: k * frames_per_key / fps
+    interpolation: tuple[str, ...] = ()  # per key, of the segment it starts: cubic | linear | constant
+    rotation: str = "euler"  # euler: a spline per angle; quaternion: a C2 rotation spline
+    ease: str = "none"  # open tracks: zero slope at the start (in), the end (out) or both
+    turntable: bool = False  # turn about the vertical axis in even steps, frames_per_key frames a turn
+    turns: int = 1
+
+    def times(self) -> np.ndarray:
+        """(K,) key times in seconds."""
+        if self.key_times is not None:
+            return np.asarray(self.key_times)
+        return np.arange(len(self.keyframes)) * self.frames_per_key / self.fps
+
+    def closing_time(self) -> float:
+        """A loop's end, where it is back at key 0: one frames_per_key after the last key."""
+        return float(self.times()[-1] + self.frames_per_key / self.fps)
 
 
 @dataclass(frozen=True)
@@ -143,7 +162,13 @@ class Scene:
 
         render = table(self.render)
         render["size"] = [render.pop("width"), render.pop("height")]
-        return {"name": self.name, "mesh": table(self.mesh), "animation": table(self.animation),
+        a = self.animation
+        anim = table(a)
+        anim.pop("key_times")
+        anim.pop("interpolation")
+        anim["keyframes"] = [{"euler": list(map(float, e)), "time": float(t), "interpolation": m}
+                             for e, t, m in zip(a.keyframes, a.times(), a.interpolation)]
+        return {"name": self.name, "mesh": table(self.mesh), "animation": anim,
                 "camera": table(self.camera), "lights": [table(x) for x in self.lights],
                 "material": table(self.material), "render": render, "video": table(self.video)}
 
@@ -245,20 +270,52 @@ def _parse_mesh(ctx: _Ctx, t: dict[str, Any], base: Path | None) -> MeshSettings
                         smooth=_boolean(ctx, "smooth", t.get("smooth", True)))
 
 
-def _parse_keyframes(ctx: _Ctx, v: Any) -> np.ndarray:
+def _parse_keyframes(ctx: _Ctx, v: Any, fps: float, fpk: int, default_interp: str):
+    """Keys as [alpha, beta, gamma] or {euler = [...], time = s | frame = n, interpolation = ...}."""
     what = "must be a list of at least 2 keyframes, each 3 finite numbers [alpha, beta, gamma] in radians"
     if not isinstance(v, list) or len(v) < 2:
         raise ctx.fail("keyframes", v, what)
+    eulers, times, interps = [], [], []
     for i, k in enumerate(v):
-        if not (isinstance(k, list) and len(k) == 3 and all(_is_number(x) and math.isfinite(x) for x in k)):
-            raise ctx.fail(f"keyframes[{i}]", k, "each keyframe must be 3 finite numbers [alpha, beta, gamma] in radians")
-    return _frozen(v, (len(v), 3))
+        name = f"keyframes[{i}]"
+        table = k if isinstance(k, dict) else {"euler": k}
+        _check_keys(_Ctx(ctx.file, f"{ctx.section}.{name}"), table, ("euler", "time", "frame", "interpolation"))
+        e = table.get("euler")
+        if not (isinstance(e, list) and len(e) == 3 and all(_is_number(x) and math.isfinite(x) for x in e)):
+            raise ctx.fail(name, k, "each keyframe must be 3 finite numbers [alpha, beta, gamma] in radians "
+                                    "(or a table with euler = [alpha, beta, gamma])")
+        if "time" in table and "frame" in table:
+            raise ctx.fail(name, k, "give time (seconds) or frame, not both")
+        t = None
+        if "time" in table:
+            t = _number(ctx, f"{name}.time", table["time"], lo=0.0)
+        elif "frame" in table:
+            t = _integer(ctx, f"{name}.frame", table["frame"], lo=0) / fps
+        eulers.append(e)
+        times.append(t)
+        interps.append(_choice(ctx, f"{name}.interpolation", table.get("interpolation", default_interp),
+                               INTERPOLATIONS))
+    key_times = None
+    if any(t is not None for t in times):
+        key_times = []
+        for i, t in enumerate(times):  # unspecified keys follow the previous one by frames_per_key
+            t = (0.0 if i == 0 else key_times[-1] + fpk / fps) if t is None else t
+            if i and not t > key_times[-1]:
+                raise ctx.fail(f"keyframes[{i}]", v[i], f"its time {t:g} s must come after keyframes[{i - 1}]'s "
+                                                        f"{key_times[-1]:g} s")
+            key_times.append(t)
+        key_times = _frozen(key_times, (len(key_times),))
+    return _frozen(eulers, (len(eulers), 3)), key_times, tuple(interps)
 
 
 def _parse_animation(ctx: _Ctx, t: dict[str, Any]) -> Animation:
-    _check_keys(ctx, t, ("keyframes", "frames_per_key", "loop", "loops", "boundary",
-                         "euler_order", "fps", "end_slopes"))
-    keys = _parse_keyframes(ctx, t.get("keyframes", [list(k) for k in ORIGINAL_KEYFRAMES]))
+    _check_keys(ctx, t, ("keyframes", "frames_per_key", "loop", "loops", "boundary", "euler_order", "fps",
+                         "end_slopes", "rotation", "interpolation", "ease", "turntable", "turns"))
+    fps = _number(ctx, "fps", t.get("fps", 30), lo=0.0, hi=1000.0, lo_open=True)
+    fpk = _integer(ctx, "frames_per_key", t.get("frames_per_key", 50), lo=1)
+    default_interp = _choice(ctx, "interpolation", t.get("interpolation", "cubic"), INTERPOLATIONS)
+    keys, key_times, interps = _parse_keyframes(
+        ctx, t.get("keyframes", [list(k) for k in ORIGINAL_KEYFRAMES]), fps, fpk, default_interp)
     loop = _boolean(ctx, "loop", t.get("loop", True))
     boundary = _choice(ctx, "boundary", t.get("boundary", "periodic" if loop else "natural"), BOUNDARIES)
     if boundary == "periodic" and not loop and not np.array_equal(keys[0], keys[-1]):
@@ -268,15 +325,22 @@ def _parse_animation(ctx: _Ctx, t: dict[str, Any]) -> Animation:
     if not (isinstance(slopes, list) and len(slopes) == 2):
         raise ctx.fail("end_slopes", slopes, "must be [[start slopes x3], [end slopes x3]] in radians per second")
     slopes = [_triple(ctx, f"end_slopes[{i}]", s) for i, s in enumerate(slopes)]
+    ease = _choice(ctx, "ease", t.get("ease", "none"), EASES)
+    if ease != "none" and loop:
+        raise ctx.fail("ease", ease, "easing applies to the ends of an open track; set loop = false")
+    rotation = _choice(ctx, "rotation", t.get("rotation", "euler"), ROTATIONS)
+    if ease != "none" and rotation == "quaternion":
+        raise ctx.fail("ease", ease, "easing is for rotation = \"euler\"; quaternion tracks end at their "
+                       "end segments' rates")
     return Animation(
-        keyframes=keys,
-        frames_per_key=_integer(ctx, "frames_per_key", t.get("frames_per_key", 50), lo=1),
-        loop=loop,
+        keyframes=keys, frames_per_key=fpk, loop=loop,
         loops=_integer(ctx, "loops", t.get("loops", 1), lo=1),
         boundary=boundary,
         euler_order=_choice(ctx, "euler_order", t.get("euler_order", "xyz"), EULER_ORDERS),
-        fps=_number(ctx, "fps", t.get("fps", 30), lo=0.0, hi=1000.0, lo_open=True),
-        end_slopes=_frozen(slopes, (2, 3)),
+        fps=fps, end_slopes=_frozen(slopes, (2, 3)), key_times=key_times, interpolation=interps,
+        rotation=rotation, ease=ease,
+        turntable=_boolean(ctx, "turntable", t.get("turntable", False)),
+        turns=_integer(ctx, "turns", t.get("turns", 1), lo=1),
     )
 
 

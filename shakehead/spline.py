@@ -7,10 +7,11 @@ Writes transforms.json, euler.csv and euler.png (or prints the JSON with
 from __future__ import annotations
 
 import json
+import math
 import sys
 from pathlib import Path
 
-from . import cli
+from . import cli, motion
 from .files import ensure_dir
 from .scene import load_scene
 from .track import build_track, write_track
@@ -25,16 +26,41 @@ def build_parser() -> cli.ArgumentParser:
     p.add_argument("--fps", type=cli.positive_number, metavar="N", help="frames per second (animation.fps)")
     p.add_argument("--loops", type=cli.positive_int, metavar="N", help="passes over a looping track")
     p.add_argument("--out", type=Path, metavar="DIR", help="output folder (default out/<scene name>)")
+    p.add_argument("--turntable", action="store_true",
+                   help="turn about the vertical axis in even steps, --frames frames a turn (a seamless loop)")
+    p.add_argument("--turns", type=cli.positive_int, metavar="N", help="turns of a turntable (default 1)")
     p.add_argument("--stdout", action="store_true", help="print transforms.json instead of writing files")
+    p.add_argument("--check", action="store_true",
+                   help="check the motion: exit 1 naming the frame on a discontinuity, a flip or a pose "
+                        "near gimbal lock, 0 on a clean track")
+    p.add_argument("--gimbal-threshold", type=cli.positive_number, default=10, metavar="DEG",
+                   help="closest allowed distance to gimbal lock for --check, degrees (default 10)")
     return p
+
+
+def animation_overrides(args) -> dict:
+    """The [animation] keys that the shared motion flags replace."""
+    over = {"animation.frames_per_key": args.frames, "animation.fps": args.fps, "animation.loops": args.loops,
+            "animation.turns": args.turns}
+    if args.turntable:
+        over["animation.turntable"] = True
+    return {k: v for k, v in over.items() if v is not None}
 
 
 def _main(argv: list[str] | None) -> int:
     args = build_parser().parse_args(argv)
-    over = {k: v for k, v in (("animation.frames_per_key", args.frames), ("animation.fps", args.fps),
-                              ("animation.loops", args.loops)) if v is not None}
-    scene = load_scene(args.scene or cli.default_scene(), over)
+    scene = load_scene(args.scene or cli.default_scene(), animation_overrides(args))
     track = build_track(scene.name, scene.animation, scene.render.seed)
+    if args.check:
+        problems = motion.check(track, gimbal_threshold=math.radians(args.gimbal_threshold))
+        for prob in problems:
+            print(f"shakehead.spline: {prob}")
+        s = motion.summary(track)
+        print(f"shakehead.spline: {len(track)} frames, {len(problems)} problems; max angular speed "
+              f"{s['max_angular_speed']:.3f} rad/s, max acceleration {s['max_angular_acceleration']:.3f} rad/s^2"
+              + ("" if s["min_gimbal_distance"] is None else
+                 f", closest to gimbal lock {math.degrees(s['min_gimbal_distance']):.1f} degrees"))
+        return 1 if problems else 0
     if args.stdout:
         json.dump(track.to_json(), sys.stdout, indent=1)
         sys.stdout.write("\n")
@@ -42,7 +68,7 @@ def _main(argv: list[str] | None) -> int:
     out_dir = args.out if args.out is not None else Path("out") / scene.name
     ensure_dir(out_dir)
     write_track(track, out_dir)
-    print(f"shakehead: {len(track)} frames -> {out_dir}/transforms.json, euler.csv, euler.png")
+    print(f"shakehead: {len(track)} frames -> {out_dir}/transforms.json, euler.csv, euler.png, motion.png")
     return 0
 
 

@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from . import cubic, rotation
+from . import motion, rotation
 from .files import write_text
 from .scene import Animation
 
@@ -70,6 +70,12 @@ class Track:
         Row-major to-world transform of the normalized mesh.
     seed : (F,) uint32
         Per-frame sampler seeds, derived from the scene seed.
+    angular_speed, angular_acceleration : (F,) float64
+        From the matrices: rad/s and rad/s^2.
+    gimbal_distance : (F,) float64 or None
+        Radians from gimbal lock (Euler tracks).
+    continuity : tuple of dict
+        Per knot (and the loop seam): c0, c1, c2 jumps (see :func:`shakehead.motion.continuity`).
     """
 
     scene: str
@@ -82,6 +88,10 @@ class Track:
     quaternion: np.ndarray
     matrix: np.ndarray
     seed: np.ndarray
+    angular_speed: np.ndarray | None = None  # (F,) rad/s
+    angular_acceleration: np.ndarray | None = None  # (F,) rad/s^2
+    gimbal_distance: np.ndarray | None = None  # (F,) radians from gimbal lock; Euler tracks only
+    continuity: tuple = ()  # per knot and seam: jumps in value (c0), rate (c1), acceleration (c2)
 
     def __len__(self) -> int:
         return len(self.index)
@@ -104,6 +114,10 @@ class Track:
                        "loops": a.loops, "frame_count": len(self)},
             "boundary": a.boundary,
             "euler_order": a.euler_order,
+            "rotation": "turntable" if a.turntable else a.rotation,
+            "interpolation": list(a.interpolation),
+            "ease": a.ease,
+            "continuity": list(self.continuity),
             "end_slopes": a.end_slopes.tolist() if a.boundary == "clamped" else None,
             "scene_seed": self.scene_seed,
         }
@@ -117,6 +131,9 @@ class Track:
             "quaternion": self.quaternion[i].tolist(),
             "matrix": self.matrix[i].tolist(),
             "seed": int(self.seed[i]),
+            "angular_speed": float(self.angular_speed[i]),
+            "angular_acceleration": float(self.angular_acceleration[i]),
+            "gimbal_distance": None if self.gimbal_distance is None else float(self.gimbal_distance[i]),
         }
 
     def _body(self) -> tuple[dict[str, Any], list[dict[str, Any]]]:
@@ -146,40 +163,66 @@ def _digest(head: dict[str, Any], frames: list[dict[str, Any]]) -> str:
     return hashlib.sha256(json.dumps({"header": head, "frames": frames}, sort_keys=True).encode()).hexdigest()
 
 
+def _euler_view(quat: np.ndarray, order: str, first: np.ndarray) -> np.ndarray:
+    """Continuous Euler angles of a quaternion sequence, shifted by whole turns to start near ``first``."""
+    e = np.unwrap(rotation.quaternion_to_euler(quat, order), axis=0)
+    return e + np.round((first - e[0]) / motion.TWO_PI) * motion.TWO_PI
+
+
 def build_track(name: str, animation: Animation, scene_seed: int = 0) -> Track:
     """Interpolate the keyframes into one transform per frame (see module docstring)."""
     a = animation
     keys = np.asarray(a.keyframes, dtype=np.float64)
-    n_keys = len(keys)
-    if a.loop:
-        knot_frames = np.arange(n_keys + 1) * a.frames_per_key
-        values = np.vstack([keys, keys[:1]])
-        period = n_keys * a.frames_per_key
+    continuity: list[dict[str, Any]] = []
+    if a.turntable:  # even steps about the vertical axis from key 0's pose: a seamless loop
+        period = a.frames_per_key * a.turns
         index = np.arange(period * a.loops, dtype=np.int64)
-        local = index % period
+        theta = 2.0 * np.pi * (index % period) / a.frames_per_key
+        turn = np.zeros((len(index), 4))
+        turn[:, 0], turn[:, 2] = np.cos(theta / 2), np.sin(theta / 2)
+        quat = rotation.quaternion_multiply(turn, rotation.euler_to_quaternion(keys[:1], a.euler_order))
+        quat = rotation.continuous_sign(quat)
+        euler = _euler_view(quat, a.euler_order, keys[0])
+        knot_times = np.array([0.0, period / a.fps])
     else:
-        knot_frames = np.arange(n_keys) * a.frames_per_key
-        values = keys
-        index = np.arange((n_keys - 1) * a.frames_per_key + 1, dtype=np.int64)
-        local = index
-    knot_times = knot_frames / a.fps
-    spline = cubic.fit(knot_times, values, a.boundary, a.end_slopes)
-    euler = spline(local / a.fps)
-    quat = rotation.continuous_sign(rotation.euler_to_quaternion(euler, a.euler_order))
+        curve = motion.build_curve(a)
+        knot_times = curve.knots
+        if a.loop:
+            period = int(round(a.closing_time() * a.fps))
+            index = np.arange(period * a.loops, dtype=np.int64)
+            local = index % period
+        else:
+            index = np.arange(int(round(knot_times[-1] * a.fps)) + 1, dtype=np.int64)
+            local = index
+        t = local / a.fps
+        if a.rotation == "quaternion":
+            quat = rotation.continuous_sign(curve.quaternion(t))
+            euler = _euler_view(quat, a.euler_order, keys[0])
+        else:
+            euler = curve.euler(t)
+            quat = rotation.continuous_sign(rotation.euler_to_quaternion(euler, a.euler_order))
+        continuity = motion.continuity(curve)
     matrix = rotation.to_homogeneous(rotation.quaternion_to_matrix(quat))
+    speed, accel = motion.angular_motion(matrix, a.fps, a.loop or a.turntable)
+    gimbal = None
+    if a.rotation == "euler" and not a.turntable:
+        gimbal = _readonly(motion.gimbal_distance(euler, a.euler_order))
     return Track(
         scene=name, animation=a, scene_seed=scene_seed,
         knot_times=_readonly(knot_times), index=_readonly(index), time=_readonly(index / a.fps),
         euler=_readonly(euler), quaternion=_readonly(quat), matrix=_readonly(matrix),
         seed=_readonly(frame_seeds(scene_seed, index)),
+        angular_speed=_readonly(speed), angular_acceleration=_readonly(accel), gimbal_distance=gimbal,
+        continuity=tuple(continuity),
     )
 
 
 def write_track(track: Track, out_dir: Path, plot: bool = True) -> None:
-    """Write transforms.json, euler.csv and (with ``plot``) euler.png into ``out_dir``."""
+    """Write transforms.json, euler.csv and (with ``plot``) euler.png and motion.png into ``out_dir``."""
     write_text(out_dir / "transforms.json", json.dumps(track.to_json(), indent=1) + "\n")
     write_text(out_dir / "euler.csv", track.euler_csv())
     if plot:
-        from .plot import plot_euler
+        from .plot import plot_euler, plot_motion
 
         plot_euler(track, out_dir / "euler.png")
+        plot_motion(track, out_dir / "motion.png")

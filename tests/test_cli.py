@@ -105,7 +105,7 @@ def test_spline_cli(tmp_path):
     out = tmp_path / "sp"
     r = run_module("shakehead.spline", "--frames", "5", "--out", str(out))
     assert r.returncode == 0, r.stderr
-    assert {p.name for p in out.iterdir()} == {"transforms.json", "euler.csv", "euler.png"}
+    assert {p.name for p in out.iterdir()} == {"transforms.json", "euler.csv", "euler.png", "motion.png"}
     bad = run_module("shakehead.spline", "--frames", "0")
     assert bad.returncode == 2 and "--frames" in bad.stderr and "Traceback" not in bad.stderr
 

@@ -68,7 +68,8 @@ def test_written_files(tmp_path):
     assert doc["timing"]["frame_count"] == 16 and doc["euler_order"] == "xyz" and doc["boundary"] == "periodic"
     assert doc["content_hash"] == t.content_hash and len(doc["content_hash"]) == 64
     f3 = doc["frames"][3]
-    assert set(f3) == {"index", "time", "euler", "quaternion", "matrix", "seed"}
+    assert {"index", "time", "euler", "quaternion", "matrix", "seed"} <= set(f3)
+    assert {"angular_speed", "angular_acceleration", "gimbal_distance"} <= set(f3)
     np.testing.assert_allclose(f3["matrix"], t.matrix[3])
     rows = (tmp_path / "euler.csv").read_text().splitlines()
     assert rows[0] == "frame,time,alpha,beta,gamma" and len(rows) == 17
