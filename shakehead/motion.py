@@ -80,15 +80,28 @@ class Curve:
         u = u[:, None]
         span = self.knots[-1] - self.knots[0]
         if nu == 0:
-            return a + u * (b + u * (c + u * d)) + self.ramp * ((t[:, None] - self.knots[0]) / span)
-        if nu == 1:
-            return b + u * (2 * c + 3 * d * u) + self.ramp / span
-        return 2 * c + 6 * d * u
+            out = a + u * (b + u * (c + u * d)) + self.ramp * ((t[:, None] - self.knots[0]) / span)
+        elif nu == 1:
+            out = b + u * (2 * c + 3 * d * u) + self.ramp / span
+        else:
+            out = 2 * c + 6 * d * u
+        if segment is None and not self.animation.loop and self.modes[-1] == "constant":
+            end = t >= self.knots[-1] - 0.5 / self.animation.fps  # the last key on its own frame
+            out[end] = self._end_value() if nu == 0 else 0.0
+        return out
+
+    def _end_value(self) -> np.ndarray:
+        """An open Euler track's last key, unwrapped as the curve's keys are."""
+        return unwrap_keys(np.asarray(self.animation.keyframes, dtype=np.float64))[-1]
 
     def quaternion(self, t: np.ndarray) -> np.ndarray:
         """(T, 4) unit quaternions, w first (not yet sign-continuous)."""
+        t = np.asarray(t, dtype=np.float64)
         if self.spline is not None:
-            return self.spline(np.asarray(t, dtype=np.float64))
+            q = self.spline(t)
+            if not self.animation.loop and self.modes[-1] == "constant":
+                q[t >= self.knots[-1] - 0.5 / self.animation.fps] = self.spline.keys[-1]  # the last key
+            return q
         return rotation.euler_to_quaternion(self.euler(t), self.animation.euler_order)
 
 
@@ -246,6 +259,12 @@ def continuity(curve: Curve) -> list[dict[str, Any]]:
         out.append({"knot": right if right else n, "time": float(t_l), "seam": right == 0,
                     "smooth": modes[left] == "cubic" and modes[right] == "cubic",
                     "c0": vals[0], "c1": vals[1], "c2": vals[2]})
+    if not a.loop and modes[-1] == "constant":  # an open track's last key after a hold: a step
+        held = curve.quaternion(np.array([x[-2]]))  # the held pose, just before the last key
+        last = rotation.euler_to_quaternion(np.asarray(a.keyframes[-1:], dtype=np.float64), a.euler_order)
+        c0 = 2 * math.acos(min(1.0, abs(float(np.sum(held * last)))))
+        out.append({"knot": n, "time": float(x[-1]), "seam": False, "smooth": False,
+                    "c0": c0, "c1": 0.0, "c2": 0.0})
     return out
 
 
