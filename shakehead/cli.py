@@ -75,3 +75,18 @@ def run(main: Callable[[], int]) -> int:
     except KeyboardInterrupt:
         print("shakehead: interrupted", file=sys.stderr)
         return 130
+
+
+def add_motion_arguments(parser: argparse.ArgumentParser) -> None:
+    """--turntable and --turns, shared by shakehead.render and shakehead.spline."""
+    parser.add_argument("--turntable", action="store_true",
+                        help="turn about the vertical axis in even steps, --frames frames a turn (a seamless loop)")
+    parser.add_argument("--turns", type=positive_int, metavar="N", help="turns of a turntable (default 1)")
+
+
+def motion_overrides(args) -> dict:
+    """The [animation] keys that --turntable and --turns replace."""
+    over = {"animation.turntable": True} if args.turntable else {}
+    if args.turns is not None:
+        over["animation.turns"] = args.turns
+    return over

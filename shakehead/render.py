@@ -28,9 +28,7 @@ def build_parser() -> cli.ArgumentParser:
     p.add_argument("--loops", type=cli.positive_int, metavar="N", help="passes over a looping track (animation.loops)")
     p.add_argument("--variant", choices=VARIANTS, help="Mitsuba variant (render.variant, default auto)")
     p.add_argument("--threads", type=cli.nonnegative_int, metavar="N", help="render threads, 0 = all cores (render.threads)")
-    p.add_argument("--turntable", action="store_true",
-                   help="turn about the vertical axis in even steps, --frames frames a turn (a seamless loop)")
-    p.add_argument("--turns", type=cli.positive_int, metavar="N", help="turns of a turntable (default 1)")
+    cli.add_motion_arguments(p)
     p.add_argument("--no-video", action="store_true", help="do not encode the MP4")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--only", metavar="FRAMES", help="render just these frames, e.g. 0-99,150,200-210")
@@ -61,11 +59,7 @@ _FLAGS = {"frames": "animation.frames_per_key", "spp": "render.spp", "size": "re
 def overrides(args) -> dict:
     """The scene keys that the given flags replace."""
     over = {key: getattr(args, flag) for flag, key in _FLAGS.items() if getattr(args, flag) is not None}
-    if args.turntable:
-        over["animation.turntable"] = True
-    if args.turns is not None:
-        over["animation.turns"] = args.turns
-    return over
+    return {**over, **cli.motion_overrides(args)}
 
 
 def _main(argv: list[str] | None) -> int:

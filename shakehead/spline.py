@@ -26,9 +26,7 @@ def build_parser() -> cli.ArgumentParser:
     p.add_argument("--fps", type=cli.positive_number, metavar="N", help="frames per second (animation.fps)")
     p.add_argument("--loops", type=cli.positive_int, metavar="N", help="passes over a looping track")
     p.add_argument("--out", type=Path, metavar="DIR", help="output folder (default out/<scene name>)")
-    p.add_argument("--turntable", action="store_true",
-                   help="turn about the vertical axis in even steps, --frames frames a turn (a seamless loop)")
-    p.add_argument("--turns", type=cli.positive_int, metavar="N", help="turns of a turntable (default 1)")
+    cli.add_motion_arguments(p)
     p.add_argument("--stdout", action="store_true", help="print transforms.json instead of writing files")
     p.add_argument("--check", action="store_true",
                    help="check the motion: exit 1 naming the frame on a discontinuity, a flip or a pose "
@@ -40,11 +38,8 @@ def build_parser() -> cli.ArgumentParser:
 
 def animation_overrides(args) -> dict:
     """The [animation] keys that the shared motion flags replace."""
-    over = {"animation.frames_per_key": args.frames, "animation.fps": args.fps, "animation.loops": args.loops,
-            "animation.turns": args.turns}
-    if args.turntable:
-        over["animation.turntable"] = True
-    return {k: v for k, v in over.items() if v is not None}
+    over = {"animation.frames_per_key": args.frames, "animation.fps": args.fps, "animation.loops": args.loops}
+    return {**{k: v for k, v in over.items() if v is not None}, **cli.motion_overrides(args)}
 
 
 def _main(argv: list[str] | None) -> int:

@@ -17,6 +17,7 @@ import hashlib
 import io
 import json
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 from typing import Any
 
@@ -139,9 +140,9 @@ class Track:
     def _body(self) -> tuple[dict[str, Any], list[dict[str, Any]]]:
         return self.header(), [self.frame_record(i) for i in range(len(self))]
 
-    @property
+    @cached_property
     def content_hash(self) -> str:
-        """sha256 (hex) over the header and every frame record."""
+        """sha256 (hex) over the header and every frame record (computed once)."""
         return _digest(*self._body())
 
     def to_json(self) -> dict[str, Any]:
