@@ -88,7 +88,7 @@ def write_report(path: Path, summ: dict[str, Any], results: list) -> None:
             parts.append("<ul>" + "".join(f"<li>{html.escape(f)}</li>" for f in d.failures) + "</ul>")
         if "golden" in d.images:
             h, w = d.images["golden"].shape[:2]
-            scale = max(1, min(8, 256 // max(w, 1)))
+            scale = max(1, min(8, 1100 // (5 * max(w, 1))))  # five panels side by side
             panels = _panels(d)
             parts.append(f"<div class='row' style='--w:{w * scale}px'>")
             for k, (name, uri) in enumerate(panels):
