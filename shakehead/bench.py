@@ -218,8 +218,9 @@ def _main(argv: list[str] | None) -> int:
     print(f"shakehead.bench: {settings}")
     print(_table(results, extra))
     if args.json:
-        from .files import write_text
+        from .files import ensure_dir, write_text
 
+        ensure_dir(args.json.parent)
         write_text(args.json, json.dumps({"settings": settings, "results": results, **extra}, indent=1) + "\n")
     return 0
 

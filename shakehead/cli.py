@@ -77,16 +77,25 @@ def run(main: Callable[[], int]) -> int:
         return 130
 
 
+TIMING_FLAGS = {"frames": "animation.frames_per_key", "fps": "animation.fps", "loops": "animation.loops"}
+
+
 def add_motion_arguments(parser: argparse.ArgumentParser) -> None:
-    """--turntable and --turns, shared by shakehead.render and shakehead.spline."""
+    """--frames, --fps, --loops, --turntable and --turns, shared by shakehead.render and shakehead.spline."""
+    parser.add_argument("--frames", type=positive_int, metavar="N",
+                        help="frames per keyframe interval (scene: animation.frames_per_key, default 50)")
+    parser.add_argument("--fps", type=positive_number, metavar="N", help="frames per second (animation.fps)")
+    parser.add_argument("--loops", type=positive_int, metavar="N", help="passes over a looping track (animation.loops)")
     parser.add_argument("--turntable", action="store_true",
                         help="turn about the vertical axis in even steps, --frames frames a turn (a seamless loop)")
     parser.add_argument("--turns", type=positive_int, metavar="N", help="turns of a turntable (default 1)")
 
 
 def motion_overrides(args) -> dict:
-    """The [animation] keys that --turntable and --turns replace."""
-    over = {"animation.turntable": True} if args.turntable else {}
+    """The [animation] keys that the motion flags replace."""
+    over = {key: getattr(args, flag) for flag, key in TIMING_FLAGS.items() if getattr(args, flag) is not None}
+    if args.turntable:
+        over["animation.turntable"] = True
     if args.turns is not None:
         over["animation.turns"] = args.turns
     return over

@@ -33,6 +33,7 @@ import numpy as np
 
 from . import cli, frames as frames_io, stats
 from .errors import UsageError
+from .files import atomic_path, ensure_dir, write_text
 
 _FRAME = re.compile(r"(\d+)\.exr")
 
@@ -154,6 +155,7 @@ def diff(golden: Folder, test: Folder, only: list[int] | None = None, allow_new:
     t_tr = {f["index"]: f for f in (test.transforms or {}).get("frames", [])}
     out: list[FrameDiff] = []
     prev: FrameDiff | None = None
+    flicker_limit = stats.critical_z(stats.sidak(stats.ALPHA, 3 * len(indices)))
     for i in indices:
         if i not in golden.frames:
             if not allow_new:
@@ -185,9 +187,8 @@ def diff(golden: Folder, test: Folder, only: list[int] | None = None, allow_new:
             d._stats = st
             if prev is not None and prev._stats is not None and prev.index == i - 1:
                 d.temporal_z = stats.temporal_z(prev._stats, st)
-                limit = stats.critical_z(stats.sidak(stats.ALPHA, 3 * len(indices)))
                 # a jump out of a frame that failed on its own is that frame's failure, not flicker
-                if abs(d.temporal_z) > limit and prev.passed:
+                if abs(d.temporal_z) > flicker_limit and prev.passed:
                     d.failures.append(f"flicker: the mean residual jumps from frame {i - 1} (z = {d.temporal_z:+.1f})")
         if i in g_tr and i in t_tr:
             deg = _rotation_deg(g_tr[i]["matrix"], t_tr[i]["matrix"])
@@ -233,14 +234,14 @@ def update(golden: Folder, test: Folder, results: list[FrameDiff], log) -> list[
     todo = [d.index for d in results if not d.passed]
     if not todo:
         return []
-    any_golden = next(iter(golden.frames.values()))
-    _, var, attrs = frames_io.read_exr(any_golden, variance=True)
+    _, var, attrs = _read(next(iter(golden.frames.values())), "GOLDEN")
     if var is None:  # an ordinary render as golden: take the test's frames as they are
         for i in todo:
             for ext in ("exr", "png"):
                 src = test.frames[i].with_suffix(f".{ext}")
                 if src.exists():
-                    shutil.copyfile(src, golden.path / "frames" / src.name)
+                    with atomic_path(golden.path / "frames" / src.name) as tmp:
+                        shutil.copyfile(src, tmp)
         log(f"shakehead.diff: copied {len(todo)} frames from TEST into GOLDEN")
         return todo
     from . import job
@@ -269,8 +270,6 @@ def build_parser() -> cli.ArgumentParser:
 
 
 def _main(argv: list[str] | None) -> int:
-    from .files import ensure_dir, write_text
-
     args = build_parser().parse_args(argv)
     only = parse_only(args.only) if args.only else None
     golden, test = load_folder(args.golden, "GOLDEN"), load_folder(args.test, "TEST")
@@ -278,6 +277,7 @@ def _main(argv: list[str] | None) -> int:
     print(table(results))
     summ = summary(golden, test, results)
     if args.json:
+        ensure_dir(args.json.parent)
         write_text(args.json, json.dumps(summ, indent=1) + "\n")
     if args.report:
         from .report_html import write_report

@@ -13,6 +13,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from .errors import RenderError
 from .files import atomic_path
 
 
@@ -68,11 +69,11 @@ def _write(path: Path, fmt: str, pixels: np.ndarray, attrs: Mapping[str, Any], c
     with atomic_path(path) as tmp:
         out = oiio.ImageOutput.create(fmt)
         if out is None or not out.open(str(tmp), spec):
-            raise OSError(f"{path}: cannot write {fmt}: {oiio.geterror()}")
+            raise RenderError(f"{path}: cannot write {fmt}: {oiio.geterror()}")
         ok = out.write_image(np.ascontiguousarray(pixels))
         ok = out.close() and ok
         if not ok:
-            raise OSError(f"{path}: cannot write {fmt}: {out.geterror()}")
+            raise RenderError(f"{path}: cannot write {fmt} (disk full?): {out.geterror()}")
 
 
 def write_exr(path: Path, rgb: np.ndarray, attrs: Mapping[str, Any], variance: np.ndarray | None = None) -> None:

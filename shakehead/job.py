@@ -26,7 +26,7 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from . import __version__, frames as frames_io, motion, variant
-from .errors import UsageError
+from .errors import RenderError, UsageError
 from .files import ensure_dir, write_text
 from .mesh import NormalizedMesh, load_mesh
 from .scene import Scene
@@ -208,18 +208,32 @@ def _video_path(p: Plan) -> Path:
     return p.out_dir / f"{p.scene.name}.mp4"
 
 
-def encode_from_disk(p: Plan) -> Path | None:
-    """Encode the video from the PNGs on disk; None (and no file) if a frame is missing."""
+def encode_from_disk(p: Plan, fresh: set[int]) -> Path | None:
+    """Encode the video from the PNGs on disk; None (and no file) unless every frame is either
+    ``fresh`` (rendered by this run) or on disk with this job's record."""
     from .video import VideoWriter
 
-    stems = [p.stem(i) for i in range(len(p.track))]
-    if not all(s.with_suffix(".png").is_file() for s in stems):
+    if not all(i in fresh or p.is_done(i) for i in range(len(p.track))):
         return None
     r = p.scene.render
     with VideoWriter(_video_path(p), r.width, r.height, p.scene.animation.fps, p.scene.video.crf) as v:
-        for s in stems:
-            v.write(frames_io.read_png(s.with_suffix(".png")))
+        for i in range(len(p.track)):
+            try:
+                v.write(frames_io.read_png(p.stem(i).with_suffix(".png")))
+            except OSError as err:
+                raise RenderError(f"cannot encode the video: {err}") from err
     return _video_path(p)
+
+
+def prepare(p: Plan, frames: Sequence[int] | None, force: bool, log: Callable[[str], None]) -> list[int]:
+    """Before rendering: drop a killed run's partial files, pick the frames to render (resume),
+    write the track files. Returns the frames to render."""
+    clean_partials(p.out_dir)
+    todo, done = select_frames(p, frames, force)
+    if done:
+        log(f"shakehead: {len(done)} frames already rendered with these settings, {len(todo)} to go")
+    write_track(p.track, p.out_dir)
+    return todo
 
 
 def finish(p: Plan, records: dict[int, dict[str, Any]], timing: dict[str, Any], video: str | None,
@@ -230,7 +244,7 @@ def finish(p: Plan, records: dict[int, dict[str, Any]], timing: dict[str, Any], 
     for i in range(len(track)):
         if i in records:
             frames.append(records[i])
-        elif p.stem(i).with_suffix(".exr").is_file():
+        elif p.is_done(i):
             frames.append({"index": i, "render_seconds": None, "reused": True})
     rendered = [f for f in frames if not f.get("reused")]
     compiled = [f.get("kernels_compiled", 0) for f in rendered]
@@ -293,13 +307,10 @@ def run(p: Plan, video: bool = True, progress: bool = True, started: float | Non
     started = time.perf_counter() if started is None else started
     log = log or (lambda s: print(s, file=sys.stderr))
     scene, track = p.scene, p.track
-    clean_partials(p.out_dir)
-    todo, done = select_frames(p, frames, force)
     log(f"shakehead: variant {p.choice.variant} ({p.choice.reason})")
-    if done:
-        log(f"shakehead: {len(done)} frames already rendered with these settings, {len(todo)} to go")
-    write_track(track, p.out_dir)
-    renderer = Renderer(scene, p.mesh, p.choice)
+    todo = prepare(p, frames, force, log)
+    renderer = Renderer(scene, p.mesh, p.choice) if todo else None  # nothing to render: no scene build
+    spp = renderer.spp if renderer else None
     startup = time.perf_counter() - started
 
     want_video = video and scene.video.enabled
@@ -307,12 +318,12 @@ def run(p: Plan, video: bool = True, progress: bool = True, started: float | Non
     if want_video and todo == list(range(len(track))):
         encoder = VideoWriter(_video_path(p), scene.render.width, scene.render.height,
                               scene.animation.fps, scene.video.crf)
-    writer = _Writer(p, renderer.spp, video=encoder)
+    writer = _Writer(p, spp or 0, video=encoder)
     records: dict[int, dict[str, Any]] = {}
     t_loop = last = time.perf_counter()
     try:
         with progress_bar(len(todo), scene.name, progress) as bar:
-            for result in renderer.render_frames(track, todo, p.golden_batches):
+            for result in (renderer.render_frames(track, todo, p.golden_batches) if renderer else ()):
                 writer.put(result)
                 now = time.perf_counter()
                 records[result.index] = {"index": result.index, "render_seconds": round(result.seconds, 6),
@@ -328,10 +339,10 @@ def run(p: Plan, video: bool = True, progress: bool = True, started: float | Non
             encoder.abort()
         raise
     loop_seconds = time.perf_counter() - t_loop
-    video_path = _video_path(p) if encoder is not None else (encode_from_disk(p) if want_video else None)
+    video_path = _video_path(p) if encoder is not None else (encode_from_disk(p, set(records)) if want_video else None)
     if want_video and video_path is None:
         log(f"shakehead: video not written: some of the {len(track)} frames are not rendered yet")
-    timing = {"spp": renderer.spp, "startup_seconds": round(startup, 4), "loop_seconds": round(loop_seconds, 4),
+    timing = {"spp": spp, "startup_seconds": round(startup, 4), "loop_seconds": round(loop_seconds, 4),
               "write_cpu_seconds": round(sum(writer.seconds), 4),
               "total_seconds": round(time.perf_counter() - started, 4)}
     return finish(p, records, timing, video_path.name if video_path else None)
@@ -345,7 +356,3 @@ def export(p: Plan, path: Path) -> Path:
     mi = variant.activate(p.choice, p.scene.render.threads)
     return export_mitsuba(p.scene, p.mesh, p.track.matrix[0], int(p.track.seed[0]), path, mi)
 
-
-def render_scene(scene: Scene, out_dir: Path, **kwargs) -> dict[str, Any]:
-    """plan() then run(): the whole job from a validated scene."""
-    return run(plan(scene, out_dir), **kwargs)

@@ -167,52 +167,24 @@ def build_curve(a: Animation) -> Curve:
 # --------------------------------------------------------------------------
 # checks
 
-def angular_motion(matrix: np.ndarray, fps: float, loop: bool) -> tuple[np.ndarray, np.ndarray]:
-    """Per frame angular speed (rad/s) and angular acceleration (rad/s^2) from (F, 4, 4) matrices.
+def angular_motion(quat: np.ndarray, fps: float, loop: bool) -> tuple[np.ndarray, np.ndarray]:
+    """Per frame angular speed (rad/s) and angular acceleration (rad/s^2) from (F, 4) quaternions.
 
     Velocity: the body-frame rotation vector from frame k to k+1 times fps (a
     loop wraps to frame 0; an open track's last frame repeats its previous
     one); acceleration: its change from frame k-1 to k times fps.
     """
-    r = matrix[:, :3, :3]
-    if len(r) < 2:
-        return np.zeros(len(r)), np.zeros(len(r))
-    nxt = np.roll(r, -1, axis=0) if loop else np.concatenate([r[1:], r[-1:]])
-    rel = np.swapaxes(r, 1, 2) @ nxt
-    w = rotation.quaternion_to_rotvec(_matrix_to_quaternion(rel)) * fps
+    if len(quat) < 2:
+        return np.zeros(len(quat)), np.zeros(len(quat))
+    nxt = np.roll(quat, -1, axis=0) if loop else np.concatenate([quat[1:], quat[-1:]])
+    w = rotation.quaternion_to_rotvec(rotation.quaternion_multiply(rotation.quaternion_conjugate(quat), nxt)) * fps
     if not loop:
         w[-1] = w[-2]
     prev = np.roll(w, 1, axis=0) if loop else np.concatenate([w[:1], w[:-1]])
     acc = np.linalg.norm(w - prev, axis=1) * fps
     if not loop:
-        acc[0] = acc[1] if len(acc) > 1 else 0.0
+        acc[0] = acc[1]
     return np.linalg.norm(w, axis=1), acc
-
-
-def _matrix_to_quaternion(r: np.ndarray) -> np.ndarray:
-    """(N, 3, 3) rotations -> (N, 4) unit quaternions, w first (Shepperd's method)."""
-    tr = np.trace(r, axis1=1, axis2=2)
-    cands = np.stack([tr, r[:, 0, 0], r[:, 1, 1], r[:, 2, 2]], axis=1)
-    k = np.argmax(cands, axis=1)
-    q = np.empty((len(r), 4))
-    for case in range(4):
-        m = k == case
-        rr = r[m]
-        if case == 0:
-            s = np.sqrt(1 + tr[m]) * 2
-            q[m] = np.stack([s / 4, (rr[:, 2, 1] - rr[:, 1, 2]) / s, (rr[:, 0, 2] - rr[:, 2, 0]) / s,
-                             (rr[:, 1, 0] - rr[:, 0, 1]) / s], axis=1)
-        else:
-            i = case - 1
-            j, l = (i + 1) % 3, (i + 2) % 3
-            s = np.sqrt(1 + rr[:, i, i] - rr[:, j, j] - rr[:, l, l]) * 2
-            qq = np.empty((m.sum(), 4))
-            qq[:, 0] = (rr[:, l, j] - rr[:, j, l]) / s
-            qq[:, 1 + i] = s / 4
-            qq[:, 1 + j] = (rr[:, j, i] + rr[:, i, j]) / s
-            qq[:, 1 + l] = (rr[:, l, i] + rr[:, i, l]) / s
-            q[m] = qq
-    return q / np.linalg.norm(q, axis=1, keepdims=True)
 
 
 def gimbal_distance(euler: np.ndarray, order: str) -> np.ndarray:
@@ -244,17 +216,13 @@ def continuity(curve: Curve) -> list[dict[str, Any]]:
                 vals.append(float(np.max(np.abs(l - r))))
         else:
             sp = curve.spline
-            u = np.array([[t_l - sp.times[left]]])
-            c3, c2, c1 = sp.coeff[0][left], sp.coeff[1][left], sp.coeff[2][left]
-            r_l = ((c3 * u + c2) * u + c1) * u
-            q_l = rotation.quaternion_multiply(sp.keys[left:left + 1], rotation.rotvec_to_quaternion(r_l))
-            q_r = sp.keys[right:right + 1]
-            c0 = 2 * math.acos(min(1.0, abs(float(np.sum(q_l * q_r)))))
-            r1_l = (3 * c3 * u + 2 * c2) * u + c1
-            r2_l = 6 * c3 * u + 2 * c2
-            w_l = rotspline.rotvec_dot_to_rate(r_l)[0] @ r1_l[0]
-            a_l = rotspline.rotvec_dot_to_rate(r_l)[0] @ r2_l[0] + rotspline.acceleration_nonlinear(r_l, r1_l)[0]
-            w_r, a_r = sp.coeff[2][right], 2 * sp.coeff[1][right]
+            seg = np.array([left])
+            q_l = sp(np.array([t_l]), segment=seg)
+            c0 = 2 * math.acos(min(1.0, abs(float(np.sum(q_l * sp.keys[right])))))
+            w_l = sp.angular_rate(np.array([t_l]), segment=seg)[0]
+            a_l = sp.angular_acceleration(np.array([t_l]), segment=seg)[0]
+            w_r = sp.angular_rate(np.array([t_r]), segment=np.array([right]))[0]
+            a_r = sp.angular_acceleration(np.array([t_r]), segment=np.array([right]))[0]
             vals = [c0, float(np.max(np.abs(w_l - w_r))), float(np.max(np.abs(a_l - a_r)))]
         out.append({"knot": right if right else n, "time": float(t_l), "seam": right == 0,
                     "smooth": modes[left] == "cubic" and modes[right] == "cubic",
@@ -286,6 +254,7 @@ def check(track, gimbal_threshold: float = math.radians(10.0), tol_c0: float = 1
     """
     a = track.animation
     fps = a.fps
+    accel_scale = max(1.0, float(np.max(track.angular_acceleration)))
     out: list[Problem] = []
     for c in track.continuity:
         frame = int(round(c["time"] * fps)) % max(track.period, 1)
@@ -294,7 +263,7 @@ def check(track, gimbal_threshold: float = math.radians(10.0), tol_c0: float = 1
             out.append(Problem(frame, f"discontinuous at {where}: jumps by {c['c0']:.3g} rad"))
         if c["smooth"] and c["c1"] > tol_c1:
             out.append(Problem(frame, f"rate jumps at {where} by {c['c1']:.3g} rad/s (not C1)"))
-        if c["smooth"] and c["c2"] > tol_c2 * max(1.0, float(np.max(track.angular_acceleration))):
+        if c["smooth"] and c["c2"] > tol_c2 * accel_scale:
             out.append(Problem(frame, f"acceleration jumps at {where} by {c['c2']:.3g} rad/s^2 (not C2)"))
     e = track.euler
     jumps = np.flatnonzero(np.any(np.abs(np.diff(e, axis=0)) > math.pi, axis=1))
@@ -312,8 +281,8 @@ def check(track, gimbal_threshold: float = math.radians(10.0), tol_c0: float = 1
     return sorted(out, key=lambda p: p.frame)
 
 
-def summary(track) -> dict[str, Any]:
-    """The motion figures for report.json."""
+def summary(track, problems: list[Problem] | None = None) -> dict[str, Any]:
+    """The motion figures for report.json (``problems`` from :func:`check`, run here if not given)."""
     cont = list(track.continuity)
     return {
         "max_angular_speed": float(np.max(track.angular_speed)),
@@ -322,5 +291,5 @@ def summary(track) -> dict[str, Any]:
         "max_c0": max((c["c0"] for c in cont), default=0.0),
         "max_c1_smooth": max((c["c1"] for c in cont if c["smooth"]), default=0.0),
         "max_c2_smooth": max((c["c2"] for c in cont if c["smooth"]), default=0.0),
-        "problems": [str(p) for p in check(track)],
+        "problems": [str(p) for p in (check(track) if problems is None else problems)],
     }

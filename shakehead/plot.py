@@ -21,7 +21,8 @@ def plot_euler(track: Track, path: Path) -> None:
     fig = Figure(figsize=(8, 4), dpi=100)
     ax = fig.add_subplot()
     names = ("alpha", "beta", "gamma")
-    key_frames = track.index[track.index % a.frames_per_key == 0]
+    knot_frames = np.round(track.knot_times * a.fps).astype(np.int64) % max(track.period, 1)
+    key_frames = track.index[np.isin(track.index % max(track.period, 1), knot_frames)]
     for c, name in enumerate(names):
         (line,) = ax.plot(track.time, track.euler[:, c], label=f"{name} ({a.euler_order[c]})", lw=1.5)
         ax.plot(key_frames / a.fps, track.euler[key_frames, c], "o", color=line.get_color(), ms=4)

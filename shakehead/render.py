@@ -18,17 +18,13 @@ def build_parser() -> cli.ArgumentParser:
                            description="Render a keyframed mesh to EXR/PNG frames, an MP4 and a report. "
                                        "Flags override the scene file.")
     cli.add_scene_argument(p)
-    p.add_argument("--frames", type=cli.positive_int, metavar="N",
-                   help="frames per keyframe interval (scene: animation.frames_per_key, default 50)")
+    cli.add_motion_arguments(p)
     p.add_argument("--out", type=Path, metavar="DIR", help="output folder (default out/<scene name>)")
     p.add_argument("--spp", type=cli.positive_int, metavar="N", help="samples per pixel (render.spp)")
     p.add_argument("--size", type=cli.size, metavar="WxH", help="frame size in pixels (render.size)")
     p.add_argument("--seed", type=cli.nonnegative_int, metavar="N", help="scene seed (render.seed)")
-    p.add_argument("--fps", type=cli.positive_number, metavar="N", help="frames per second (animation.fps)")
-    p.add_argument("--loops", type=cli.positive_int, metavar="N", help="passes over a looping track (animation.loops)")
     p.add_argument("--variant", choices=VARIANTS, help="Mitsuba variant (render.variant, default auto)")
     p.add_argument("--threads", type=cli.nonnegative_int, metavar="N", help="render threads, 0 = all cores (render.threads)")
-    cli.add_motion_arguments(p)
     p.add_argument("--no-video", action="store_true", help="do not encode the MP4")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--only", metavar="FRAMES", help="render just these frames, e.g. 0-99,150,200-210")
@@ -51,9 +47,8 @@ def build_parser() -> cli.ArgumentParser:
     return p
 
 
-_FLAGS = {"frames": "animation.frames_per_key", "spp": "render.spp", "size": "render.size",
-          "seed": "render.seed", "fps": "animation.fps", "loops": "animation.loops",
-          "variant": "render.variant", "threads": "render.threads"}
+_FLAGS = {"spp": "render.spp", "size": "render.size", "seed": "render.seed", "variant": "render.variant",
+          "threads": "render.threads"}
 
 
 def overrides(args) -> dict:

@@ -27,12 +27,11 @@ from .track import Track, frame_seeds
 
 @dataclass(frozen=True)
 class FrameResult:
-    """One rendered frame: (H, W, 3) float32 linear RGB, the seconds it took and its JIT kernels."""
+    """One rendered frame: (H, W, 3) float32 linear RGB, the seconds it took, its JIT compiles."""
 
     index: int
     rgb: np.ndarray
     seconds: float
-    kernels_launched: int = 0
     kernels_compiled: int = 0  # JIT kernels not found in Dr.Jit's cache: compiled for this frame
     variance: np.ndarray | None = None  # golden frames: (H, W, 3) variance of one render at this spp
 
@@ -142,10 +141,10 @@ class Renderer:
         dr.set_flag(dr.JitFlag.KernelHistory, True)
         dr.kernel_history()  # drop what the scene build launched
 
-    def _kernels(self) -> tuple[int, int]:
-        """(launched, compiled) JIT kernels since the last call; drains Dr.Jit's history."""
-        jit = [k for k in self._dr.kernel_history() if k.get("type") == self._dr.KernelType.JIT]
-        return len(jit), sum(1 for k in jit if not k.get("cache_hit"))
+    def _compiled(self) -> int:
+        """JIT kernels compiled (not found in Dr.Jit's cache) since the last call; drains the history."""
+        jit = self._dr.KernelType.JIT
+        return sum(1 for k in self._dr.kernel_history() if k.get("type") == jit and not k.get("cache_hit"))
 
     def render(self, matrix: np.ndarray, seed: int) -> np.ndarray:
         """Render the object under the (4, 4) row-major ``matrix``: (H, W, 3) float32 linear RGB."""
@@ -181,5 +180,4 @@ class Renderer:
             else:
                 rgb = self.render(track.matrix[i], int(track.seed[i]))
             seconds = time.perf_counter() - t0
-            launched, compiled = self._kernels()
-            yield FrameResult(int(i), rgb, seconds, launched, compiled, var)
+            yield FrameResult(int(i), rgb, seconds, self._compiled(), var)

@@ -131,26 +131,30 @@ class RotationSpline:
     keys: np.ndarray
     coeff: np.ndarray
 
-    def _segment(self, t: np.ndarray):
+    def _segment(self, t: np.ndarray, segment: np.ndarray | None = None):
+        """Segment index, rotation vector and its first two derivatives at ``t``; ``segment``
+        forces the segment (to take one-sided limits at a knot)."""
         t = np.asarray(t, dtype=np.float64)
         i = np.clip(np.searchsorted(self.times, t, side="right") - 1, 0, len(self.times) - 2)
+        if segment is not None:
+            i = np.asarray(segment)
         u = (t - self.times[i])[:, None]
         c3, c2, c1 = self.coeff[0][i], self.coeff[1][i], self.coeff[2][i]
         r = ((c3 * u + c2) * u + c1) * u
         return i, r, (3 * c3 * u + 2 * c2) * u + c1, 6 * c3 * u + 2 * c2
 
-    def __call__(self, t: np.ndarray) -> np.ndarray:
-        i, r, _, _ = self._segment(t)
+    def __call__(self, t: np.ndarray, segment: np.ndarray | None = None) -> np.ndarray:
+        i, r, _, _ = self._segment(t, segment)
         return quaternion_multiply(self.keys[i], rotvec_to_quaternion(r))
 
-    def angular_rate(self, t: np.ndarray) -> np.ndarray:
+    def angular_rate(self, t: np.ndarray, segment: np.ndarray | None = None) -> np.ndarray:
         """(T, 3) angular velocity (rad/s) in the body frame, as scipy's ``order=1``."""
-        _, r, r1, _ = self._segment(t)
+        _, r, r1, _ = self._segment(t, segment)
         return np.einsum("ijk,ik->ij", rotvec_dot_to_rate(r), r1)
 
-    def angular_acceleration(self, t: np.ndarray) -> np.ndarray:
+    def angular_acceleration(self, t: np.ndarray, segment: np.ndarray | None = None) -> np.ndarray:
         """(T, 3) angular acceleration (rad/s^2) in the body frame, as scipy's ``order=2``."""
-        _, r, r1, r2 = self._segment(t)
+        _, r, r1, r2 = self._segment(t, segment)
         return np.einsum("ijk,ik->ij", rotvec_dot_to_rate(r), r2) + acceleration_nonlinear(r, r1)
 
 

@@ -189,9 +189,17 @@ def _is_number(v: Any) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool)
 
 
+def _finite(v: Any) -> bool:
+    """A number that is finite as a float (a huge TOML integer is not)."""
+    try:
+        return _is_number(v) and math.isfinite(v)
+    except OverflowError:
+        return False
+
+
 def _number(ctx: _Ctx, key: str, v: Any, lo: float | None = None, hi: float | None = None,
             lo_open: bool = False) -> float:
-    ok = _is_number(v) and math.isfinite(v)
+    ok = _finite(v)
     ok = ok and (lo is None or (v > lo if lo_open else v >= lo)) and (hi is None or v <= hi)
     if not ok:
         rng = "" if lo is None else f" {'>' if lo_open else '>='} {lo}"
@@ -227,7 +235,7 @@ def _triple(ctx: _Ctx, key: str, v: Any, lo: float | None = None) -> tuple[float
     """Three finite numbers; a single number is broadcast (for colours)."""
     if _is_number(v) and lo is not None:
         v = [v, v, v]
-    if not (isinstance(v, list) and len(v) == 3 and all(_is_number(x) and math.isfinite(x) for x in v)) \
+    if not (isinstance(v, list) and len(v) == 3 and all(_finite(x) for x in v)) \
             or (lo is not None and min(v) < lo):
         rng = "" if lo is None else f", each >= {lo}"
         raise ctx.fail(key, v, f"must be 3 finite numbers [x, y, z]{rng}")
@@ -281,7 +289,7 @@ def _parse_keyframes(ctx: _Ctx, v: Any, fps: float, fpk: int, default_interp: st
         table = k if isinstance(k, dict) else {"euler": k}
         _check_keys(_Ctx(ctx.file, f"{ctx.section}.{name}"), table, ("euler", "time", "frame", "interpolation"))
         e = table.get("euler")
-        if not (isinstance(e, list) and len(e) == 3 and all(_is_number(x) and math.isfinite(x) for x in e)):
+        if not (isinstance(e, list) and len(e) == 3 and all(_finite(x) for x in e)):
             raise ctx.fail(name, k, "each keyframe must be 3 finite numbers [alpha, beta, gamma] in radians "
                                     "(or a table with euler = [alpha, beta, gamma])")
         if "time" in table and "frame" in table:
@@ -290,7 +298,7 @@ def _parse_keyframes(ctx: _Ctx, v: Any, fps: float, fpk: int, default_interp: st
         if "time" in table:
             t = _number(ctx, f"{name}.time", table["time"], lo=0.0)
         elif "frame" in table:
-            t = _integer(ctx, f"{name}.frame", table["frame"], lo=0) / fps
+            t = _integer(ctx, f"{name}.frame", table["frame"], lo=0, hi=10**9) / fps
         eulers.append(e)
         times.append(t)
         interps.append(_choice(ctx, f"{name}.interpolation", table.get("interpolation", default_interp),
@@ -312,7 +320,7 @@ def _parse_animation(ctx: _Ctx, t: dict[str, Any]) -> Animation:
     _check_keys(ctx, t, ("keyframes", "frames_per_key", "loop", "loops", "boundary", "euler_order", "fps",
                          "end_slopes", "rotation", "interpolation", "ease", "turntable", "turns"))
     fps = _number(ctx, "fps", t.get("fps", 30), lo=0.0, hi=1000.0, lo_open=True)
-    fpk = _integer(ctx, "frames_per_key", t.get("frames_per_key", 50), lo=1)
+    fpk = _integer(ctx, "frames_per_key", t.get("frames_per_key", 50), lo=1, hi=10**6)
     default_interp = _choice(ctx, "interpolation", t.get("interpolation", "cubic"), INTERPOLATIONS)
     keys, key_times, interps = _parse_keyframes(
         ctx, t.get("keyframes", [list(k) for k in ORIGINAL_KEYFRAMES]), fps, fpk, default_interp)
@@ -334,13 +342,13 @@ def _parse_animation(ctx: _Ctx, t: dict[str, Any]) -> Animation:
                        "end segments' rates")
     return Animation(
         keyframes=keys, frames_per_key=fpk, loop=loop,
-        loops=_integer(ctx, "loops", t.get("loops", 1), lo=1),
+        loops=_integer(ctx, "loops", t.get("loops", 1), lo=1, hi=10**5),
         boundary=boundary,
         euler_order=_choice(ctx, "euler_order", t.get("euler_order", "xyz"), EULER_ORDERS),
         fps=fps, end_slopes=_frozen(slopes, (2, 3)), key_times=key_times, interpolation=interps,
         rotation=rotation, ease=ease,
         turntable=_boolean(ctx, "turntable", t.get("turntable", False)),
-        turns=_integer(ctx, "turns", t.get("turns", 1), lo=1),
+        turns=_integer(ctx, "turns", t.get("turns", 1), lo=1, hi=10**4),
     )
 
 
@@ -410,7 +418,9 @@ def _parse_video(ctx: _Ctx, t: dict[str, Any]) -> VideoSettings:
 
 def _set_dotted(raw: dict[str, Any], dotted: str, value: Any) -> None:
     section, key = dotted.split(".")
-    raw.setdefault(section, {})[key] = value
+    table = raw.setdefault(section, {})
+    if isinstance(table, dict):  # else the section's own error is reported when it is read
+        table[key] = value
 
 
 def parse_scene(raw: Mapping[str, Any], source: Path | None = None,

@@ -39,7 +39,9 @@ def _worker_job(spec: dict[str, Any]):
         from .scene import parse_scene
 
         _WORKER.clear()
-        scene = parse_scene(spec["settings"], overrides={"render.threads": spec["threads"]})
+        # the client's variant, not each worker's own choice: one job, one frame record
+        scene = parse_scene(spec["settings"], overrides={"render.threads": spec["threads"],
+                                                         "render.variant": spec["variant"]})
         p = job.plan(scene, Path(spec["out_dir"]), make_output=False, golden_batches=spec["golden_batches"])
         _WORKER.update(id=spec["id"], plan=p, renderer=Renderer(scene, p.mesh, p.choice))
     return _WORKER["plan"], _WORKER["renderer"]
@@ -67,12 +69,9 @@ def render_chunk(spec: dict[str, Any], indices: Sequence[int]) -> list[dict[str,
     return out
 
 
-def _client(scheduler: str | None, workers: int | None, threads: int):
-    try:
-        import dask
-        from distributed import Client, LocalCluster
-    except ImportError as err:
-        raise RenderError(DASK_HINT) from err
+def _client(scheduler: str | None, workers: int | None):
+    from distributed import Client, LocalCluster
+
     logging.getLogger("distributed").setLevel(logging.ERROR)
     if workers:
         cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
@@ -95,24 +94,18 @@ def run_dask(p: job.Plan, scheduler: str | None = None, workers: int | None = No
         raise RenderError(DASK_HINT) from err
     started = time.perf_counter() if started is None else started
     log = log or (lambda s: print(s, file=sys.stderr))
-    job.clean_partials(p.out_dir)
-    todo, done = job.select_frames(p, frames, force)
-    if done:
-        log(f"shakehead: {len(done)} frames already rendered with these settings, {len(todo)} to go")
-    from .track import write_track
-
-    write_track(p.track, p.out_dir)
+    todo = job.prepare(p, frames, force, log)
     threads = p.scene.render.threads
     if workers and not threads:  # local workers share this machine's cores
         threads = max(1, (os.cpu_count() or 1) // workers)
     settings = p.scene.to_dict()
     spec = {"settings": settings, "out_dir": str(p.out_dir.resolve()), "golden_batches": p.golden_batches,
-            "threads": threads}
+            "threads": threads, "variant": p.choice.variant}
     spec["id"] = hashlib.sha256(json.dumps(spec, sort_keys=True).encode()).hexdigest()[:16]
     records: dict[int, dict[str, Any]] = {}
     failed: dict[int, str] = {}
     with dask.config.set({"distributed.scheduler.allowed-failures": retries}):
-        client, cluster = _client(scheduler, workers, threads)
+        client, cluster = _client(scheduler, workers)
         try:
             where = f"{len(client.scheduler_info()['workers'])} Dask workers at {client.scheduler.address}"
             log(f"shakehead: {len(todo)} frames in chunks of {chunk} on {where}")
@@ -135,7 +128,7 @@ def run_dask(p: job.Plan, scheduler: str | None = None, workers: int | None = No
             client.close()
             if cluster is not None:
                 cluster.close()
-    video_path = job.encode_from_disk(p) if video and p.scene.video.enabled else None
+    video_path = job.encode_from_disk(p, set(records)) if video and p.scene.video.enabled else None
     spp = next(iter(records.values()))["spp"] if records else None
     timing = {"spp": spp, "startup_seconds": round(startup, 4), "loop_seconds": round(loop_seconds, 4),
               "total_seconds": round(time.perf_counter() - started, 4)}

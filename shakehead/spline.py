@@ -21,10 +21,6 @@ def build_parser() -> cli.ArgumentParser:
     p = cli.ArgumentParser(prog="python -m shakehead.spline",
                            description="Interpolate a scene's keyframes into the per-frame transform list.")
     cli.add_scene_argument(p)
-    p.add_argument("--frames", type=cli.positive_int, metavar="N",
-                   help="frames per keyframe interval (animation.frames_per_key)")
-    p.add_argument("--fps", type=cli.positive_number, metavar="N", help="frames per second (animation.fps)")
-    p.add_argument("--loops", type=cli.positive_int, metavar="N", help="passes over a looping track")
     p.add_argument("--out", type=Path, metavar="DIR", help="output folder (default out/<scene name>)")
     cli.add_motion_arguments(p)
     p.add_argument("--stdout", action="store_true", help="print transforms.json instead of writing files")
@@ -36,21 +32,15 @@ def build_parser() -> cli.ArgumentParser:
     return p
 
 
-def animation_overrides(args) -> dict:
-    """The [animation] keys that the shared motion flags replace."""
-    over = {"animation.frames_per_key": args.frames, "animation.fps": args.fps, "animation.loops": args.loops}
-    return {**{k: v for k, v in over.items() if v is not None}, **cli.motion_overrides(args)}
-
-
 def _main(argv: list[str] | None) -> int:
     args = build_parser().parse_args(argv)
-    scene = load_scene(args.scene or cli.default_scene(), animation_overrides(args))
+    scene = load_scene(args.scene or cli.default_scene(), cli.motion_overrides(args))
     track = build_track(scene.name, scene.animation, scene.render.seed)
     if args.check:
         problems = motion.check(track, gimbal_threshold=math.radians(args.gimbal_threshold))
         for prob in problems:
             print(f"shakehead.spline: {prob}")
-        s = motion.summary(track)
+        s = motion.summary(track, problems)
         print(f"shakehead.spline: {len(track)} frames, {len(problems)} problems; max angular speed "
               f"{s['max_angular_speed']:.3f} rad/s, max acceleration {s['max_angular_acceleration']:.3f} rad/s^2"
               + ("" if s["min_gimbal_distance"] is None else

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -35,6 +36,7 @@ def sidak(alpha: float, tests: int) -> float:
     return -math.expm1(math.log1p(-alpha) / max(tests, 1))
 
 
+@lru_cache(maxsize=256)
 def critical_z(alpha: float) -> float:
     """|z| beyond which a two-sided normal test rejects at ``alpha`` (bisection on erfc)."""
     lo, hi = 0.0, 40.0
@@ -45,10 +47,6 @@ def critical_z(alpha: float) -> float:
         else:
             hi = mid
     return hi
-
-
-def p_value(z: float) -> float:
-    return math.erfc(abs(z) / math.sqrt(2))
 
 
 @dataclass(frozen=True)

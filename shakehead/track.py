@@ -99,9 +99,11 @@ class Track:
 
     @property
     def period(self) -> int:
-        """Frames in one pass over the keys (one loop, or the whole open track)."""
+        """Frames in one pass over the keys (one loop or turntable pass, or the whole open track)."""
         a = self.animation
-        return len(a.keyframes) * a.frames_per_key if a.loop else len(self.index)
+        if a.turntable:
+            return a.frames_per_key * a.turns
+        return int(round(a.closing_time() * a.fps)) if a.loop else len(self.index)
 
     def header(self) -> dict[str, Any]:
         a = self.animation
@@ -148,7 +150,7 @@ class Track:
     def to_json(self) -> dict[str, Any]:
         """The transforms.json document."""
         head, frames = self._body()
-        return {**head, "content_hash": _digest(head, frames), "frames": frames}
+        return {**head, "content_hash": self.content_hash, "frames": frames}
 
     def euler_csv(self) -> str:
         """frame, time, alpha, beta, gamma; one row per frame, with a header row."""
@@ -194,17 +196,17 @@ def build_track(name: str, animation: Animation, scene_seed: int = 0) -> Track:
             local = index % period
         else:
             index = np.arange(int(round(knot_times[-1] * a.fps)) + 1, dtype=np.int64)
-            local = index
+            local, period = index, len(index)
         t = local / a.fps
         if a.rotation == "quaternion":
             quat = rotation.continuous_sign(curve.quaternion(t))
             euler = _euler_view(quat, a.euler_order, keys[0])
-        else:
-            euler = curve.euler(t)
+        else:  # a spinning loop goes on turning: each pass adds the curve's whole turns
+            euler = curve.euler(t) + curve.ramp * ((index - local) // period)[:, None]
             quat = rotation.continuous_sign(rotation.euler_to_quaternion(euler, a.euler_order))
         continuity = motion.continuity(curve)
     matrix = rotation.to_homogeneous(rotation.quaternion_to_matrix(quat))
-    speed, accel = motion.angular_motion(matrix, a.fps, a.loop or a.turntable)
+    speed, accel = motion.angular_motion(quat, a.fps, a.loop or a.turntable)
     gimbal = None
     if a.rotation == "euler" and not a.turntable:
         gimbal = _readonly(motion.gimbal_distance(euler, a.euler_order))
@@ -218,12 +220,11 @@ def build_track(name: str, animation: Animation, scene_seed: int = 0) -> Track:
     )
 
 
-def write_track(track: Track, out_dir: Path, plot: bool = True) -> None:
-    """Write transforms.json, euler.csv and (with ``plot``) euler.png and motion.png into ``out_dir``."""
+def write_track(track: Track, out_dir: Path) -> None:
+    """Write transforms.json, euler.csv, euler.png and motion.png into ``out_dir``."""
     write_text(out_dir / "transforms.json", json.dumps(track.to_json(), indent=1) + "\n")
     write_text(out_dir / "euler.csv", track.euler_csv())
-    if plot:
-        from .plot import plot_euler, plot_motion
+    from .plot import plot_euler, plot_motion
 
-        plot_euler(track, out_dir / "euler.png")
-        plot_motion(track, out_dir / "motion.png")
+    plot_euler(track, out_dir / "euler.png")
+    plot_motion(track, out_dir / "motion.png")

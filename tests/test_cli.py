@@ -114,3 +114,13 @@ def test_default_scene_found_from_another_folder(tmp_path):
     r = run_module("shakehead.spline", "--frames", "3", "--stdout", cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     assert json.loads(r.stdout)["scene"] == "shakehead"
+
+
+@pytest.mark.parametrize("text, needle", [
+    ("render = 5\n", "[render]"),  # a key that should be a table, with --spp given too
+    ("[camera]\nfov = 1" + "0" * 400 + "\n", "fov"),  # a huge TOML integer
+])
+def test_odd_values_still_get_one_line(tmp_path, text, needle):
+    scene = scene_with(tmp_path, text)
+    out = tmp_path / "out"
+    check_rejected(run_module("shakehead.render", str(scene), "--out", str(out), "--spp", "8"), out, needle)

@@ -86,3 +86,12 @@ def test_sigkill_leaves_no_truncated_frame_and_resume_finishes(tiny_scene, tmp_p
     assert rep["frame_count"] == 60 - len(done_before)
     assert not [n for n in frame_names(out) if n.startswith(".")]  # partials cleaned up
     assert count_frames(out / "tiny.mp4")[0] == 60
+
+
+def test_video_and_report_never_mix_in_frames_of_other_settings(tiny_scene, tmp_path):
+    scene = tiny_scene(fpk=1)  # 4 frames
+    out = tmp_path / "o"
+    render(scene, out, "--no-video")
+    rep = render(scene, out, "--spp", "8", "--only", "0-1")  # other settings, half the frames
+    assert rep["frames_reused"] == 0 and rep["outputs"]["video"] is None
+    assert not (out / "tiny.mp4").exists()

@@ -140,3 +140,17 @@ def test_turntable_cli_renders_a_loop(tiny_scene, tmp_path):
     assert (out / "motion.png").stat().st_size > 0
     rep = json.loads((out / "report.json").read_text())
     assert rep["motion"]["problems"] == []
+
+
+def test_spinning_loop_keeps_turning_over_several_loops():
+    t = track(keyframes=[[0, 0, 0], [0, D(120), 0], [0, D(240), 0]], frames_per_key=10, loops=2)
+    assert len(t) == 60 and np.all(np.diff(t.euler[:, 1]) > 0)  # no fall back by a turn at frame 30
+    assert not [p for p in motion.check(t) if "wraps" in p.what]
+
+
+def test_seam_is_named_by_its_frame_with_key_times():
+    keys = [{"euler": [0, 0, 0], "time": 0}, {"euler": [0, 1, 0], "time": 1},
+            {"euler": [0, 0.5, 0], "time": 3, "interpolation": "constant"}]
+    t = track(keyframes=keys, frames_per_key=60)
+    assert len(t) == t.period == 150
+    assert [p.frame for p in motion.check(t)] == [0]  # the hold's step back to key 0, at the seam
