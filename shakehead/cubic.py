@@ -82,20 +82,22 @@ class CubicSpline:
     y: np.ndarray
     m: np.ndarray
 
+    def coefficients(self) -> np.ndarray:
+        """(n, 4, C): per interval a, b, c, d of a + b t + c t^2 + d t^3, t = x - x_i."""
+        h = np.diff(self.x)[:, None]
+        y, m0, m1 = self.y, self.m[:-1], self.m[1:]
+        return np.stack([y[:-1], (y[1:] - y[:-1]) / h - h * (2.0 * m0 + m1) / 6.0, m0 / 2.0,
+                         (m1 - m0) / (6.0 * h)], axis=1)
+
     def __call__(self, t: np.ndarray, nu: int = 0) -> np.ndarray:
         """Evaluate the ``nu``-th derivative (0..3) at ``t``: (T,) -> (T, C).
 
         Points outside [x_0, x_n] are extrapolated with the end polynomials.
         """
         t = np.asarray(t, dtype=np.float64)
-        x, y, m = self.x, self.y, self.m
-        i = np.clip(np.searchsorted(x, t, side="right") - 1, 0, len(x) - 2)
-        h = (x[i + 1] - x[i])[:, None]
-        dt = (t - x[i])[:, None]
-        a = y[i]
-        c = m[i] / 2.0
-        d = (m[i + 1] - m[i]) / (6.0 * h)
-        b = (y[i + 1] - y[i]) / h - h * (2.0 * m[i] + m[i + 1]) / 6.0
+        i = np.clip(np.searchsorted(self.x, t, side="right") - 1, 0, len(self.x) - 2)
+        dt = (t - self.x[i])[:, None]
+        a, b, c, d = np.moveaxis(self.coefficients()[i], 1, 0)
         if nu == 0:
             return a + dt * (b + dt * (c + dt * d))
         if nu == 1:

@@ -128,10 +128,8 @@ def _euler_curve(a: Animation, x: np.ndarray, y: np.ndarray, modes: tuple[str, .
                     "clamped" if a.ease in ("out", "both") else "natural")
     else:
         boundary = a.boundary
-    s = cubic.fit(x, z, boundary, None if a.boundary != "clamped" else a.end_slopes)
+    poly = cubic.fit(x, z, boundary, None if a.boundary != "clamped" else a.end_slopes).coefficients()
     h = np.diff(x)[:, None]
-    m0, m1 = s.m[:-1], s.m[1:]
-    poly = np.stack([z[:-1], (z[1:] - z[:-1]) / h - h * (2 * m0 + m1) / 6, m0 / 2, (m1 - m0) / (6 * h)], axis=1)
     for k, mode in enumerate(modes):
         if mode != "cubic":  # a line or a step through the ramped keys
             slope = (z[k + 1] - z[k]) / h[k] if mode == "linear" else np.zeros(3)
