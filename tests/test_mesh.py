@@ -68,3 +68,12 @@ def test_bad_meshes(tmp_path, name, data, pattern):
 def test_missing_mesh(tmp_path):
     with pytest.raises(MeshError, match="mesh file not found"):
         load_mesh(tmp_path / "none.obj")
+
+
+def test_default_head_file_is_what_the_generator_makes():
+    from pathlib import Path
+
+    stored = trimesh.load(Path(__file__).resolve().parent.parent / "scenes" / "head.ply", process=False)
+    made = make_head()
+    np.testing.assert_array_equal(np.asarray(stored.faces), np.asarray(made.faces))
+    np.testing.assert_allclose(np.asarray(stored.vertices), np.asarray(made.vertices), atol=1e-7)
