@@ -243,9 +243,14 @@ def finish(p: Plan, records: dict[int, dict[str, Any]], timing: dict[str, Any], 
     frames = []
     for i in range(len(track)):
         if i in records:
-            frames.append(records[i])
+            rec = dict(records[i])
         elif p.is_done(i):
-            frames.append({"index": i, "render_seconds": None, "reused": True})
+            rec = {"index": i, "render_seconds": None, "reused": True}
+        else:
+            continue
+        rec.update({k: v for k, v in track.frame_record(i).items()
+                    if k in ("angular_speed", "angular_acceleration", "gimbal_distance")})
+        frames.append(rec)
     rendered = [f for f in frames if not f.get("reused")]
     compiled = [f.get("kernels_compiled", 0) for f in rendered]
     loop = timing.get("loop_seconds") or 0.0
@@ -263,7 +268,7 @@ def finish(p: Plan, records: dict[int, dict[str, Any]], timing: dict[str, Any], 
                  "center": p.mesh.center.tolist(), "scale": p.mesh.scale},
         "track_hash": track.content_hash,
         "track_frames": len(track),
-        "motion": motion.summary(track),
+        "motion": {**motion.summary(track), "continuity": list(track.continuity)},
         "frame_count": len(rendered),
         "frames_on_disk": len(frames),
         "frames_reused": len(frames) - len(rendered),

@@ -155,3 +155,15 @@ def test_z_test_calibration():
     assert fails <= 1
     shifted = mu * 1.01 + rng.normal(scale=np.sqrt(var))
     assert any("image mean shifted" in f for f in stats.frame_stats(shifted, mu, var, 16, 64, 64).failures)
+
+
+def test_frames_out_of_order_fail(sets, tmp_path):
+    swapped = tmp_path / "swapped"
+    shutil.copytree(sets["seed"], swapped)
+    f = swapped / "frames"
+    (f / "0001.exr").rename(f / "tmp.exr")
+    (f / "0003.exr").rename(f / "0001.exr")
+    (f / "tmp.exr").rename(f / "0003.exr")
+    r = diff(sets["golden"], swapped, "--json", str(tmp_path / "o.json"))
+    assert r.returncode == 1
+    assert set(json.loads((tmp_path / "o.json").read_text())["failed_frames"]) >= {1, 3}

@@ -139,7 +139,7 @@ def test_turntable_cli_renders_a_loop(tiny_scene, tmp_path):
     assert doc["rotation"] == "turntable" and len(doc["frames"]) == 6
     assert (out / "motion.png").stat().st_size > 0
     rep = json.loads((out / "report.json").read_text())
-    assert rep["motion"]["problems"] == []
+    assert rep["motion"]["problems"] == [] and "angular_speed" in rep["frames"][0]
 
 
 def test_spinning_loop_keeps_turning_over_several_loops():
