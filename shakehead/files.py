@@ -15,6 +15,12 @@ from typing import Iterator
 from .errors import RenderError
 
 
+def partial_path(path: str | Path) -> Path:
+    """The hidden temporary name beside ``path`` that this process writes before renaming."""
+    path = Path(path)
+    return path.with_name(f".{path.name}.partial-{os.getpid()}")
+
+
 @contextlib.contextmanager
 def atomic_path(path: str | Path) -> Iterator[Path]:
     """Yield a temporary path beside ``path``; rename it to ``path`` on success.
@@ -22,7 +28,7 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
     On an exception the temporary file is removed and the exception goes on.
     """
     path = Path(path)
-    tmp = path.with_name(f".{path.name}.partial-{os.getpid()}")
+    tmp = partial_path(path)
     try:
         yield tmp
         os.replace(tmp, path)

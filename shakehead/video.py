@@ -14,6 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .files import partial_path
+
 
 def even_pad(rgb8: np.ndarray) -> np.ndarray:
     """Pad (H, W, 3) to even H and W by repeating the last row/column."""
@@ -41,7 +43,7 @@ class VideoWriter:
         import av
 
         self.path = Path(path)
-        self._tmp = self.path.with_name(f".{self.path.name}.partial-{os.getpid()}")
+        self._tmp = partial_path(self.path)
         self._container = av.open(str(self._tmp), mode="w", format="mp4",
                                   options={"movflags": "+faststart"})
         rate = Fraction(fps).limit_denominator(1001)

@@ -13,29 +13,28 @@ def knots(n, uniform):
     return np.cumsum(np.concatenate([[0.3], RNG.uniform(0.05, 2.0, n)]))
 
 
+def assert_matches_scipy(n, uniform, boundary):
+    x = knots(n, uniform)
+    y = RNG.normal(size=(n + 1, 3))
+    if boundary == "periodic":
+        y[-1] = y[0]
+    s = cubic.fit(x, y, boundary)
+    t = np.linspace(x[0], x[-1], 997)
+    o = Oracle(x, y, bc_type=boundary)
+    for nu in range(3):
+        np.testing.assert_allclose(s(t, nu), o(t, nu), atol=1e-9, rtol=0)
+
+
 @pytest.mark.parametrize("uniform", [True, False])
 @pytest.mark.parametrize("n", [1, 2, 3, 7, 40])
 def test_natural_matches_scipy(n, uniform):
-    x = knots(n, uniform)
-    y = RNG.normal(size=(n + 1, 3))
-    s = cubic.fit(x, y, "natural")
-    t = np.linspace(x[0], x[-1], 997)
-    o = Oracle(x, y, bc_type="natural")
-    for nu in range(3):
-        np.testing.assert_allclose(s(t, nu), o(t, nu), atol=1e-9, rtol=0)
+    assert_matches_scipy(n, uniform, "natural")
 
 
 @pytest.mark.parametrize("uniform", [True, False])
 @pytest.mark.parametrize("n", [2, 3, 4, 9, 33])
 def test_periodic_matches_scipy(n, uniform):
-    x = knots(n, uniform)
-    y = RNG.normal(size=(n + 1, 3))
-    y[-1] = y[0]
-    s = cubic.fit(x, y, "periodic")
-    t = np.linspace(x[0], x[-1], 997)
-    o = Oracle(x, y, bc_type="periodic")
-    for nu in range(3):
-        np.testing.assert_allclose(s(t, nu), o(t, nu), atol=1e-9, rtol=0)
+    assert_matches_scipy(n, uniform, "periodic")
 
 
 @pytest.mark.parametrize("uniform", [True, False])
