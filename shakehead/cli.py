@@ -13,22 +13,12 @@ from typing import Callable
 
 from .errors import ShakeheadError, UsageError
 
-DEFAULT_SCENE_NAME = "shakehead.toml"
-
 
 class ArgumentParser(argparse.ArgumentParser):
     """argparse that reports a bad command line as one line (UsageError) instead of two."""
 
     def error(self, message: str):
         raise UsageError(f"{message} (see {self.prog} --help)")
-
-
-def default_scene() -> Path:
-    """scenes/shakehead.toml here, else the one beside the package (works from any folder)."""
-    here = Path("scenes") / DEFAULT_SCENE_NAME
-    if here.is_file():
-        return here
-    return Path(__file__).resolve().parent.parent / "scenes" / DEFAULT_SCENE_NAME
 
 
 def positive_int(text: str) -> int:
@@ -62,7 +52,7 @@ def size(text: str) -> list[int]:
 
 def add_scene_argument(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("scene", nargs="?", type=Path, default=None, metavar="SCENE",
-                        help=f"scene file (TOML); default scenes/{DEFAULT_SCENE_NAME}")
+                        help="scene file (TOML); default scenes/shakehead.toml")
 
 
 def run(main: Callable[[], int]) -> int:
@@ -77,9 +67,6 @@ def run(main: Callable[[], int]) -> int:
         return 130
 
 
-TIMING_FLAGS = {"frames": "animation.frames_per_key", "fps": "animation.fps", "loops": "animation.loops"}
-
-
 def add_motion_arguments(parser: argparse.ArgumentParser) -> None:
     """--frames, --fps, --loops, --turntable and --turns, shared by shakehead.render and shakehead.spline."""
     parser.add_argument("--frames", type=positive_int, metavar="N",
@@ -91,11 +78,9 @@ def add_motion_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--turns", type=positive_int, metavar="N", help="turns of a turntable (default 1)")
 
 
-def motion_overrides(args) -> dict:
-    """The [animation] keys that the motion flags replace."""
-    over = {key: getattr(args, flag) for flag, key in TIMING_FLAGS.items() if getattr(args, flag) is not None}
-    if args.turntable:
-        over["animation.turntable"] = True
-    if args.turns is not None:
-        over["animation.turns"] = args.turns
-    return over
+def options(args, names) -> dict:
+    """The options ``names`` (see :data:`shakehead.api.OPTION_KEYS`) as parsed from the command line."""
+    return {name: getattr(args, name) for name in names}
+
+
+MOTION_OPTIONS = ("frames", "fps", "loops", "turntable", "turns")

@@ -1,4 +1,6 @@
-"""Atomic file output: write under a hidden temporary name, then rename.
+"""Small shared helpers: atomic file output and the content hash.
+
+Atomic output: write under a hidden temporary name, then rename.
 
 A crash or a kill at any moment leaves either the old file, the complete
 new one, or a hidden ``.name.partial-*`` file; never a truncated file under
@@ -8,9 +10,11 @@ the real name.
 from __future__ import annotations
 
 import contextlib
+import hashlib
+import json
 import os
 from pathlib import Path
-from typing import Iterator
+from typing import Any, Iterator
 
 from .errors import RenderError
 
@@ -54,3 +58,8 @@ def ensure_dir(path: str | Path) -> Path:
     if not os.access(path, os.W_OK | os.X_OK):
         raise RenderError(f"{path}: output folder is not writable")
     return path
+
+
+def json_digest(obj: Any) -> str:
+    """sha256 (hex) of ``obj`` as JSON with sorted keys: the project's one content hash."""
+    return hashlib.sha256(json.dumps(obj, sort_keys=True).encode()).hexdigest()

@@ -1,7 +1,8 @@
 """``python -m shakehead.spline [SCENE]``: the spline stage alone, no renderer.
 
-Writes transforms.json, euler.csv and euler.png (or prints the JSON with
-``--stdout``). Needs numpy (and matplotlib for the plot) only.
+Writes transforms.json, euler.csv, euler.png and motion.png (or prints the
+JSON with ``--stdout``); ``--check`` checks the motion. Needs numpy (and
+matplotlib for the plots) only.
 """
 
 from __future__ import annotations
@@ -11,10 +12,7 @@ import math
 import sys
 from pathlib import Path
 
-from . import cli, motion
-from .files import ensure_dir
-from .scene import load_scene
-from .track import build_track, write_track
+from . import api, cli
 
 
 def build_parser() -> cli.ArgumentParser:
@@ -33,14 +31,18 @@ def build_parser() -> cli.ArgumentParser:
 
 
 def _main(argv: list[str] | None) -> int:
+    from .files import ensure_dir
+    from .motion import checks
+    from .motion.io import write_track
+
     args = build_parser().parse_args(argv)
-    scene = load_scene(args.scene or cli.default_scene(), cli.motion_overrides(args))
-    track = build_track(scene.name, scene.animation, scene.render.seed)
+    scene = api.load_scene(args.scene, **cli.options(args, cli.MOTION_OPTIONS))
+    track = api.build_track(scene)
     if args.check:
-        problems = motion.check(track, gimbal_threshold=math.radians(args.gimbal_threshold))
+        problems = checks.check(track, gimbal_threshold=math.radians(args.gimbal_threshold))
         for prob in problems:
             print(f"shakehead.spline: {prob}")
-        s = motion.summary(track, problems)
+        s = checks.summary(track, problems)
         print(f"shakehead.spline: {len(track)} frames, {len(problems)} problems; max angular speed "
               f"{s['max_angular_speed']:.3f} rad/s, max acceleration {s['max_angular_acceleration']:.3f} rad/s^2"
               + ("" if s["min_gimbal_distance"] is None else

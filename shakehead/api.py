@@ -1,0 +1,234 @@
+"""The Python API: what the command lines do, as functions returning typed values.
+
+    import shakehead
+    scene = shakehead.load_scene("scenes/shakehead.toml", spp=16, size=[160, 120])
+    track = shakehead.build_track(scene)            # the per-frame transform list
+    image = shakehead.render_pose(scene, frame=10)  # (H, W, 3) float32 linear RGB
+    report = shakehead.render_job(scene, out="out/demo", only=[0, 1, 2])
+    result = shakehead.diff_folders("golden", "out/demo")
+
+Every error a user can cause raises a :class:`shakehead.errors.ShakeheadError`
+with a one-line message; the command lines print it and exit 2.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Any, Callable, Mapping, Sequence
+
+import numpy as np
+
+from .errors import UsageError
+from .scene.model import Scene
+
+#: The command-line options that set scene keys, by their Python name.
+OPTION_KEYS = {
+    "frames": "animation.frames_per_key", "fps": "animation.fps", "loops": "animation.loops",
+    "turntable": "animation.turntable", "turns": "animation.turns",
+    "spp": "render.spp", "size": "render.size", "seed": "render.seed", "variant": "render.variant",
+    "threads": "render.threads",
+}
+
+DEFAULT_SCENE = Path(__file__).resolve().parent.parent / "scenes" / "shakehead.toml"
+
+
+def default_scene() -> Path:
+    """scenes/shakehead.toml in the working folder, else the one beside the package."""
+    here = Path("scenes") / DEFAULT_SCENE.name
+    return here if here.is_file() else DEFAULT_SCENE
+
+
+def option_overrides(**options: Any) -> dict[str, Any]:
+    """Scene keys ("section.key") for the given options; None (and a False turntable) means not given.
+
+    Raises
+    ------
+    UsageError
+        On an unknown option name.
+    """
+    out = {}
+    for name, value in options.items():
+        if name not in OPTION_KEYS:
+            raise UsageError(f"unknown option {name!r}; valid: {', '.join(OPTION_KEYS)}")
+        if value is None or (name == "turntable" and value is False):
+            continue
+        out[OPTION_KEYS[name]] = list(value) if name == "size" else value
+    return out
+
+
+def load_scene(source: str | Path | Mapping[str, Any] | Scene | None = None,
+               overrides: Mapping[str, Any] | None = None, **options: Any) -> Scene:
+    """A validated scene from a TOML file, a mapping in the file's layout, or a Scene.
+
+    Parameters
+    ----------
+    source : path, mapping or Scene, optional
+        Default: the project's scenes/shakehead.toml.
+    overrides : mapping of "section.key" -> value, optional
+        Any scene key, e.g. ``{"camera.fov": 25}``.
+    **options
+        The command-line options by name: frames, fps, loops, turntable, turns,
+        spp, size, seed, variant, threads.
+
+    Raises
+    ------
+    SceneError, UsageError
+    """
+    from .scene.parse import load_scene as load_file, parse_scene
+
+    over = {**(overrides or {}), **option_overrides(**options)}
+    if isinstance(source, Scene):
+        return parse_scene(source.to_dict(), source=source.source, overrides=over) if over else source
+    if isinstance(source, Mapping):
+        return parse_scene(source, overrides=over)
+    return load_file(Path(source) if source is not None else default_scene(), over)
+
+
+def build_track(scene: Scene):
+    """The scene's per-frame transform list (:class:`shakehead.motion.track.Track`)."""
+    from .motion.track import build_track as build
+
+    return build(scene.name, scene.animation, scene.render.seed)
+
+
+def parse_frames(text: str) -> list[int]:
+    """Render-farm frame tokens: '0-9,20,30-32' -> [0..9, 20, 30, 31, 32].
+
+    Raises
+    ------
+    UsageError
+        On a token that is not a frame or an ascending range.
+    """
+    import re
+
+    out: set[int] = set()
+    for part in text.split(","):
+        m = re.fullmatch(r"\s*(\d+)\s*(?:-\s*(\d+)\s*)?", part)
+        if not m or (m.group(2) is not None and int(m.group(2)) < int(m.group(1))):
+            raise UsageError(f"argument --only: {part!r} is not a frame or range like 0-9,20 (ascending)")
+        a = int(m.group(1))
+        out.update(range(a, int(m.group(2) or a) + 1))
+    return sorted(out)
+
+
+def render_job(scene: Scene | str | Path | Mapping[str, Any] | None = None, *, out: str | Path | None = None,
+               only: Sequence[int] | str | None = None, force: bool = False, video: bool = True,
+               progress: bool = False, workers: int | None = None, scheduler: str | None = None,
+               chunk: int = 8, retries: int = 2, shared_output: bool = False, golden_batches: int = 0,
+               log: Callable[[str], None] | None = None, started: float | None = None, **options: Any):
+    """Render a job: frames (EXR + PNG), transforms, plots, the MP4 and report.json.
+
+    Parameters
+    ----------
+    scene : Scene, path or mapping, optional
+        As for :func:`load_scene`; ``**options`` (frames, spp, size, variant, ...) override it.
+    out : path, optional
+        Output folder; default out/<scene name>.
+    only : frame indices or '0-9,20', optional
+        Render just these frames (the rest of the job can follow later: resume).
+    force : bool
+        Render frames even if they are on disk with this job's record.
+    workers, scheduler, chunk, retries, shared_output
+        Render on a Dask cluster: ``workers`` local processes, or the cluster at
+        ``scheduler`` (tcp://host:port); ``chunk`` frames a task, ``retries`` per task;
+        ``shared_output``: the workers write the frames into ``out`` themselves.
+    golden_batches : int
+        Render reference frames for the diff (mean and variance of this many renders; 0: off).
+
+    Returns
+    -------
+    RunReport
+        Frozen: ``out_dir``, ``video`` (path or None), ``frames``, ``failed``, ``timing``, ...
+
+    Raises
+    ------
+    ShakeheadError
+        On bad input (scene, mesh, frames, variant, output folder), before any frame is written.
+    """
+    from .job import loop, plan as planning
+
+    started = time.perf_counter() if started is None else started
+    scene = load_scene(scene, **options)
+    if workers and scheduler:
+        raise UsageError("arguments --scheduler and --workers: use one or the other")
+    if golden_batches == 1:
+        raise UsageError("argument --golden-batches: must be at least 2, got 1")
+    backend = None
+    if workers or scheduler:
+        from .job.dask import DaskBackend
+
+        backend = DaskBackend(scheduler=scheduler, workers=workers, chunk=chunk, retries=retries,
+                              shared_output=shared_output)
+    frames = parse_frames(only) if isinstance(only, str) else (None if only is None else [int(i) for i in only])
+    out_dir = Path(out) if out is not None else Path("out") / scene.name
+    p = planning.plan(scene, out_dir, golden_batches=golden_batches)
+    return loop.run(p, backend, video=video, progress=progress, frames=frames, force=force, log=log,
+                    started=started)
+
+
+def render_pose(scene: Scene | str | Path | Mapping[str, Any] | None = None, *, frame: int | None = None,
+                euler: Sequence[float] | None = None, matrix: np.ndarray | None = None, seed: int | None = None,
+                **options: Any) -> np.ndarray:
+    """Render one pose of the scene's mesh; (H, W, 3) float32 linear RGB. Writes no file.
+
+    Give one of ``frame`` (a frame of the track, with its seed), ``euler``
+    (3 angles, radians, the scene's euler_order) or ``matrix`` ((4, 4)
+    row-major to-world transform); default frame 0.
+    """
+    from .job.plan import plan
+    from .motion import rotation
+    from .render.renderer import Renderer
+
+    scene = load_scene(scene, **options)
+    if sum(x is not None for x in (frame, euler, matrix)) > 1:
+        raise UsageError("render_pose: give one of frame, euler or matrix")
+    p = plan(scene, Path("."), make_output=False)
+    track = p.track
+    if euler is not None:
+        q = rotation.euler_to_quaternion(np.asarray(euler, dtype=np.float64)[None], scene.animation.euler_order)
+        matrix = rotation.to_homogeneous(rotation.quaternion_to_matrix(q))[0]
+    if matrix is None:
+        k = 0 if frame is None else int(frame)
+        if not 0 <= k < len(track):
+            raise UsageError(f"render_pose: frame {k} is outside the track's frames 0-{len(track) - 1}")
+        matrix, seed = track.matrix[k], int(track.seed[k]) if seed is None else seed
+    matrix = np.asarray(matrix, dtype=np.float64)
+    if matrix.shape != (4, 4) or not np.all(np.isfinite(matrix)):
+        raise UsageError(f"render_pose: matrix must be a finite (4, 4) array, got shape {matrix.shape}")
+    return Renderer(scene, p.mesh, p.choice).render(matrix, int(track.seed[0]) if seed is None else seed)
+
+
+def export_mitsuba(scene: Scene | str | Path | Mapping[str, Any] | None, path: str | Path, **options: Any) -> Path:
+    """Write frame 0's Mitsuba scene as XML (``path``) with a PLY beside it; returns the PLY's path."""
+    from .files import ensure_dir
+    from .job.plan import plan
+    from .render import variant
+    from .render.export import export_mitsuba as export
+
+    scene = load_scene(scene, **options)
+    p = plan(scene, Path("."), make_output=False)
+    path = Path(path)
+    ensure_dir(path.parent)
+    mi = variant.activate(p.choice, scene.render.threads)
+    return export(scene, p.mesh, p.track.matrix[0], int(p.track.seed[0]), path, mi)
+
+
+def diff_folders(golden: str | Path, test: str | Path, only: Sequence[int] | str | None = None):
+    """Regression-diff two render output folders (see :mod:`shakehead.diff`).
+
+    Returns
+    -------
+    DiffResult
+        Frozen: ``passed``, ``frames`` (per-frame results), ``failed_frames``;
+        ``write_report(dir)`` writes the HTML page.
+
+    Raises
+    ------
+    UsageError
+        On missing or unreadable folders or frames, different frame sets or sizes.
+    """
+    from .diff.compare import diff_folders as run_diff
+
+    frames = parse_frames(only) if isinstance(only, str) else (None if only is None else [int(i) for i in only])
+    return run_diff(Path(golden), Path(test), frames)

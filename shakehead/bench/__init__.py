@@ -1,0 +1,1 @@
+"""The benchmark: ``python -m shakehead.bench`` (:mod:`.measure` holds the runs)."""

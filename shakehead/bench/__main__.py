@@ -1,0 +1,79 @@
+"""``python -m shakehead.bench``: the render loop against Mitsuba's own speed, start-up and memory.
+
+See :mod:`shakehead.bench.measure` for what each run measures.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import tempfile
+from pathlib import Path
+from typing import Any
+
+from .. import cli
+from .measure import ROOT, bench_dask, bench_mesh, child_report, format_table
+
+
+def build_parser() -> cli.ArgumentParser:
+    p = cli.ArgumentParser(prog="python -m shakehead.bench", description="The render loop against Mitsuba's own speed, start-up and memory.")
+    p.add_argument("--frames", type=cli.positive_int, default=24, metavar="N", help="frames per run (default 24)")
+    p.add_argument("--rounds", type=cli.positive_int, default=3, metavar="N",
+                   help="interleaved rounds of the three runs (default 3)")
+    p.add_argument("--size", type=cli.size, default=[256, 256], metavar="WxH", help="default 256x256")
+    p.add_argument("--spp", type=cli.positive_int, default=32, metavar="N", help="default 32")
+    p.add_argument("--variant", default="auto", choices=("auto", "scalar_rgb", "llvm_ad_rgb", "cuda_ad_rgb"))
+    p.add_argument("--meshes", default="small,large", help="small, large or both (default)")
+    p.add_argument("--no-memory", action="store_true", help="skip the start-up and peak-memory runs")
+    p.add_argument("--no-dask", action="store_true", help="skip the Dask scheduling-overhead run")
+    p.add_argument("--json", type=Path, metavar="FILE", help="also write the results as JSON")
+    return p
+
+
+def _main(argv: list[str] | None) -> int:
+    from ..mesh.head import make_head
+    from ..scene.parse import load_scene
+
+    args = build_parser().parse_args(argv)
+    labels = [m for m in args.meshes.split(",") if m]
+    if not labels or any(m not in ("small", "large") for m in labels):
+        raise cli.UsageError(f"--meshes must be small, large or small,large, got {args.meshes!r}")
+    over = {"render.size": args.size, "render.spp": args.spp, "render.sampler": "independent",
+            "render.variant": args.variant}
+    scene = load_scene(ROOT / "scenes" / "shakehead.toml", over)
+    extra: dict[str, Any] = {}
+    with tempfile.TemporaryDirectory(prefix="shakehead-bench-") as tmp:
+        work = Path(tmp)
+        meshes = {"small": ROOT / "scenes" / "head.ply"}
+        if "large" in labels:
+            meshes["large"] = work / "head-large.ply"
+            make_head(subdivisions=7).export(meshes["large"])
+        if not args.no_memory:
+            common = ["--size", "64x64", "--spp", "4", "--variant", args.variant]
+            rep, _ = child_report(["--frames", "1", "--no-video", *common], work / "startup")
+            extra["startup_seconds"] = rep["startup_seconds"]
+            short_rep, short = child_report(["--frames", "5", *common], work / "mem-short")
+            long_rep, long = child_report(["--frames", "100", *common], work / "mem-long")
+            extra["peak_rss_mib"] = {"short_frames": short_rep["track_frames"], "short": short / 1024,
+                                     "long_frames": long_rep["track_frames"], "long": long / 1024}
+        if not args.no_dask:
+            extra["dask"] = bench_dask(args, work)
+        results = [bench_mesh(m, meshes[m], scene, args.frames, args.rounds, work) for m in labels]
+    settings = {"frames": args.frames, "rounds": args.rounds, "size": args.size, "spp": args.spp, "sampler": "independent",
+                "max_depth": scene.render.max_depth, "lights": len(scene.lights)}
+    print(f"shakehead.bench: {settings}")
+    print(format_table(results, extra))
+    if args.json:
+        from ..files import ensure_dir, write_text
+
+        ensure_dir(args.json.parent)
+        write_text(args.json, json.dumps({"settings": settings, "results": results, **extra}, indent=1) + "\n")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    return cli.run(lambda: _main(argv))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,179 @@
+"""The benchmark's measurements: the render loop against Mitsuba's own speed (``python -m shakehead.bench``).
+
+For a small mesh (the default head, 5,120 faces) and a large one (the same
+head subdivided to 327,680 faces, made here), with the same size, spp,
+max_depth, lights, sampler, variant and threads:
+
+- limit: one Mitsuba scene rendered N times, nothing changed while timed,
+  nothing written (each frame's pose is set before its timer starts, so that
+  the poses' own costs are the same in all three runs);
+- naive: the scene rebuilt with ``mi.load_dict`` every frame;
+- shakehead: the real loop (transform update, render, EXR + PNG, video).
+
+Per-frame figures are medians over frames 1..N-1 of every round (frame 0
+compiles the kernel and is reported on its own); the rounds interleave the
+three runs so that the machine's drift falls on all of them alike. Start-up and peak memory are measured in
+child processes running ``python -m shakehead.render``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent.parent
+
+
+def _stats(seconds: list[float]) -> dict[str, float]:
+    steady = np.asarray(seconds[1:] if len(seconds) > 1 else seconds)
+    return {"first": round(seconds[0], 4), "median": round(float(np.median(steady)), 5),
+            "p10": round(float(np.percentile(steady, 10)), 5), "p90": round(float(np.percentile(steady, 90)), 5),
+            "total": round(float(np.sum(steady)), 4)}
+
+
+def child_report(args: list[str], out: Path) -> tuple[dict[str, Any], int]:
+    """Run ``python -m shakehead.render args --out out``; (its report, peak RSS in KiB).
+
+    The child's stderr goes to a file, not a pipe: a pipe nobody reads while
+    waiting for the child blocks it once 64 KiB are written.
+    """
+    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    with tempfile.TemporaryFile() as err:
+        proc = subprocess.Popen([sys.executable, "-m", "shakehead.render", *args, "--out", str(out),
+                                 "--no-progress"], env=env, stdout=subprocess.DEVNULL, stderr=err)
+        _, status, usage = os.wait4(proc.pid, 0)
+        err.seek(0)
+        text = err.read().decode(errors="replace")
+    if os.waitstatus_to_exitcode(status) != 0:
+        raise RuntimeError(f"child render failed: {text.strip().splitlines()[-1:]}")
+    return json.loads((out / "report.json").read_text()), usage.ru_maxrss
+
+
+def bench_mesh(label: str, mesh_path: Path, scene, frames: int, rounds: int, workdir: Path) -> dict[str, Any]:
+    """limit / naive / shakehead for one mesh, in this process, ``rounds`` times interleaved."""
+    from ..files import ensure_dir
+    from ..job import loop
+    from ..job.plan import Plan
+    from ..mesh.load import load_mesh
+    from ..motion.track import build_track
+    from ..render import variant
+    from ..render.export import export_mitsuba
+    from ..render.mitsuba_scene import bsdf_dict, scene_dict
+    from ..render.renderer import Renderer
+
+    # a loop of exactly ``frames`` frames (4 keys), so that the real loop streams its video
+    anim = replace(scene.animation, frames_per_key=max(1, frames // len(scene.animation.keyframes)))
+    scene = replace(scene, name=f"bench-{label}", mesh=replace(scene.mesh, path=mesh_path), animation=anim)
+    mesh = load_mesh(mesh_path, scene.mesh.orientation, scene.animation.euler_order, scene.mesh.smooth)
+    track = build_track(scene.name, scene.animation, scene.render.seed)
+    frames = len(track)
+    choice = variant.choose(scene.render.variant)
+    renderer = Renderer(scene, mesh, choice)
+    mi = renderer.mi
+
+    ply = export_mitsuba(scene, mesh, track.matrix[0], int(track.seed[0]), workdir / f"{label}.xml", mi)
+    shape = {"type": "ply", "filename": str(ply), "face_normals": mesh.normals is None, "bsdf": bsdf_dict(scene)}
+
+    def run_limit() -> list[float]:  # nothing changed while timed, nothing written
+        out = []
+        for i in range(frames):
+            # the frame's pose, set untimed: a pose's cost (pixels covered) is not the loop's
+            renderer._params["object.to_world"] = mi.Transform4f(track.matrix[i].tolist())
+            renderer._params.update()
+            t0 = time.perf_counter()
+            np.array(mi.render(renderer.mi_scene, seed=int(track.seed[i])))
+            out.append(time.perf_counter() - t0)
+        return out
+
+    def run_naive() -> list[float]:  # mi.load_dict every frame, the mesh read from a PLY file
+        out = []
+        for i in range(frames):
+            t0 = time.perf_counter()
+            d = scene_dict(mi, scene, shape)
+            d["object"]["to_world"] = mi.ScalarTransform4f(track.matrix[i].tolist())
+            np.array(mi.render(mi.load_dict(d, parallel=False, optimize=False), seed=int(track.seed[i])))
+            out.append(time.perf_counter() - t0)
+        return out
+
+    def run_shakehead(k: int) -> tuple[list[float], dict[str, Any]]:  # the real loop, files and video
+        p = Plan(scene, track, mesh, choice, ensure_dir(workdir / f"{label}-{k}" / "frames").parent)
+        rep = loop.run(p, video=True, progress=False, log=lambda s: None).to_json()
+        walls = [f["wall_seconds"] for f in rep["frames"]]
+        walls[-1] += rep["loop_seconds"] - sum(walls)  # the encoder's flush belongs to the loop too
+        return walls, rep
+
+    # rounds interleave the three runs so that the machine's drift falls on all of them alike
+    limit, naive, walls, render_only, compiled, write_cpu = [], [], [], [], 0, 0.0
+    for k in range(rounds):
+        lim = run_limit()
+        w, rep = run_shakehead(k)
+        nai = run_naive()
+        first = k == 0
+        limit += lim if first else lim[1:]
+        naive += nai if first else nai[1:]
+        walls += w if first else w[1:]
+        render_only += [f["render_seconds"] for f in rep["frames"]][0 if first else 1:]
+        compiled += rep["kernels_compiled_after_first_frame"]
+        write_cpu += rep["write_cpu_seconds"] / len(w) / rounds
+    out = {"mesh": label, "faces": len(mesh.faces), "variant": choice.variant, "spp": renderer.spp,
+           "limit": _stats(limit), "naive": _stats(naive), "shakehead": _stats(walls),
+           "shakehead_render_only": _stats(render_only), "write_cpu_seconds_per_frame": round(write_cpu, 5),
+           "rounds": rounds, "kernels_compiled_after_first_frame": compiled}
+    out["shakehead_over_limit"] = round(out["shakehead"]["median"] / out["limit"]["median"], 4)
+    out["shakehead_over_limit_total"] = round(out["shakehead"]["total"] / out["limit"]["total"], 4)
+    out["naive_over_shakehead"] = round(out["naive"]["median"] / out["shakehead"]["median"], 4)
+    return out
+
+
+def bench_dask(args, work: Path) -> dict[str, Any] | None:
+    """Per-frame scheduling overhead: one local Dask worker against one process, same job."""
+    try:
+        import distributed  # noqa: F401
+    except ImportError:
+        return None
+    common = ["--frames", str(max(1, args.frames // 4)), "--size", f"{args.size[0]}x{args.size[1]}",
+              "--spp", str(args.spp), "--variant", args.variant, "--no-video"]
+    single, _ = child_report(common, work / "dask-single")
+    dask, _ = child_report([*common, "--workers", "1", "--chunk", "4"], work / "dask-one-worker")
+    n = single["frame_count"]
+    return {"frames": n, "single_loop_seconds": single["loop_seconds"], "dask_loop_seconds": dask["loop_seconds"],
+            "dask_startup_seconds": dask["startup_seconds"],
+            "overhead_per_frame_seconds": round((dask["loop_seconds"] - single["loop_seconds"]) / n, 5)}
+
+
+def format_table(results: list[dict[str, Any]], extra: dict[str, Any]) -> str:
+    rows = [f"{'mesh':<7}{'faces':>9}  {'run':<10}{'median s':>10}{'p10..p90 s':>18}{'frame 0 s':>11}"]
+    for r in results:
+        for run in ("limit", "naive", "shakehead"):
+            s = r[run]
+            rows.append(f"{r['mesh']:<7}{r['faces']:>9}  {run:<10}{s['median']:>10.4f}"
+                        f"{s['p10']:>9.4f}..{s['p90']:<7.4f}{s['first']:>11.3f}")
+    rows.append("")
+    for r in results:
+        rows.append(f"{r['mesh']}: shakehead/limit {r['shakehead_over_limit']:.3f} (totals "
+                    f"{r['shakehead_over_limit_total']:.3f}), naive/shakehead {r['naive_over_shakehead']:.2f}, "
+                    f"kernels compiled after frame 0: {r['kernels_compiled_after_first_frame']}, "
+                    f"writer CPU {1000 * r['write_cpu_seconds_per_frame']:.1f} ms/frame")
+    if "startup_seconds" in extra:
+        rows.append(f"start-up before frame 0 (default scene, fresh process): {extra['startup_seconds']:.2f} s")
+    if extra.get("dask"):
+        d = extra["dask"]
+        rows.append(f"Dask (1 local worker, chunks of 4) vs one process, {d['frames']} frames: "
+                    f"{d['dask_loop_seconds']:.2f} s vs {d['single_loop_seconds']:.2f} s, "
+                    f"{1000 * d['overhead_per_frame_seconds']:+.1f} ms per frame")
+    if "peak_rss_mib" in extra:
+        m = extra["peak_rss_mib"]
+        rows.append(f"peak RSS: {m['short_frames']} frames {m['short']:.0f} MiB, {m['long_frames']} frames "
+                    f"{m['long']:.0f} MiB ({100 * (m['long'] / m['short'] - 1):+.1f}%)")
+    return "\n".join(rows)
+
+

@@ -1,0 +1,56 @@
+"""``python -m shakehead.diff GOLDEN TEST``: did a change alter the pictures, or is it noise?
+
+Exit 0 when every frame passes, 1 on a regression, 2 on a usage or input error.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+from .. import cli
+from ..api import parse_frames
+
+
+def build_parser() -> cli.ArgumentParser:
+    p = cli.ArgumentParser(prog="python -m shakehead.diff",
+                           description="Regression-diff two render output folders, telling real changes from noise.")
+    p.add_argument("golden", type=Path, metavar="GOLDEN", help="reference output folder (render --golden)")
+    p.add_argument("test", type=Path, metavar="TEST", help="output folder to test")
+    p.add_argument("--report", type=Path, metavar="DIR", help="write a self-contained HTML report and summary.json")
+    p.add_argument("--json", type=Path, metavar="FILE", help="write the JSON summary")
+    p.add_argument("--update", action="store_true", help="rewrite only the golden frames that failed or are new")
+    p.add_argument("--only", metavar="FRAMES", help="frames to compare, e.g. 0-9,20")
+    return p
+
+
+def _main(argv: list[str] | None) -> int:
+    from ..files import ensure_dir, write_text
+    from .compare import format_ranges, diff_folders, update
+
+    args = build_parser().parse_args(argv)
+    only = parse_frames(args.only) if args.only else None
+    result = diff_folders(args.golden, args.test, only, allow_new=args.update)
+    print(result.table())
+    summ = result.summary()
+    if args.json:
+        ensure_dir(args.json.parent)
+        write_text(args.json, json.dumps(summ, indent=1) + "\n")
+    if args.report:
+        result.write_report(args.report)
+    failed = result.failed_frames
+    print(f"shakehead.diff: {len(result.frames) - len(failed)} of {len(result.frames)} frames pass"
+          + (f"; failed: {format_ranges(failed)}" if failed else ""))
+    if args.update:
+        done = update(result.golden, result.test, list(result.frames), log=lambda s: print(s, file=sys.stderr))
+        return 0 if done or not failed else 1
+    return 0 if not failed else 1
+
+
+def main(argv: list[str] | None = None) -> int:
+    return cli.run(lambda: _main(argv))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,255 @@
+"""The regression diff: did a change alter the pictures, or is it noise?
+
+GOLDEN and TEST are render output folders. Per frame:
+
+- identical settings (the same per-frame hash: scene content, mesh,
+  transform, seed, spp, size, variant, version): the pixels must match bit
+  for bit;
+- otherwise GOLDEN must be a reference set (``render --golden``) and the
+  frame goes through the noise-aware tests of :mod:`shakehead.stats`;
+- the motion itself: a frame whose transform differs from GOLDEN's fails;
+- over time: the change of the mean residual from frame to frame (flicker);
+- severity (reported, never the verdict): NVIDIA FLIP and OpenImageIO's
+  compare statistics.
+
+Exit 0 when every frame passes, 1 on a regression, 2 on a usage or input
+error (missing, unreadable or differently sized frames, different frame
+sets). ``--update`` re-renders (or copies) only the golden frames that failed
+or are new.
+"""
+
+from __future__ import annotations
+
+import math
+import shutil
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..errors import UsageError
+from ..files import atomic_path
+from ..output import frames as frames_io
+from . import stats
+from .folder import Folder, load_folder
+
+@dataclass
+class FrameDiff:
+    index: int
+    mode: str  # identical | statistical | new
+    failures: list[str] = field(default_factory=list)
+    fail_fraction: float = 0.0
+    max_block_z: float = 0.0
+    global_z: float = 0.0
+    temporal_z: float = 0.0
+    flip_mean: float = 0.0
+    compare: dict[str, float] = field(default_factory=dict)
+    images: dict[str, np.ndarray] = field(default_factory=dict, repr=False)
+    _stats: Any = field(default=None, repr=False)
+
+    @property
+    def passed(self) -> bool:
+        return not self.failures and self.mode != "new"
+
+    def severity(self) -> float:
+        return (0 if self.passed else 1e6) + abs(self.global_z) + self.max_block_z + 100 * self.fail_fraction
+
+    def to_json(self) -> dict[str, Any]:
+        return {"index": self.index, "passed": self.passed, "mode": self.mode, "failures": self.failures,
+                "pixel_fail_fraction": self.fail_fraction, "max_block_z": self.max_block_z,
+                "global_z": self.global_z, "temporal_z": self.temporal_z, "flip_mean": self.flip_mean,
+                "compare": self.compare}
+
+
+def _read(path: Path, role: str):
+    try:
+        return frames_io.read_exr(path, variance=True)
+    except OSError as err:
+        raise UsageError(f"{role} frame {path}: unreadable ({err})") from err
+
+
+def _severity(mu: np.ndarray, x: np.ndarray) -> tuple[float, dict[str, float], np.ndarray]:
+    import OpenImageIO as oiio
+
+    a, b = oiio.ImageBuf(np.ascontiguousarray(mu)), oiio.ImageBuf(np.ascontiguousarray(x))
+    flip = oiio.ImageBufAlgo.FLIP_diff(a, b).get_pixels(oiio.FLOAT)[..., 0]
+    c = oiio.ImageBufAlgo.compare(a, b, 1e-3, 1e-4)
+    psnr = float(c.PSNR) if math.isfinite(c.PSNR) else 999.0
+    return float(flip.mean()), {"mean": float(c.meanerror), "rms": float(c.rms_error), "psnr": psnr,
+                                "max": float(c.maxerror)}, flip
+
+
+def _rotation_deg(a, b) -> float:
+    ra, rb = np.asarray(a)[:3, :3], np.asarray(b)[:3, :3]
+    c = (np.trace(ra.T @ rb) - 1) / 2
+    return math.degrees(math.acos(max(-1.0, min(1.0, c))))
+
+
+def diff(golden: Folder, test: Folder, only: list[int] | None = None, allow_new: bool = False) -> list[FrameDiff]:
+    """Compare the frames of ``test`` with ``golden`` (see the module docstring).
+
+    Raises
+    ------
+    UsageError
+        On different frame sets, sizes, missing or unreadable frames, or a
+        GOLDEN without variance where settings differ.
+    """
+    if only is not None:
+        missing = [i for i in only if i not in test.frames]
+        if missing:
+            raise UsageError(f"TEST {test.path}: frames {format_ranges(missing)} asked for with --only are missing")
+        indices = only
+    else:
+        if set(test.frames) != set(golden.frames) and not (allow_new and set(golden.frames) <= set(test.frames)):
+            raise UsageError(f"different frame sets: GOLDEN has {len(golden.frames)} frames, TEST has "
+                             f"{len(test.frames)}; only in GOLDEN: {format_ranges(sorted(set(golden.frames) - set(test.frames)))}"
+                             f"; only in TEST: {format_ranges(sorted(set(test.frames) - set(golden.frames)))}")
+        indices = sorted(test.frames)
+    g_tr = {f["index"]: f for f in (golden.transforms or {}).get("frames", [])}
+    t_tr = {f["index"]: f for f in (test.transforms or {}).get("frames", [])}
+    out: list[FrameDiff] = []
+    prev: FrameDiff | None = None
+    flicker_limit = stats.critical_z(stats.sidak(stats.ALPHA, 3 * len(indices)))
+    for i in indices:
+        if i not in golden.frames:
+            if not allow_new:
+                raise UsageError(f"GOLDEN {golden.path}: frame {i} is missing")
+            out.append(FrameDiff(i, "new", ["new frame: not in GOLDEN"]))
+            prev = None
+            continue
+        mu, var, ga = _read(golden.frames[i], "GOLDEN")
+        x, _, ta = _read(test.frames[i], "TEST")
+        if mu.shape != x.shape:
+            raise UsageError(f"frame {i}: GOLDEN is {mu.shape[1]}x{mu.shape[0]}, TEST is {x.shape[1]}x{x.shape[0]}")
+        d = FrameDiff(i, "statistical")
+        if ga.get("frame_hash") and ga.get("frame_hash") == ta.get("frame_hash"):
+            d.mode = "identical"
+            if not np.array_equal(mu, x):
+                n = int(np.count_nonzero(np.any(mu != x, axis=2)))
+                d.failures.append(f"identical settings but {n} pixels differ (must match bit for bit)")
+            d.images["fail"] = np.any(mu != x, axis=2)
+        else:
+            if var is None:
+                raise UsageError(f"GOLDEN frame {golden.frames[i]}: has no variance and TEST's settings differ; "
+                                 f"render GOLDEN with python -m shakehead.render --golden")
+            st = stats.frame_stats(x, mu, var, int(ga.get("golden_batches") or 2), int(ga.get("spp") or 1),
+                                   int(ta.get("spp") or 1), frames_tested=len(indices))
+            d.failures += st.failures
+            d.fail_fraction, d.max_block_z = st.pixel_fail_fraction, st.max_block_z
+            d.global_z = max(st.global_z, key=abs)
+            d.images["fail"] = st.pixel_fail_mask
+            d._stats = st
+            if prev is not None and prev._stats is not None and prev.index == i - 1:
+                d.temporal_z = stats.temporal_z(prev._stats, st)
+                # a jump out of a frame that failed on its own is that frame's failure, not flicker
+                if abs(d.temporal_z) > flicker_limit and prev.passed:
+                    d.failures.append(f"flicker: the mean residual jumps from frame {i - 1} (z = {d.temporal_z:+.1f})")
+        if i in g_tr and i in t_tr:
+            deg = _rotation_deg(g_tr[i]["matrix"], t_tr[i]["matrix"])
+            if deg > 1e-6:
+                d.failures.append(f"motion: the object is turned {deg:.3f} degrees from GOLDEN's pose")
+        d.flip_mean, d.compare, flip = _severity(mu, x)
+        d.images.update(golden=mu, test=x, flip=flip)
+        out.append(d)
+        prev = d
+    return out
+
+
+def format_ranges(ix: list[int]) -> str:
+    if not ix:
+        return "none"
+    parts, start = [], ix[0]
+    for a, b in zip(ix, ix[1:] + [None]):
+        if b != a + 1:
+            parts.append(f"{start}" if start == a else f"{start}-{a}")
+            start = b
+    return ",".join(parts)
+
+
+def table(results: list[FrameDiff]) -> str:
+    rows = [f"{'frame':>6}  {'verdict':<7} {'mode':<11} {'px fail':>8} {'block z':>8} {'mean z':>8} "
+            f"{'flicker z':>9} {'FLIP':>7} {'PSNR':>7}  reason"]
+    for d in sorted(results, key=lambda d: -d.severity()):
+        rows.append(f"{d.index:>6}  {'pass' if d.passed else 'FAIL':<7} {d.mode:<11} "
+                    f"{100 * d.fail_fraction:>7.2f}% {d.max_block_z:>8.1f} {d.global_z:>+8.1f} {d.temporal_z:>+9.1f} "
+                    f"{d.flip_mean:>7.4f} {d.compare.get('psnr', 0):>7.1f}  {'; '.join(d.failures)}")
+    return "\n".join(rows)
+
+
+def summary(golden: Folder, test: Folder, results: list[FrameDiff]) -> dict[str, Any]:
+    failed = [d.index for d in results if not d.passed]
+    return {"golden": str(golden.path), "test": str(test.path), "passed": not failed,
+            "frames": len(results), "failed_frames": failed,
+            "results": [d.to_json() for d in sorted(results, key=lambda d: -d.severity())]}
+
+
+def update(golden: Folder, test: Folder, results: list[FrameDiff], log) -> list[int]:
+    """Rewrite the golden frames that failed or are new; returns their indices."""
+    todo = [d.index for d in results if not d.passed]
+    if not todo:
+        return []
+    _, var, attrs = _read(next(iter(golden.frames.values())), "GOLDEN")
+    if var is None:  # an ordinary render as golden: take the test's frames as they are
+        for i in todo:
+            for ext in ("exr", "png"):
+                src = test.frames[i].with_suffix(f".{ext}")
+                if src.exists():
+                    with atomic_path(golden.path / "frames" / src.name) as tmp:
+                        shutil.copyfile(src, tmp)
+        log(f"shakehead.diff: copied {len(todo)} frames from TEST into GOLDEN")
+        return todo
+    from ..job import loop, plan as planning
+    from ..scene.parse import parse_scene
+
+    if not test.report or "settings" not in test.report:
+        raise UsageError(f"TEST {test.path}: no report.json with settings, cannot re-render golden frames")
+    settings = test.report["settings"]
+    scene = parse_scene(settings, overrides={"render.spp": int(attrs.get("spp") or settings["render"]["spp"])})
+    p = planning.plan(scene, golden.path, golden_batches=int(attrs.get("golden_batches") or 16))
+    loop.run(p, video=False, progress=False, frames=todo, force=True, log=log)
+    log(f"shakehead.diff: re-rendered {len(todo)} golden frames ({format_ranges(todo)})")
+    return todo
+
+
+
+@dataclass(frozen=True)
+class DiffResult:
+    """The verdict of a diff: per-frame results (worst first in :meth:`table`) and the summary."""
+
+    golden: Folder
+    test: Folder
+    frames: tuple[FrameDiff, ...]
+
+    @property
+    def failed_frames(self) -> list[int]:
+        return [d.index for d in self.frames if not d.passed]
+
+    @property
+    def passed(self) -> bool:
+        return not self.failed_frames
+
+    def summary(self) -> dict[str, Any]:
+        return summary(self.golden, self.test, list(self.frames))
+
+    def table(self) -> str:
+        return table(list(self.frames))
+
+    def write_report(self, folder: Path) -> Path:
+        """Write the self-contained HTML page (index.html) and summary.json into ``folder``."""
+        import json
+
+        from ..files import ensure_dir, write_text
+        from .html import write_report
+
+        folder = ensure_dir(folder)
+        summ = self.summary()
+        write_text(folder / "summary.json", json.dumps(summ, indent=1) + "\n")
+        write_report(folder / "index.html", summ, list(self.frames))
+        return folder / "index.html"
+
+
+def diff_folders(golden: Path, test: Path, only: list[int] | None = None, allow_new: bool = False) -> DiffResult:
+    """Load both folders and diff them (see :func:`diff`)."""
+    g, t = load_folder(Path(golden), "GOLDEN"), load_folder(Path(test), "TEST")
+    return DiffResult(g, t, tuple(diff(g, t, only, allow_new=allow_new)))

@@ -1,0 +1,108 @@
+"""The Dask backend: a job's frames rendered on a Dask distributed cluster.
+
+Optional extra: ``pip install 'shakehead[dask]'``. Frames are independent
+tasks, sent in chunks of ``chunk`` frames. The client ships the job to the
+workers once, as a worker plugin holding the resolved scene settings and the
+normalized mesh: every worker gets it when it joins (a replacement for a dead
+worker too), and a worker needs neither the mesh file nor the client's
+folders. A worker builds the scene once per job and renders many chunks; by
+default the pixels travel back and the client writes the frames (atomically,
+in its own output folder); with ``shared_output`` the workers write them into
+the output folder themselves (it must be at the same path on every worker)
+and only small records travel back. A failed chunk is retried (``retries``;
+a worker that dies counts as a failure and is replaced by its nanny); what
+still fails is reported by frame number with its error.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import os
+from typing import Any, Callable, Iterator, Sequence
+
+from ..errors import RenderError
+from ..files import json_digest
+from .plan import Plan
+from .report import FailedFrame, FrameRecord
+
+DASK_HINT = "Dask is not installed: pip install 'shakehead[dask]' (dask and distributed)"
+
+class DaskBackend:
+    """Frames rendered on a Dask cluster: an existing one at ``scheduler``, or ``workers`` local processes."""
+
+    ordered = False  # chunks finish in any order: the video is encoded from disk afterwards
+
+    def __init__(self, scheduler: str | None = None, workers: int | None = None, chunk: int = 8,
+                 retries: int = 2, shared_output: bool = False):
+        try:
+            import dask  # noqa: F401
+            import distributed  # noqa: F401
+        except ImportError as err:
+            raise RenderError(DASK_HINT) from err
+        self.scheduler, self.workers, self.chunk, self.retries = scheduler, workers, chunk, retries
+        self.writes_frames = shared_output
+        self._client = self._cluster = self._config = self._plugin = None
+
+    def describe(self) -> dict[str, Any]:
+        return {"scheduler": self.scheduler or f"LocalCluster({self.workers} workers)", "chunk": self.chunk,
+                "retries": self.retries, "shared_output": self.writes_frames}
+
+    def start(self, plan: Plan, todo: Sequence[int], log: Callable[[str], None]) -> None:
+        import dask
+        from distributed import Client, LocalCluster
+
+        logging.getLogger("distributed").setLevel(logging.ERROR)
+        self._config = dask.config.set({"distributed.scheduler.allowed-failures": self.retries})
+        self._config.__enter__()
+        if self.workers:
+            self._cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1, processes=True,
+                                         dashboard_address=None, silence_logs=logging.ERROR)
+            self._client = Client(self._cluster)
+        else:
+            try:
+                self._client = Client(self.scheduler, timeout="15s")
+            except (OSError, TimeoutError, ValueError) as err:
+                raise RenderError(f"--scheduler {self.scheduler}: cannot reach the Dask scheduler ({err})") from err
+        threads = plan.scene.render.threads
+        if self.workers and not threads:  # local workers share this machine's cores
+            threads = max(1, (os.cpu_count() or 1) // self.workers)
+        spec = {"settings": plan.scene.to_dict(), "out_dir": str(plan.out_dir.resolve()),
+                "golden_batches": plan.golden_batches, "threads": threads, "variant": plan.choice.variant,
+                "shared_output": self.writes_frames, "mesh": plan.mesh.digest}
+        spec["id"] = json_digest(spec)[:16]
+        self._spec = spec
+        from .dask_worker import JobPlugin
+
+        self._plugin = JobPlugin(spec, plan.mesh)
+        self._client.register_plugin(self._plugin)
+        where = f"{len(self._client.scheduler_info()['workers'])} Dask workers at {self._client.scheduler.address}"
+        log(f"shakehead: {len(todo)} frames in chunks of {self.chunk} on {where}")
+
+    def frames(self, plan: Plan, todo: Sequence[int]) -> Iterator[tuple[FrameRecord, Any] | FailedFrame]:
+        from distributed import as_completed
+
+        from .dask_worker import render_chunk
+
+        chunks = [list(todo[k:k + self.chunk]) for k in range(0, len(todo), self.chunk)]
+        futures = {self._client.submit(render_chunk, self._spec["id"], c, retries=self.retries, pure=False,
+                                       key=f"shakehead-{self._spec['id']}-{c[0]}"): c for c in chunks}
+        for fut in as_completed(futures):
+            try:
+                results = fut.result()
+            except Exception as err:  # the task's error after its retries
+                for i in futures[fut]:
+                    yield FailedFrame(i, f"{type(err).__name__}: {err}".strip())
+                continue
+            yield from results
+
+    def close(self) -> None:
+        if self._client is not None:
+            with contextlib.suppress(Exception):  # the cluster may be gone already
+                self._client.unregister_worker_plugin(self._plugin.name)
+            self._client.close()
+        if self._cluster is not None:
+            self._cluster.close()
+        if self._config is not None:
+            self._config.__exit__(None, None, None)
+        self._client = self._cluster = self._config = None

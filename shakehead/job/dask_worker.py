@@ -1,0 +1,80 @@
+"""The worker side of the Dask backend: the job plugin and the chunk task (imports distributed)."""
+
+from __future__ import annotations
+
+import os
+import socket
+from pathlib import Path
+from typing import Any, Sequence
+
+from distributed import WorkerPlugin
+
+from .plan import Plan
+from .report import FrameRecord
+
+#: testing hook: "FRAME:MARKER" makes the worker that is about to finish FRAME exit hard, once
+FAULT_ENV = "SHAKEHEAD_FAULT_EXIT_ONCE"
+
+_JOBS: dict[str, tuple[dict[str, Any], Any]] = {}  # per worker process: job id -> (spec, mesh), by the plugin
+_WORKER: dict[str, Any] = {}  # per worker process: the one job whose scene it has built
+
+
+class JobPlugin(WorkerPlugin):
+    """A Dask worker plugin carrying one job (its spec and normalized mesh) to every worker."""
+
+    def __init__(self, spec: dict[str, Any], mesh):
+        self.name = f"shakehead-{spec['id']}"
+        self.spec, self.mesh = spec, mesh
+
+    def setup(self, worker=None) -> None:
+        _JOBS[self.spec["id"]] = (self.spec, self.mesh)
+
+    def teardown(self, worker=None) -> None:
+        _JOBS.pop(self.spec["id"], None)
+        if _WORKER.get("id") == self.spec["id"]:
+            _WORKER.clear()
+
+
+def _worker_job(job_id: str):
+    """(spec, plan, renderer) of the job in this worker process, the scene built on first use."""
+    spec, mesh = _JOBS[job_id]
+    if _WORKER.get("id") != job_id:
+        from ..motion.track import build_track
+        from ..render import variant
+        from ..render.renderer import Renderer
+        from ..scene.parse import parse_scene
+
+        _WORKER.clear()
+        # the client's variant, not each worker's own choice: one job, one frame record
+        scene = parse_scene(spec["settings"], overrides={"render.threads": spec["threads"],
+                                                         "render.variant": spec["variant"]})
+        track = build_track(scene.name, scene.animation, scene.render.seed)
+        p = Plan(scene, track, mesh, variant.choose(spec["variant"]), Path(spec["out_dir"]), spec["golden_batches"])
+        _WORKER.update(id=job_id, plan=p, renderer=Renderer(scene, mesh, p.choice))
+    return spec, _WORKER["plan"], _WORKER["renderer"]
+
+
+def _maybe_fail(index: int) -> None:
+    hook = os.environ.get(FAULT_ENV)
+    if hook:
+        frame, marker = hook.split(":", 1)
+        if int(frame) == index and not os.path.exists(marker):
+            Path(marker).write_text(str(os.getpid()))
+            os._exit(17)  # a crash, not an exception: the nanny replaces the worker
+
+
+def render_chunk(job_id: str, indices: Sequence[int]) -> list[tuple[FrameRecord, Any]]:
+    """Dask task: render ``indices`` of the job; (record, FrameResult or None if written here) per frame."""
+    spec, p, renderer = _worker_job(job_id)
+    who = f"{socket.gethostname()}:{os.getpid()}"
+    out = []
+    for result in renderer.render_frames(p.track, list(indices), p.golden_batches):
+        _maybe_fail(result.index)
+        rec = FrameRecord(index=result.index, render_seconds=round(result.seconds, 6),
+                          kernels_compiled=result.kernels_compiled, worker=who, spp=result.spp)
+        if spec["shared_output"]:
+            p.write_frame(result)
+            out.append((rec, None))
+        else:
+            out.append((rec, result))
+    return out

@@ -1,0 +1,35 @@
+"""The local backend: this process renders the frames, in the order asked."""
+
+from __future__ import annotations
+
+from typing import Callable, Iterator, Sequence
+
+from .plan import Plan
+from .report import FrameRecord
+
+
+class LocalBackend:
+    """One Mitsuba scene in this process, built on :meth:`start`, rendering frames in order."""
+
+    ordered = True  # yields frames in the order asked: the video can be streamed
+    writes_frames = False  # the run loop writes the frames
+
+    def __init__(self) -> None:
+        self._renderer = None
+
+    def describe(self) -> dict:
+        return {}
+
+    def start(self, plan: Plan, todo: Sequence[int], log: Callable[[str], None]) -> None:
+        from ..render.renderer import Renderer
+
+        self._renderer = Renderer(plan.scene, plan.mesh, plan.choice)
+
+    def frames(self, plan: Plan, todo: Sequence[int]) -> Iterator[tuple[FrameRecord, object]]:
+        """(record, FrameResult) per frame of ``todo``, in order."""
+        for result in self._renderer.render_frames(plan.track, todo, plan.golden_batches):
+            yield FrameRecord(index=result.index, render_seconds=round(result.seconds, 6),
+                              kernels_compiled=result.kernels_compiled, spp=result.spp), result
+
+    def close(self) -> None:
+        self._renderer = None

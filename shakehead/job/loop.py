@@ -1,0 +1,152 @@
+"""The one run loop: plan -> resume -> frames -> video -> report, whatever renders the frames.
+
+A backend (:class:`~.local.LocalBackend`, this process; or
+:class:`~.dask.DaskBackend`, a Dask cluster) only turns the frames to render
+into records, with the pixels when the loop is to write them. Everything
+else (which frames to render, the partial files of a killed run, the writer
+thread, the video, the report) happens here, once, for every backend.
+
+The video is streamed while rendering when every frame of the track is
+rendered now and the backend delivers them in order; otherwise it is encoded
+afterwards from the frames on disk, and only when each of them was made by
+this job.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+from typing import Callable, Iterator, Protocol, Sequence
+
+from ..errors import RenderError
+from ..motion.io import write_track
+from ..output import frames as frames_io
+from .plan import Plan, clean_partials, select_frames
+from .report import FailedFrame, FrameRecord, RunReport, Timing, collect_frames
+from .writer import FrameWriter
+
+
+class Backend(Protocol):
+    ordered: bool  # frames come in the order asked
+    writes_frames: bool  # the backend writes the frame files itself (a shared output folder)
+
+    def describe(self) -> dict: ...
+    def start(self, plan: Plan, todo: Sequence[int], log: Callable[[str], None]) -> None: ...
+    def frames(self, plan: Plan, todo: Sequence[int]) -> Iterator[tuple[FrameRecord, object] | FailedFrame]: ...
+    def close(self) -> None: ...
+
+
+def progress_bar(total: int, name: str, enabled: bool, initial: int = 0):
+    """A tqdm bar on stderr: frames done, frames per second, time left (updated once a second)."""
+    from tqdm import tqdm
+
+    return tqdm(total=total, initial=initial, desc=name, unit="frame", file=sys.stderr, mininterval=1.0,
+                disable=not enabled, dynamic_ncols=True,
+                bar_format="{desc}: {percentage:3.0f}%|{bar}| {n_fmt}/{total_fmt} frames "
+                           "[{elapsed}<{remaining}, {rate_fmt}]")
+
+
+def _open_video(p: Plan):
+    from ..output.video import VideoWriter
+
+    r = p.scene.render
+    return VideoWriter(p.video_path, r.width, r.height, p.scene.animation.fps, p.scene.video.crf)
+
+
+def encode_from_disk(p: Plan, fresh: set[int]) -> Path | None:
+    """Encode the video from the PNGs on disk; None (and no file) unless every frame is either
+    ``fresh`` (rendered by this run) or on disk with this job's record."""
+    if not all(i in fresh or p.is_done(i) for i in range(len(p.track))):
+        return None
+    with _open_video(p) as v:
+        for i in range(len(p.track)):
+            try:
+                v.write(frames_io.read_png(p.stem(i).with_suffix(".png")))
+            except OSError as err:
+                raise RenderError(f"cannot encode the video: {err}") from err
+    return p.video_path
+
+
+def run(p: Plan, backend: Backend | None = None, video: bool = True, progress: bool = True,
+        frames: Sequence[int] | None = None, force: bool = False, log: Callable[[str], None] | None = None,
+        started: float | None = None) -> RunReport:
+    """Render the job planned in ``p``; returns the report (also written as report.json).
+
+    Parameters
+    ----------
+    backend : Backend, optional
+        What renders the frames; this process (:class:`~.local.LocalBackend`) by default.
+    video : bool
+        Encode <name>.mp4 (once every frame of the track exists).
+    frames : sequence of int, optional
+        The frame indices to render (``--only``); all of them by default.
+    force : bool
+        Render the frames even if they are on disk with this job's record.
+    started : float, optional
+        ``time.perf_counter()`` when the job started (imports included), for
+        the start-up figure; defaults to now.
+    """
+    from .local import LocalBackend
+
+    started = time.perf_counter() if started is None else started
+    log = log or (lambda s: print(s, file=sys.stderr))
+    backend = backend or LocalBackend()
+    scene, track = p.scene, p.track
+    log(f"shakehead: variant {p.choice.variant} ({p.choice.reason})")
+    clean_partials(p.out_dir)
+    todo, done = select_frames(p, frames, force)
+    if done:
+        log(f"shakehead: {len(done)} frames already rendered with these settings, {len(todo)} to go")
+    write_track(track, p.out_dir)
+
+    want_video = video and scene.video.enabled
+    stream = want_video and backend.ordered and not backend.writes_frames and todo == list(range(len(track)))
+    records: dict[int, FrameRecord] = {}
+    failed: list[FailedFrame] = []
+    spp = None
+    encoder = writer = None
+    try:
+        if todo:  # nothing to render: no scene build
+            backend.start(p, todo, log)
+        startup = time.perf_counter() - started
+        encoder = _open_video(p) if stream else None
+        writer = FrameWriter(p, video=encoder)
+        t_loop = last = time.perf_counter()
+        with progress_bar(len(todo), scene.name, progress) as bar:
+            for item in (backend.frames(p, todo) if todo else ()):
+                if isinstance(item, FailedFrame):
+                    failed.append(item)
+                    bar.update(1)
+                    continue
+                record, result = item
+                if result is not None:
+                    writer.put(result)
+                spp = record.spp
+                now = time.perf_counter()
+                records[record.index] = replace(record, wall_seconds=round(now - last, 6))
+                last = now
+                bar.update(1)
+            writer.finish()
+        if encoder is not None:
+            encoder.close()
+        loop_seconds = time.perf_counter() - t_loop
+    except BaseException:
+        if encoder is not None:
+            encoder.abort()
+        raise
+    finally:
+        backend.close()
+    if encoder is not None:
+        video_path = p.video_path
+    else:
+        video_path = encode_from_disk(p, set(records)) if want_video else None
+    if want_video and video_path is None:
+        log(f"shakehead: video not written: some of the {len(track)} frames are not rendered yet")
+    timing = Timing(startup_seconds=startup, loop_seconds=loop_seconds, write_cpu_seconds=writer.cpu_seconds,
+                    total_seconds=time.perf_counter() - started)
+    report = RunReport(plan=p, spp=spp, frames=collect_frames(p, records), timing=timing, video=video_path,
+                       failed=tuple(sorted(failed, key=lambda f: f.index)), backend=backend.describe())
+    report.write()
+    return report

@@ -1,0 +1,142 @@
+"""Planning a job: everything checked and loaded before the first frame, and which frames to render.
+
+Everything a user can get wrong is checked here, before any frame file is
+written: the scene, the mesh, the variant and the output folder. Each frame
+has a hash of what made it (:func:`frame_hash`), stored in its EXR header; a
+frame on disk whose hash matches this job's is done and is not rendered again
+(resume).
+"""
+
+from __future__ import annotations
+
+import contextlib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+from .. import __version__
+from ..errors import UsageError
+from ..files import ensure_dir, json_digest
+from ..mesh.load import NormalizedMesh, load_mesh
+from ..motion.track import Track, build_track
+from ..output import frames as frames_io
+from ..render import variant
+from ..scene.model import Scene
+
+
+def render_key(scene: Scene, mesh: NormalizedMesh, variant_name: str, golden_batches: int = 0) -> str:
+    """sha256 (hex) of everything but the motion that decides a frame's pixels."""
+    d = scene.to_dict()
+    return json_digest({"camera": d["camera"], "lights": d["lights"], "material": d["material"],
+                        "render": {k: d["render"][k] for k in ("size", "spp", "max_depth", "sampler")},
+                        "variant": variant_name, "mesh": mesh.digest, "golden_batches": golden_batches,
+                        "version": __version__})
+
+
+def frame_hash(key: str, track: Track, i: int) -> str:
+    """sha256 (hex) of one frame's record: the render key, its transform and its seed."""
+    return json_digest({"key": key, "matrix": track.matrix[i].tolist(), "seed": int(track.seed[i])})
+
+
+@dataclass(frozen=True, eq=False)
+class Plan:
+    """A job with everything checked and loaded, nothing rendered yet."""
+
+    scene: Scene
+    track: Track
+    mesh: NormalizedMesh
+    choice: variant.Choice
+    out_dir: Path
+    golden_batches: int = 0
+    key: str = field(init=False)  # render_key of the job
+    digits: int = field(init=False)  # zero-padding of the frame file names
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "out_dir", Path(self.out_dir))
+        object.__setattr__(self, "key", render_key(self.scene, self.mesh, self.choice.variant, self.golden_batches))
+        object.__setattr__(self, "digits", frames_io.frame_digits(len(self.track)))
+
+    @property
+    def video_path(self) -> Path:
+        return self.out_dir / f"{self.scene.name}.mp4"
+
+    def stem(self, i: int) -> Path:
+        """frames/NNNN (no suffix) of frame ``i``."""
+        return self.out_dir / "frames" / frames_io.frame_stem(i, self.digits)
+
+    def attrs(self, i: int, spp: int) -> dict[str, Any]:
+        """The EXR header record of frame ``i``: what made it, and its hash (for resume and diff)."""
+        tr = self.track
+        return {"frame": i, "time": float(tr.time[i]), "euler": tr.euler[i], "quaternion": tr.quaternion[i],
+                "matrix": tr.matrix[i], "seed": int(tr.seed[i]), "spp": spp, "variant": self.choice.variant,
+                "scene": self.scene.name, "track_hash": tr.content_hash, "frame_hash": frame_hash(self.key, tr, i),
+                "golden_batches": self.golden_batches, "version": __version__}
+
+    def is_done(self, i: int) -> bool:
+        """Frame ``i`` is on disk, complete, and was made by exactly this job's settings."""
+        stem = self.stem(i)
+        if not stem.with_suffix(".png").is_file() or not stem.with_suffix(".exr").is_file():
+            return False
+        attrs = frames_io.read_attrs(stem.with_suffix(".exr"))
+        return attrs is not None and attrs.get("frame_hash") == frame_hash(self.key, self.track, i)
+
+    def write_frame(self, result) -> np.ndarray:
+        """Write one rendered frame's EXR and PNG (each atomically); returns the 8-bit sRGB pixels.
+
+        ``result`` is a :class:`shakehead.render.renderer.FrameResult`.
+        """
+        stem = self.stem(result.index)
+        frames_io.write_exr(stem.with_suffix(".exr"), result.rgb, self.attrs(result.index, result.spp),
+                            result.variance)
+        srgb8 = frames_io.to_srgb8(result.rgb)
+        frames_io.write_png(stem.with_suffix(".png"), srgb8)
+        return srgb8
+
+
+def plan(scene: Scene, out_dir: Path, make_output: bool = True, golden_batches: int = 0) -> Plan:
+    """Validate and load everything a job needs; writes nothing but the output folder.
+
+    Raises
+    ------
+    ShakeheadError
+        On a bad mesh, an unusable variant or an output folder that cannot be made.
+    """
+    track = build_track(scene.name, scene.animation, scene.render.seed)
+    mesh = load_mesh(scene.mesh.path, scene.mesh.orientation, scene.animation.euler_order, scene.mesh.smooth)
+    choice = variant.choose(scene.render.variant)
+    if make_output:
+        ensure_dir(Path(out_dir) / "frames")
+    return Plan(scene, track, mesh, choice, out_dir, golden_batches)
+
+
+def select_frames(p: Plan, only: Sequence[int] | None = None, force: bool = False) -> tuple[list[int], list[int]]:
+    """(frames to render, frames already done) among ``only`` (default: all); ``force`` renders all.
+
+    Raises
+    ------
+    UsageError
+        If ``only`` names a frame the track does not have.
+    """
+    n = len(p.track)
+    wanted = list(range(n)) if only is None else list(only)
+    bad = [i for i in wanted if not 0 <= i < n]
+    if bad:
+        raise UsageError(f"argument --only: frame {bad[0]} is outside this job's frames 0-{n - 1}")
+    if force:
+        return wanted, []
+    done = [i for i in wanted if p.is_done(i)]
+    skip = set(done)
+    return [i for i in wanted if i not in skip], done
+
+
+def clean_partials(out_dir: Path) -> int:
+    """Remove the hidden partial files an earlier, killed run left behind; returns how many."""
+    n = 0
+    for d in (out_dir, out_dir / "frames"):
+        for f in d.glob(".*.partial-*"):
+            with contextlib.suppress(OSError):
+                f.unlink()
+                n += 1
+    return n

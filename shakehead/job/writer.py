@@ -1,0 +1,59 @@
+"""The writer thread: frame files and the video encoder, overlapped with rendering.
+
+Frames reach it through a short queue (memory stays flat however long the
+job) and are written in the order they arrive; the thread runs below the
+render threads' priority, so that it fills the gaps between their bursts.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import queue
+import threading
+import time
+
+from .plan import Plan
+
+
+class FrameWriter:
+    """Writes each rendered frame's EXR and PNG (and feeds ``video``) in a thread of its own."""
+
+    def __init__(self, plan: Plan, video=None):
+        self.plan = plan
+        self.video = video
+        self.error: BaseException | None = None
+        self.cpu_seconds = 0.0  # CPU time of this thread
+        self._q: queue.Queue = queue.Queue(maxsize=3)
+        self._thread = threading.Thread(target=self._run, name="shakehead-writer", daemon=True)
+        self._thread.start()
+
+    def put(self, result) -> None:
+        """Queue a :class:`~shakehead.render.renderer.FrameResult`; raises an earlier write's error."""
+        if self.error is not None:
+            raise self.error
+        self._q.put(result)
+
+    def finish(self) -> None:
+        """Wait until everything queued is written; raises a write's error."""
+        self._q.put(None)
+        self._thread.join()
+        if self.error is not None:
+            raise self.error
+
+    def _run(self) -> None:
+        # Linux nice values are per thread; the encoder's threads inherit it
+        if hasattr(os, "setpriority"):
+            with contextlib.suppress(OSError):
+                os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), 10)
+        while (result := self._q.get()) is not None:
+            if self.error is not None:
+                continue  # drain after a failure
+            try:
+                t0 = time.thread_time()
+                srgb8 = self.plan.write_frame(result)
+                if self.video is not None:
+                    self.video.write(srgb8)
+                self.cpu_seconds += time.thread_time() - t0
+            except BaseException as err:  # re-raised in the main thread
+                self.error = err

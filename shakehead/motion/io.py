@@ -1,0 +1,31 @@
+"""The spline stage's files: transforms.json, euler.csv, euler.png and motion.png."""
+
+from __future__ import annotations
+
+import io
+import json
+from pathlib import Path
+
+from ..files import write_text
+from .track import Track
+
+
+def euler_csv(track: Track) -> str:
+    """frame, time, alpha, beta, gamma (radians); one row per frame, with a header row."""
+    buf = io.StringIO()
+    buf.write("frame,time,alpha,beta,gamma\n")
+    for i in range(len(track)):
+        a, b, g = track.euler[i]
+        buf.write(f"{track.index[i]},{track.time[i]:.6f},{a:.9f},{b:.9f},{g:.9f}\n")
+    return buf.getvalue()
+
+
+def write_track(track: Track, out_dir: Path) -> None:
+    """Write transforms.json, euler.csv, euler.png and motion.png into ``out_dir`` (each atomically)."""
+    from .plot import plot_euler, plot_motion
+
+    out_dir = Path(out_dir)
+    write_text(out_dir / "transforms.json", json.dumps(track.to_json(), indent=1) + "\n")
+    write_text(out_dir / "euler.csv", euler_csv(track))
+    plot_euler(track, out_dir / "euler.png")
+    plot_motion(track, out_dir / "motion.png")

@@ -1,0 +1,160 @@
+"""Frame files: linear float EXR with the frame's metadata, 8-bit sRGB PNG.
+
+Both are written under a hidden temporary name and renamed into place
+(:func:`shakehead.files.atomic_path`), so a crash never leaves a truncated
+frame under a real name. EXR header attributes are named ``shakehead:*``.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+
+from ..errors import RenderError
+from ..files import atomic_path
+
+
+def frame_digits(frame_count: int) -> int:
+    """Zero-padding of frame file names: 4 digits, more for jobs of 10,000+ frames."""
+    return max(4, len(str(max(frame_count - 1, 0))))
+
+
+def frame_stem(index: int, digits: int) -> str:
+    return f"{index:0{digits}d}"
+
+
+def to_srgb8(rgb: np.ndarray) -> np.ndarray:
+    """(H, W, 3) linear float -> (H, W, 3) uint8 sRGB (IEC 61966-2-1 transfer, clipped)."""
+    c = np.clip(np.nan_to_num(rgb, nan=0.0, posinf=1.0, neginf=0.0), 0.0, 1.0)
+    s = np.where(c <= 0.0031308, 12.92 * c, 1.055 * np.power(c, 1.0 / 2.4) - 0.055)
+    return (s * 255.0 + 0.5).astype(np.uint8)
+
+
+def _attribute(spec, name: str, value: Any) -> None:
+    """Store ints that fit 32 bits natively, everything else as exact JSON text.
+
+    EXR through OpenImageIO keeps int, float32, float[3], matrix44 and string
+    attributes and silently drops doubles and 64-bit ints; JSON text keeps the
+    seeds and double-precision times and transforms exact.
+    """
+    if isinstance(value, (bool, int, np.integer)) and -(2**31) <= int(value) < 2**31:
+        spec.attribute(name, int(value))
+        return
+    if isinstance(value, np.ndarray):
+        value = value.tolist()
+    elif isinstance(value, (np.floating, np.integer)):
+        value = value.item()
+    spec.attribute(name, json.dumps(value))
+
+
+VARIANCE_CHANNELS = ("variance.R", "variance.G", "variance.B")
+
+
+def _write(path: Path, fmt: str, pixels: np.ndarray, attrs: Mapping[str, Any], compression: str) -> None:
+    import OpenImageIO as oiio
+
+    h, w, c = pixels.shape
+    spec = oiio.ImageSpec(w, h, c, oiio.FLOAT if pixels.dtype == np.float32 else oiio.UINT8)
+    if c == 6:
+        spec.channelnames = ("R", "G", "B") + VARIANCE_CHANNELS
+    spec.attribute("compression", compression)
+    spec.attribute("png:compressionLevel", 1)  # 4x faster than zlib's default for 10% more bytes
+    spec.attribute("Software", "shakehead")
+    spec.attribute("DateTime", "")  # no timestamp: the same frame is the same file, byte for byte
+    for k, v in attrs.items():
+        _attribute(spec, f"shakehead:{k}", v)
+    with atomic_path(path) as tmp:
+        out = oiio.ImageOutput.create(fmt)
+        if out is None or not out.open(str(tmp), spec):
+            raise RenderError(f"{path}: cannot write {fmt}: {oiio.geterror()}")
+        ok = out.write_image(np.ascontiguousarray(pixels))
+        ok = out.close() and ok
+        if not ok:
+            raise RenderError(f"{path}: cannot write {fmt} (disk full?): {out.geterror()}")
+
+
+def write_exr(path: Path, rgb: np.ndarray, attrs: Mapping[str, Any], variance: np.ndarray | None = None) -> None:
+    """(H, W, 3) float32 linear RGB -> lossless (zip) float EXR with ``shakehead:`` attributes.
+
+    A golden frame also stores its (H, W, 3) per-pixel ``variance`` as channels
+    variance.R, variance.G, variance.B.
+    """
+    pixels = rgb if variance is None else np.concatenate([rgb, variance], axis=2)
+    _write(path, "exr", pixels.astype(np.float32, copy=False), attrs, "zip")
+
+
+def write_png(path: Path, srgb8: np.ndarray) -> None:
+    """(H, W, 3) uint8 sRGB -> PNG."""
+    _write(path, "png", srgb8, {}, "zip")
+
+
+def _decode(spec) -> dict[str, Any]:
+    attrs = {}
+    for p in spec.extra_attribs:
+        if p.name.startswith("shakehead:"):
+            v = p.value
+            attrs[p.name[len("shakehead:"):]] = json.loads(v) if isinstance(v, str) else v
+    return attrs
+
+
+def read_attrs(path: Path) -> dict[str, Any] | None:
+    """The ``shakehead:*`` header attributes of an EXR (pixels unread), or None if unreadable."""
+    import OpenImageIO as oiio
+
+    inp = oiio.ImageInput.open(str(path))
+    if inp is None:
+        oiio.geterror()
+        return None
+    try:
+        return _decode(inp.spec())
+    except ValueError:
+        return None
+    finally:
+        inp.close()
+
+
+def read_png(path: Path) -> np.ndarray:
+    """(H, W, 3) uint8 from a PNG; raises OSError if unreadable."""
+    import OpenImageIO as oiio
+
+    buf = oiio.ImageBuf(str(path))
+    px = buf.get_pixels(oiio.UINT8) if not buf.has_error else None
+    if px is None or buf.has_error:
+        raise OSError(f"{path}: cannot read: {buf.geterror()}")
+    return np.asarray(px)[..., :3]
+
+
+def read_exr(path: Path, variance: bool = False):
+    """(H, W, 3) float32 pixels and the ``shakehead:*`` attributes (prefix removed, values decoded).
+
+    With ``variance``, returns (rgb, variance or None, attributes).
+
+    Raises
+    ------
+    OSError
+        If the file cannot be read as an image.
+    """
+    import OpenImageIO as oiio
+
+    inp = oiio.ImageInput.open(str(path))
+    if inp is None:
+        raise OSError(f"{path}: cannot read: {oiio.geterror()}")
+    try:
+        spec = inp.spec()
+        channels = list(spec.channelnames)
+        nch = 6 if variance and channels[3:6] == list(VARIANCE_CHANNELS) else 3
+        if len(channels) < 3:
+            raise OSError(f"{path}: has {len(channels)} channels, not RGB")
+        pixels = inp.read_image(0, 0, 0, nch, oiio.FLOAT)
+        if pixels is None:
+            raise OSError(f"{path}: cannot read pixels: {inp.geterror()}")
+        attrs = _decode(spec)
+    finally:
+        inp.close()
+    pixels = np.asarray(pixels, dtype=np.float32).reshape(spec.height, spec.width, nch)
+    if not variance:
+        return pixels, attrs
+    return pixels[..., :3], (pixels[..., 3:] if nch == 6 else None), attrs

@@ -1,0 +1,234 @@
+"""The scene's frozen values: what a validated scene file says, with every default filled in.
+
+Values that hold numpy arrays compare and hash by content (``Scene == Scene``
+works, an ``Animation`` can be a dict key); their arrays are read-only and
+checked for shape and finiteness when the value is built. Pure Python and
+numpy: nothing here imports Mitsuba.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..motion.rotation import EULER_ORDERS
+
+#: The four keyframes of the original shake_head program, verbatim (radians).
+ORIGINAL_KEYFRAMES = (
+    (math.pi, 0.0, 0.0),
+    (math.pi, 1.0472, 0.5236),
+    (math.pi, 0.0, 0.0),
+    (math.pi, -1.0472, -0.5236),
+)
+
+BOUNDARIES = ("natural", "periodic", "clamped")
+ROTATIONS = ("euler", "quaternion")
+INTERPOLATIONS = ("cubic", "linear", "constant")
+EASES = ("none", "in", "out", "both")
+VARIANTS = ("auto", "scalar_rgb", "llvm_ad_rgb", "cuda_ad_rgb")
+MATERIALS = ("diffuse", "plastic", "roughplastic", "principled")
+LIGHT_TYPES = ("area", "point", "constant", "directional")
+SAMPLERS = ("ldsampler", "independent", "stratified", "multijitter", "orthogonal")
+__all__ = ["EULER_ORDERS", "ORIGINAL_KEYFRAMES", "Scene", "Animation", "MeshSettings", "Camera", "Light",
+           "Material", "RenderSettings", "VideoSettings"]
+
+DEFAULT_MESH = Path(__file__).resolve().parent.parent.parent / "scenes" / "head.ply"
+DEFAULT_LIGHTS = (  # key, fill, rim and a dim studio backdrop; positions in normalized units
+    {"type": "area", "position": [-2.5, 2.0, 4.0], "size": 2.5, "radiance": 9.0},
+    {"type": "area", "position": [4.0, 0.0, 2.0], "size": 2.5, "radiance": 2.0},
+    {"type": "area", "position": [1.0, 3.5, -4.0], "size": 2.0, "radiance": 8.0},
+    {"type": "constant", "radiance": 0.04},
+)
+
+
+def frozen_array(a: Any, shape: tuple[int, ...], what: str = "array") -> np.ndarray:
+    """A read-only float64 copy of ``a`` with ``shape`` (-1 allowed), every value finite.
+
+    Raises
+    ------
+    ValueError
+        On another shape or a NaN or infinite value, naming ``what``.
+    """
+    arr = np.array(a, dtype=np.float64)
+    try:
+        arr = arr.reshape(shape)
+    except ValueError as err:
+        raise ValueError(f"{what}: need shape {shape}, got {arr.shape}") from err
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{what}: values must be finite")
+    arr.setflags(write=False)
+    return arr
+
+
+def _key(v: Any) -> Any:
+    """A hashable, comparable stand-in for a field value (arrays by shape and bytes)."""
+    if isinstance(v, np.ndarray):
+        return ("ndarray", v.dtype.str, v.shape, v.tobytes())
+    if isinstance(v, tuple):
+        return tuple(_key(x) for x in v)
+    return v
+
+
+class _ByValue:
+    """Equality and hashing by field content, for frozen dataclasses that hold arrays."""
+
+    def _fields_key(self) -> tuple:
+        return tuple(_key(getattr(self, f.name)) for f in fields(self))
+
+    def __eq__(self, other: object) -> bool:
+        if other.__class__ is not self.__class__:
+            return NotImplemented
+        return self._fields_key() == other._fields_key()
+
+    def __hash__(self) -> int:
+        return hash((self.__class__.__name__, self._fields_key()))
+
+
+@dataclass(frozen=True, eq=False)
+class MeshSettings(_ByValue):
+    path: Path
+    orientation: np.ndarray = field(default_factory=lambda: frozen_array([0.0, 0.0, 0.0], (3,)))  # (3,) radians
+    smooth: bool = True
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "path", Path(self.path))
+        object.__setattr__(self, "orientation", frozen_array(self.orientation, (3,), "mesh.orientation"))
+
+
+@dataclass(frozen=True, eq=False)
+class Animation(_ByValue):
+    """Keyframes and timing. ``interpolation`` is filled in per key (cubic) when not given."""
+
+    keyframes: np.ndarray  # (K, 3) float64, Euler angles in radians
+    frames_per_key: int = 50
+    loop: bool = True
+    loops: int = 1
+    boundary: str = "periodic"
+    euler_order: str = "xyz"
+    fps: float = 30.0
+    end_slopes: np.ndarray = field(default_factory=lambda: frozen_array(np.zeros(6), (2, 3)))  # (2, 3) rad/s
+    key_times: np.ndarray | None = None  # (K,) seconds, strictly increasing; None: k * frames_per_key / fps
+    interpolation: tuple[str, ...] = ()  # per key, of the segment it starts: cubic | linear | constant
+    rotation: str = "euler"  # euler: a spline per angle; quaternion: a C2 rotation spline
+    ease: str = "none"  # open tracks: zero slope at the start (in), the end (out) or both
+    turntable: bool = False  # turn about the vertical axis in even steps, frames_per_key frames a turn
+    turns: int = 1
+
+    def __post_init__(self) -> None:
+        keys = frozen_array(self.keyframes, (-1, 3), "animation.keyframes")
+        if len(keys) < 2:
+            raise ValueError("animation.keyframes: need at least 2 keyframes")
+        object.__setattr__(self, "keyframes", keys)
+        object.__setattr__(self, "end_slopes", frozen_array(self.end_slopes, (2, 3), "animation.end_slopes"))
+        if self.key_times is not None:
+            times = frozen_array(self.key_times, (len(keys),), "animation.key_times")
+            if np.any(np.diff(times) <= 0):
+                raise ValueError("animation.key_times: must be strictly increasing")
+            object.__setattr__(self, "key_times", times)
+        interp = tuple(self.interpolation) or ("cubic",) * len(keys)
+        if len(interp) != len(keys) or any(m not in INTERPOLATIONS for m in interp):
+            raise ValueError(f"animation.interpolation: need one of {', '.join(INTERPOLATIONS)} per key "
+                             f"({len(keys)}), got {interp!r}")
+        object.__setattr__(self, "interpolation", interp)
+        if self.euler_order not in EULER_ORDERS:
+            raise ValueError(f"animation.euler_order: {self.euler_order!r} is not one of scipy's 12 orders")
+        if not (self.fps > 0 and math.isfinite(self.fps)) or self.frames_per_key < 1:
+            raise ValueError("animation: fps must be > 0 and frames_per_key >= 1")
+
+    def times(self) -> np.ndarray:
+        """(K,) key times in seconds."""
+        if self.key_times is not None:
+            return np.asarray(self.key_times)
+        return np.arange(len(self.keyframes)) * self.frames_per_key / self.fps
+
+    def closing_time(self) -> float:
+        """A loop's end, where it is back at key 0: one frames_per_key after the last key."""
+        return float(self.times()[-1] + self.frames_per_key / self.fps)
+
+
+@dataclass(frozen=True)
+class Camera:
+    fov: float = 30.0  # degrees, across the smaller image side
+    margin: float = 1.1  # the normalized mesh's bounding sphere, scaled by this, just fits
+    elevation: float = 0.0  # degrees above the horizon
+    azimuth: float = 0.0  # degrees about the vertical axis, 0 = on +z
+
+
+@dataclass(frozen=True)
+class Light:
+    type: str
+    position: tuple[float, float, float] = (0.0, 0.0, 4.0)
+    target: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    direction: tuple[float, float, float] = (0.0, 0.0, -1.0)
+    size: float = 1.0
+    radiance: tuple[float, float, float] = (1.0, 1.0, 1.0)  # radiance, intensity or irradiance by type
+
+
+@dataclass(frozen=True)
+class Material:
+    type: str = "roughplastic"
+    color: tuple[float, float, float] = (0.80, 0.56, 0.46)
+    roughness: float = 0.35
+
+
+@dataclass(frozen=True)
+class RenderSettings:
+    width: int = 320
+    height: int = 320
+    spp: int = 64
+    seed: int = 0
+    max_depth: int = 4
+    sampler: str = "ldsampler"  # Mitsuba sampler plugin; low-discrepancy converges fastest here
+    variant: str = "auto"
+    threads: int = 0  # 0 = all cores
+
+
+@dataclass(frozen=True)
+class VideoSettings:
+    enabled: bool = True
+    crf: int = 18
+
+
+def _plain(v: Any) -> Any:
+    if isinstance(v, np.ndarray):
+        return v.tolist()
+    if isinstance(v, Path):
+        return str(v)
+    if isinstance(v, tuple):
+        return [_plain(x) for x in v]
+    return v
+
+
+def _table(obj: Any) -> dict[str, Any]:
+    return {k: _plain(v) for k, v in asdict(obj).items()}
+
+
+@dataclass(frozen=True, eq=False)
+class Scene(_ByValue):
+    name: str
+    source: Path | None
+    mesh: MeshSettings
+    animation: Animation
+    camera: Camera
+    lights: tuple[Light, ...]
+    material: Material
+    render: RenderSettings
+    video: VideoSettings
+
+    def to_dict(self) -> dict[str, Any]:
+        """The resolved settings in the scene file's own layout: ``parse_scene(to_dict())`` round-trips."""
+        render = _table(self.render)
+        render["size"] = [render.pop("width"), render.pop("height")]
+        a = self.animation
+        anim = _table(a)
+        anim.pop("key_times")
+        anim.pop("interpolation")
+        anim["keyframes"] = [{"euler": [float(x) for x in e], "time": float(t), "interpolation": m}
+                             for e, t, m in zip(a.keyframes, a.times(), a.interpolation, strict=True)]
+        return {"name": self.name, "mesh": _table(self.mesh), "animation": anim,
+                "camera": _table(self.camera), "lights": [_table(x) for x in self.lights],
+                "material": _table(self.material), "render": render, "video": _table(self.video)}

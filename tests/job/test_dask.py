@@ -1,0 +1,72 @@
+"""Dask: a real LocalCluster renders the same frames as one process, survives a dying worker."""
+
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+pytest.importorskip("distributed")
+
+from conftest import ROOT, run_module  # noqa: E402
+from shakehead.output import frames  # noqa: E402
+from shakehead.output.video import count_frames  # noqa: E402
+
+
+def test_local_cluster_is_bit_identical_to_one_process(tiny_scene, tmp_path):
+    scene = tiny_scene(fpk=3)  # 12 frames
+    one, two = tmp_path / "one", tmp_path / "two"
+    r = run_module("shakehead.render", str(scene), "--out", str(one), "--no-progress")
+    assert r.returncode == 0, r.stderr
+    r = run_module("shakehead.render", str(scene), "--out", str(two), "--no-progress", "--workers", "2", "--chunk", "4")
+    assert r.returncode == 0, r.stderr
+    rep = json.loads((two / "report.json").read_text())
+    assert len({f["worker"] for f in rep["frames"]}) == 2  # both workers took part
+    for i in range(12):
+        a, _ = frames.read_exr(one / "frames" / f"{i:04d}.exr")
+        b, _ = frames.read_exr(two / "frames" / f"{i:04d}.exr")
+        np.testing.assert_array_equal(a, b)
+    assert count_frames(two / "tiny.mp4")[0] == 12
+
+
+def test_dead_worker_is_replaced_and_its_frames_retried(tiny_scene, tmp_path):
+    scene = tiny_scene(fpk=2)  # 8 frames
+    out = tmp_path / "o"
+    marker = tmp_path / "died"
+    env = dict(os.environ, PYTHONPATH=str(ROOT), SHAKEHEAD_FAULT_EXIT_ONCE=f"5:{marker}")
+    r = subprocess.run([sys.executable, "-m", "shakehead.render", str(scene), "--out", str(out), "--no-progress",
+                        "--workers", "2", "--chunk", "2", "--retries", "2"],
+                       env=env, capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr
+    assert marker.exists()  # a worker did die at frame 5
+    rep = json.loads((out / "report.json").read_text())
+    assert rep["failed_frames"] == [] and sorted(f["index"] for f in rep["frames"]) == list(range(8))
+    assert count_frames(out / "tiny.mp4")[0] == 8
+
+
+def test_failures_beyond_retries_are_reported_by_frame(tiny_scene, tmp_path):
+    scene = tiny_scene(fpk=2)
+    out = tmp_path / "o"
+    marker = tmp_path / "died"
+    env = dict(os.environ, PYTHONPATH=str(ROOT), SHAKEHEAD_FAULT_EXIT_ONCE=f"5:{marker}")
+    r = subprocess.run([sys.executable, "-m", "shakehead.render", str(scene), "--out", str(out), "--no-progress",
+                        "--workers", "1", "--chunk", "2", "--retries", "0", "--no-video"],
+                       env=env, capture_output=True, text=True, timeout=600)
+    assert r.returncode == 1
+    assert "frame 4 failed" in r.stderr and "frame 5 failed" in r.stderr
+    rep = json.loads((out / "report.json").read_text())
+    failed = {f["index"] for f in rep["failed_frames"]}
+    assert {4, 5} <= failed  # and any chunk that was queued on the dead worker
+    assert all("KilledWorker" in f["error"] for f in rep["failed_frames"])
+    assert failed | {f["index"] for f in rep["frames"]} == set(range(8))
+
+
+def test_without_dask_the_flags_say_how_to_install(tiny_scene, tmp_path):
+    code = ("import sys; sys.modules['distributed'] = None; sys.modules['dask'] = None\n"
+            "from shakehead.render.__main__ import main\n"
+            f"sys.exit(main([{str(tiny_scene())!r}, '--out', {str(tmp_path / 'o')!r}, '--workers', '2']))\n")
+    r = subprocess.run([sys.executable, "-c", code], env=dict(os.environ, PYTHONPATH=str(ROOT)),
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 2 and "pip install 'shakehead[dask]'" in r.stderr and "Traceback" not in r.stderr

@@ -1,0 +1,97 @@
+"""Frame subsets, resume after a crash, --force: jobs that survive."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from conftest import ROOT, run_module
+from shakehead.output import frames
+from shakehead.output.video import count_frames
+
+
+def render(scene, out, *args):
+    r = run_module("shakehead.render", str(scene), "--out", str(out), "--no-progress", *args)
+    assert r.returncode == 0, r.stderr
+    return json.loads((out / "report.json").read_text())
+
+
+def frame_names(out):
+    return sorted(p.name for p in (out / "frames").iterdir())
+
+
+def test_only_renders_just_those_frames_then_resume_completes(tiny_scene, tmp_path):
+    scene = tiny_scene(fpk=3)  # 12 frames
+    out = tmp_path / "o"
+    rep = render(scene, out, "--only", "0-2,7,10-11")
+    assert rep["frame_count"] == 6
+    assert frame_names(out) == [f"{i:04d}.{e}" for i in (0, 1, 2, 7, 10, 11) for e in ("exr", "png")]
+    assert rep["outputs"]["video"] is None and not (out / "tiny.mp4").exists()
+    first = (out / "frames" / "0007.exr").read_bytes()
+    rep = render(scene, out)  # resume: only the missing frames
+    assert rep["frame_count"] == 6 and rep["frames_reused"] == 6
+    assert sorted(f["index"] for f in rep["frames"] if not f.get("reused")) == [3, 4, 5, 6, 8, 9]
+    assert (out / "frames" / "0007.exr").read_bytes() == first
+    assert count_frames(out / "tiny.mp4")[0] == 12  # the video is rebuilt from the frames on disk
+    rep = render(scene, out)
+    assert rep["frame_count"] == 0 and rep["frames_reused"] == 12
+    rep = render(scene, out, "--force", "--no-video")
+    assert rep["frame_count"] == 12
+
+
+def test_changed_settings_rerender(tiny_scene, tmp_path):
+    scene = tiny_scene(fpk=1)
+    out = tmp_path / "o"
+    render(scene, out, "--no-video")
+    rep = render(scene, out, "--no-video", "--seed", "3")  # other seeds: other records
+    assert rep["frame_count"] == 4 and rep["frames_reused"] == 0
+
+
+def test_only_outside_the_job_is_an_error(tiny_scene, tmp_path):
+    r = run_module("shakehead.render", str(tiny_scene()), "--out", str(tmp_path / "o"), "--only", "5-99")
+    assert r.returncode == 2 and "--only" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_sigkill_leaves_no_truncated_frame_and_resume_finishes(tiny_scene, tmp_path):
+    scene = tiny_scene(fpk=15, w=96, h=72)  # 60 frames, slow enough to be killed mid-way
+    out = tmp_path / "o"
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    proc = subprocess.Popen([sys.executable, "-m", "shakehead.render", str(scene), "--out", str(out),
+                             "--no-progress", "--spp", "16"], env=env,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 120
+    while time.time() < deadline:
+        if len(list((out / "frames").glob("*.exr"))) >= 6 if (out / "frames").is_dir() else False:
+            break
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    names = frame_names(out)
+    real = [n for n in names if not n.startswith(".")]
+    assert 6 <= len([n for n in real if n.endswith(".exr")]) < 60
+    for n in real:  # every file under a real name is complete and readable
+        if n.endswith(".exr"):
+            rgb, attrs = frames.read_exr(out / "frames" / n)
+            assert rgb.shape == (72, 96, 3) and attrs["frame"] == int(n[:4])
+        else:
+            assert frames.read_png(out / "frames" / n).shape == (72, 96, 3)
+    done_before = {n for n in real if n.endswith(".exr") and (out / "frames" / n.replace(".exr", ".png")).exists()}
+    rep = render(scene, out, "--spp", "16")
+    assert rep["frames_reused"] == len(done_before)
+    assert rep["frame_count"] == 60 - len(done_before)
+    assert not [n for n in frame_names(out) if n.startswith(".")]  # partials cleaned up
+    assert count_frames(out / "tiny.mp4")[0] == 60
+
+
+def test_video_and_report_never_mix_in_frames_of_other_settings(tiny_scene, tmp_path):
+    scene = tiny_scene(fpk=1)  # 4 frames
+    out = tmp_path / "o"
+    render(scene, out, "--no-video")
+    rep = render(scene, out, "--spp", "8", "--only", "0-1")  # other settings, half the frames
+    assert rep["frames_reused"] == 0 and rep["outputs"]["video"] is None
+    assert not (out / "tiny.mp4").exists()

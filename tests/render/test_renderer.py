@@ -1,0 +1,175 @@
+"""End to end through the real Mitsuba: tiny frames, real EXR, real PNG, real MP4."""
+
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from conftest import run_module
+from shakehead.output import frames
+from shakehead.output.video import count_frames
+
+
+@pytest.fixture(scope="module")
+def rendered(tmp_path_factory):
+    """Render a tiny 4-keyframe loop (8 frames, 33x25, odd on purpose) once for the module."""
+    from conftest import ROOT, TINY
+
+    base = tmp_path_factory.mktemp("e2e")
+    scene = base / "tiny.toml"
+    scene.write_text(TINY.format(name="tiny", mesh=(ROOT / "scenes" / "head.ply").as_posix(), fpk=2, w=33, h=25))
+    out = base / "out"
+    r = run_module("shakehead.render", str(scene), "--out", str(out), "--no-progress")
+    assert r.returncode == 0, r.stderr
+    return scene, out, r
+
+
+def test_every_output_is_there(rendered):
+    _, out, r = rendered
+    names = sorted(p.name for p in (out / "frames").iterdir())
+    assert names == [f"{i:04d}.{ext}" for i in range(8) for ext in ("exr", "png")]
+    for name in ("transforms.json", "euler.csv", "euler.png", "tiny.mp4", "report.json"):
+        assert (out / name).stat().st_size > 0, name
+    assert not [p for p in out.rglob(".*")]  # no temporary left behind
+    assert "8 frames in" in r.stdout and "fps" in r.stdout and "tiny.mp4" in r.stdout
+    assert "variant llvm_ad_rgb" in r.stderr or "variant scalar_rgb" in r.stderr
+
+
+def test_video_has_every_frame(rendered):
+    _, out, _ = rendered
+    n, w, h, pix, fps = count_frames(out / "tiny.mp4")
+    assert (n, w, h, pix, fps) == (8, 34, 26, "yuv420p", 30.0)
+
+
+def test_exr_header_matches_transforms(rendered):
+    _, out, _ = rendered
+    doc = json.loads((out / "transforms.json").read_text())
+    assert len(doc["frames"]) == 8
+    for rec in doc["frames"]:
+        rgb, attrs = frames.read_exr(out / "frames" / f"{rec['index']:04d}.exr")
+        assert rgb.shape == (25, 33, 3) and np.all(np.isfinite(rgb)) and rgb.max() > 0
+        assert attrs["frame"] == rec["index"] and attrs["seed"] == rec["seed"] and attrs["spp"] == 4
+        assert attrs["time"] == rec["time"] and attrs["euler"] == rec["euler"] and attrs["matrix"] == rec["matrix"]
+        assert attrs["variant"] in ("llvm_ad_rgb", "scalar_rgb", "cuda_ad_rgb")
+        # the PNG is the sRGB encoding of the EXR
+        import OpenImageIO as oiio
+
+        png = oiio.ImageBuf(str(out / "frames" / f"{rec['index']:04d}.png")).get_pixels(oiio.UINT8)
+        np.testing.assert_array_equal(png, frames.to_srgb8(rgb))
+
+
+def test_report(rendered):
+    _, out, _ = rendered
+    rep = json.loads((out / "report.json").read_text())
+    assert rep["frame_count"] == 8 and len(rep["frames"]) == 8
+    assert all(f["render_seconds"] > 0 for f in rep["frames"])
+    assert rep["total_seconds"] > 0 and rep["fps"] > 0 and rep["variant"] and rep["variant_reason"]
+    assert rep["versions"]["mitsuba"] != "not installed" and rep["settings"]["render"]["size"] == [33, 25]
+    assert rep["spp"] == 4
+
+
+def test_motion_is_visible(rendered):
+    _, out, _ = rendered
+    f0, _ = frames.read_exr(out / "frames" / "0000.exr")
+    f2, _ = frames.read_exr(out / "frames" / "0002.exr")  # keyframe 1: turned
+    assert np.mean(np.abs(f0 - f2)) > 0.005
+
+
+def test_same_seed_is_bit_identical_other_seed_is_not(rendered, tmp_path):
+    scene, out, _ = rendered
+    again = tmp_path / "again"
+    r = run_module("shakehead.render", str(scene), "--out", str(again), "--no-progress", "--no-video")
+    assert r.returncode == 0, r.stderr
+    other = tmp_path / "other"
+    r = run_module("shakehead.render", str(scene), "--out", str(other), "--no-progress", "--no-video", "--seed", "9")
+    assert r.returncode == 0, r.stderr
+    assert not (again / "tiny.mp4").exists()
+    for i in range(8):
+        a, _ = frames.read_exr(out / "frames" / f"{i:04d}.exr")
+        b, _ = frames.read_exr(again / "frames" / f"{i:04d}.exr")
+        c, _ = frames.read_exr(other / "frames" / f"{i:04d}.exr")
+        np.testing.assert_array_equal(a, b)
+        assert not np.array_equal(a, c)
+        for ext in ("exr", "png"):  # the files too, byte for byte
+            name = f"frames/{i:04d}.{ext}"
+            assert (out / name).read_bytes() == (again / name).read_bytes(), name
+
+
+def test_frame_zero_is_upright_and_front_on():
+    """The default scene's first frame: the head's silhouette is left-right symmetric."""
+    from shakehead.render import variant
+    from shakehead.mesh.load import load_mesh
+    from shakehead.render.renderer import Renderer
+    from shakehead.scene import load_scene
+    from shakehead.motion.track import build_track
+    from conftest import ROOT
+
+    scene = load_scene(ROOT / "scenes" / "shakehead.toml", {"render.size": [48, 48], "render.spp": 4})
+    track = build_track(scene.name, scene.animation, 0)
+    mesh = load_mesh(scene.mesh.path, scene.mesh.orientation, scene.animation.euler_order)
+    r = Renderer(scene, mesh, variant.choose("auto"))
+
+    def silhouette(i):
+        img = r.render(track.matrix[i], int(track.seed[i]))
+        return np.abs(img.mean(axis=2) - 0.04) > 0.01  # background is the 0.04 backdrop
+
+    def symmetry(m):
+        return np.sum(m & m[:, ::-1]) / np.sum(m | m[:, ::-1])
+
+    front, turned = silhouette(0), silhouette(50)
+    assert symmetry(front) > 0.9 > symmetry(turned)
+    rows = np.flatnonzero(front.any(axis=1))
+    cols = np.flatnonzero(front.any(axis=0))
+    assert len(rows) > len(cols)  # taller than wide: upright, not on its side
+
+
+def test_scene_loads_shapes_and_lights_in_a_fixed_order():
+    """The order of emitters decides which light a random number picks: it must not vary."""
+    from shakehead.render import variant
+    from shakehead.mesh.load import load_mesh
+    from shakehead.render.renderer import Renderer
+    from shakehead.scene import load_scene
+    from conftest import ROOT
+
+    scene = load_scene(ROOT / "scenes" / "shakehead.toml", {"render.size": [8, 8], "render.spp": 1})
+    mesh = load_mesh(scene.mesh.path, scene.mesh.orientation)
+    for _ in range(6):
+        r = Renderer(scene, mesh, variant.choose("auto"))
+        assert [s.id() for s in r.mi_scene.shapes()] == ["object", "light_0", "light_1", "light_2"]
+
+
+def test_no_kernel_compiled_after_frame_zero(rendered):
+    _, out, _ = rendered
+    rep = json.loads((out / "report.json").read_text())
+    if rep["variant"] == "scalar_rgb":
+        pytest.skip("scalar_rgb compiles no kernels")
+    assert rep["kernels_compiled_after_first_frame"] == 0
+
+
+def test_export_mitsuba_renders_the_same_frame_with_mitsuba_alone(rendered, tmp_path):
+    scene, out, _ = rendered
+    xml = tmp_path / "exp" / "frame0.xml"
+    r = run_module("shakehead.render", str(scene), "--export-mitsuba", str(xml))
+    assert r.returncode == 0, r.stderr
+    assert (tmp_path / "exp" / "frame0.ply").stat().st_size > 0
+    code = (
+        "import sys, re, numpy as np, mitsuba as mi\n"
+        "from shakehead.render import variant\n"
+        "mi = variant.activate(variant.choose('auto'))\n"
+        "p = sys.argv[1]; seed = int(re.search(r'seed=(\\d+)', open(p).read()).group(1))\n"
+        "img = np.array(mi.render(mi.load_file(p, parallel=False, optimize=False), seed=seed))\n"
+        "np.save(sys.argv[2], img)\n"
+    )
+    from conftest import ROOT
+
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    res = subprocess.run([sys.executable, "-c", code, str(xml), str(tmp_path / "img.npy")],
+                         capture_output=True, text=True, env=env, timeout=300)
+    assert res.returncode == 0, res.stderr
+    img = np.load(tmp_path / "img.npy")
+    ref, _ = frames.read_exr(out / "frames" / "0000.exr")
+    assert img.shape == ref.shape
+    assert np.max(np.abs(img - ref)) < 1e-4

@@ -1,0 +1,78 @@
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from shakehead.errors import SceneError
+from shakehead.scene import ORIGINAL_KEYFRAMES, load_scene, parse_scene
+from shakehead.scene.model import DEFAULT_MESH
+
+from conftest import ROOT  # noqa: E402
+
+
+def test_defaults_hold_the_original_keyframes():
+    s = parse_scene({})
+    np.testing.assert_array_equal(s.animation.keyframes, np.array(ORIGINAL_KEYFRAMES))
+    assert s.animation.frames_per_key == 50 and s.animation.loop and s.animation.boundary == "periodic"
+    assert s.animation.fps == 30 and s.animation.euler_order == "xyz"
+    assert s.mesh.path == DEFAULT_MESH
+    with pytest.raises(ValueError):
+        s.animation.keyframes[0, 0] = 1.0  # frozen
+
+
+def test_default_scene_file():
+    s = load_scene(ROOT / "scenes" / "shakehead.toml")
+    assert s.name == "shakehead"
+    np.testing.assert_array_equal(s.animation.keyframes, np.array(ORIGINAL_KEYFRAMES))
+    assert s.mesh.path.resolve() == (ROOT / "scenes" / "head.ply").resolve()
+    np.testing.assert_allclose(s.mesh.orientation, [math.pi, 0, 0])
+
+
+def test_open_track_defaults_to_natural():
+    assert parse_scene({"animation": {"loop": False}}).animation.boundary == "natural"
+
+
+def test_overrides_replace_file_values():
+    s = parse_scene({"animation": {"frames_per_key": 10}}, overrides={"animation.frames_per_key": 80,
+                                                                     "render.size": [64, 48]})
+    assert s.animation.frames_per_key == 80 and (s.render.width, s.render.height) == (64, 48)
+
+
+@pytest.mark.parametrize("raw, pattern", [
+    ({"animation": {"frams_per_key": 3}}, r"unknown key 'frams_per_key' in \[animation\]; did you mean 'frames_per_key'\?"),
+    ({"rendr": {}}, r"unknown key 'rendr' at the top level; did you mean 'render'\?"),
+    ({"animation": {"keyframes": [[0, 0, 0]]}}, r"keyframes .*at least 2 keyframes"),
+    ({"animation": {"keyframes": [[0, 0, 0], [1, 2]]}}, r"keyframes\[1\] = \[1, 2\]: each keyframe must be 3 finite numbers"),
+    ({"animation": {"keyframes": [[0, 0, 0], [1, 2, "a"]]}}, r"keyframes\[1\]"),
+    ({"animation": {"keyframes": [[0, 0, 0], [1, 2, float("nan")]]}}, r"keyframes\[1\]"),
+    ({"animation": {"boundary": "natrual"}}, r"boundary = 'natrual': must be one of natural, periodic, clamped; did you mean 'natural'\?"),
+    ({"animation": {"euler_order": "xxz"}}, r"euler_order = 'xxz': must be one of"),
+    ({"animation": {"frames_per_key": 0}}, r"frames_per_key = 0: must be an integer >= 1"),
+    ({"animation": {"frames_per_key": 2.5}}, r"frames_per_key = 2.5"),
+    ({"animation": {"loop": False, "boundary": "periodic", "keyframes": [[0, 0, 0], [1, 0, 0]]}}, r"periodic open track"),
+    ({"render": {"spp": 0}}, r"\[render\] spp = 0: must be an integer >= 1"),
+    ({"render": {"size": [0, 10]}}, r"\[render\] size = \[0, 10\]"),
+    ({"render": {"variant": "gpu"}}, r"variant = 'gpu'"),
+    ({"lights": [{"type": "spot"}]}, r"\[lights\[0\]\] type = 'spot'"),
+    ({"animation": {"fps": -1}}, r"fps = -1"),
+])
+def test_errors_name_key_and_valid_values(raw, pattern):
+    with pytest.raises(SceneError, match=pattern):
+        parse_scene(raw, source=Path("s.toml"))
+
+
+def test_file_errors(tmp_path):
+    with pytest.raises(SceneError, match="scene file not found"):
+        load_scene(tmp_path / "nope.toml")
+    bad = tmp_path / "bad.toml"
+    bad.write_text('name = "x"\n[animation]\nframes_per_key = = 3\n')
+    with pytest.raises(SceneError, match=r"bad.toml: TOML syntax error: .*line 3"):
+        load_scene(bad)
+
+
+def test_mesh_path_relative_to_scene_file(tmp_path):
+    p = tmp_path / "sub" / "s.toml"
+    p.parent.mkdir()
+    p.write_text('[mesh]\npath = "m.obj"\n')
+    assert load_scene(p).mesh.path == p.parent.resolve() / "m.obj"
