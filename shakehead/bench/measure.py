@@ -135,7 +135,8 @@ def bench_mesh(label: str, mesh_path: Path, scene, frames: int, rounds: int, wor
 
 
 def bench_dask(args, work: Path) -> dict[str, Any] | None:
-    """Per-frame scheduling overhead: one local Dask worker against one process, same job."""
+    """Per-frame scheduling overhead: one local Dask worker against one process, same job, both ways
+    of getting the frames to disk (pixels back to the client, or the worker writing a shared folder)."""
     try:
         import distributed  # noqa: F401
     except ImportError:
@@ -144,10 +145,12 @@ def bench_dask(args, work: Path) -> dict[str, Any] | None:
               "--spp", str(args.spp), "--variant", args.variant, "--no-video"]
     single, _ = child_report(common, work / "dask-single")
     dask, _ = child_report([*common, "--workers", "1", "--chunk", "4"], work / "dask-one-worker")
+    shared, _ = child_report([*common, "--workers", "1", "--chunk", "4", "--shared-output"], work / "dask-shared")
     n = single["frame_count"]
     return {"frames": n, "single_loop_seconds": single["loop_seconds"], "dask_loop_seconds": dask["loop_seconds"],
-            "dask_startup_seconds": dask["startup_seconds"],
-            "overhead_per_frame_seconds": round((dask["loop_seconds"] - single["loop_seconds"]) / n, 5)}
+            "dask_shared_loop_seconds": shared["loop_seconds"], "dask_startup_seconds": dask["startup_seconds"],
+            "overhead_per_frame_seconds": round((dask["loop_seconds"] - single["loop_seconds"]) / n, 5),
+            "shared_overhead_per_frame_seconds": round((shared["loop_seconds"] - single["loop_seconds"]) / n, 5)}
 
 
 def format_table(results: list[dict[str, Any]], extra: dict[str, Any]) -> str:
@@ -169,7 +172,9 @@ def format_table(results: list[dict[str, Any]], extra: dict[str, Any]) -> str:
         d = extra["dask"]
         rows.append(f"Dask (1 local worker, chunks of 4) vs one process, {d['frames']} frames: "
                     f"{d['dask_loop_seconds']:.2f} s vs {d['single_loop_seconds']:.2f} s, "
-                    f"{1000 * d['overhead_per_frame_seconds']:+.1f} ms per frame")
+                    f"{1000 * d['overhead_per_frame_seconds']:+.1f} ms per frame (pixels back to the client); "
+                    f"--shared-output {d['dask_shared_loop_seconds']:.2f} s, "
+                    f"{1000 * d['shared_overhead_per_frame_seconds']:+.1f} ms per frame")
     if "peak_rss_mib" in extra:
         m = extra["peak_rss_mib"]
         rows.append(f"peak RSS: {m['short_frames']} frames {m['short']:.0f} MiB, {m['long_frames']} frames "

@@ -70,3 +70,77 @@ def test_without_dask_the_flags_say_how_to_install(tiny_scene, tmp_path):
     r = subprocess.run([sys.executable, "-c", code], env=dict(os.environ, PYTHONPATH=str(ROOT)),
                        capture_output=True, text=True, timeout=300)
     assert r.returncode == 2 and "pip install 'shakehead[dask]'" in r.stderr and "Traceback" not in r.stderr
+
+
+def _free_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture
+def isolated_cluster(tmp_path):
+    """A Dask scheduler, and one worker in its own mount namespace with an empty tmpfs over ``tmp_path``:
+    the worker sees neither the client's mesh nor its output folder (a cluster without a shared disk)."""
+    import shutil
+
+    if os.geteuid() != 0 or shutil.which("unshare") is None:
+        pytest.skip("needs root and unshare(1) for a private mount namespace")
+    port = _free_port()
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    logs = tmp_path.parent / f"{tmp_path.name}-logs"
+    logs.mkdir()
+    sched = subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_scheduler", "--host", "127.0.0.1",
+                              "--port", str(port), "--no-dashboard"], env=env,
+                             stdout=open(logs / "scheduler.log", "w"), stderr=subprocess.STDOUT)
+    hide = f"mount -t tmpfs shakehead-test-empty {tmp_path}"
+    worker = subprocess.Popen(["unshare", "-m", "--propagation", "private", "sh", "-c",
+                               f"{hide} && exec {sys.executable} -m distributed.cli.dask_worker "
+                               f"tcp://127.0.0.1:{port} --nthreads 1 --nworkers 1 --no-dashboard"],
+                              env=env, stdout=open(logs / "worker.log", "w"), stderr=subprocess.STDOUT)
+    from distributed import Client
+
+    try:
+        client = Client(f"tcp://127.0.0.1:{port}", timeout="30s")
+        client.wait_for_workers(1, timeout=60)
+        yield f"tcp://127.0.0.1:{port}", client
+        client.close()
+    finally:
+        for p in (worker, sched):
+            p.terminate()
+            try:
+                p.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                p.kill()
+
+
+def test_workers_without_a_shared_disk(tiny_scene, tmp_path, isolated_cluster):
+    address, client = isolated_cluster
+    scene = tiny_scene(fpk=2)  # 8 frames; the scene and its mesh copy live under tmp_path
+    mesh = tmp_path / "assets" / "head.ply"
+    mesh.parent.mkdir()
+    mesh.write_bytes((ROOT / "scenes" / "head.ply").read_bytes())
+    scene.write_text(scene.read_text().replace((ROOT / "scenes" / "head.ply").as_posix(), mesh.as_posix()))
+    # the worker really cannot see the client's folders
+    assert client.run(os.path.exists, str(mesh)) == {w: False for w in client.scheduler_info()["workers"]}
+    out, local = tmp_path / "remote", tmp_path / "local"
+    r = run_module("shakehead.render", str(scene), "--out", str(out), "--no-progress", "--scheduler", address)
+    assert r.returncode == 0, r.stderr
+    rep = json.loads((out / "report.json").read_text())
+    assert rep["failed_frames"] == [] and rep["frame_count"] == 8 and rep["shared_output"] is False
+    assert count_frames(out / "tiny.mp4")[0] == 8
+    r = run_module("shakehead.render", str(scene), "--out", str(local), "--no-progress", "--no-video")
+    assert r.returncode == 0, r.stderr
+    for i in range(8):  # the frames the client wrote from the worker's pixels are the local ones
+        a, attrs = frames.read_exr(out / "frames" / f"{i:04d}.exr")
+        b, _ = frames.read_exr(local / "frames" / f"{i:04d}.exr")
+        np.testing.assert_array_equal(a, b)
+        assert attrs["frame"] == i
+    # --shared-output asks the worker to write into a folder it cannot see: every frame fails, by number
+    shared = tmp_path / "shared"
+    r = run_module("shakehead.render", str(scene), "--out", str(shared), "--no-progress", "--no-video",
+                   "--scheduler", address, "--shared-output", "--retries", "0")
+    assert r.returncode == 1
+    assert all(f"frame {i} failed" in r.stderr for i in range(8)), r.stderr

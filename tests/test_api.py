@@ -1,0 +1,42 @@
+"""The README's Python API example runs, and prints what its comments say."""
+
+import os
+import re
+import subprocess
+import sys
+
+from conftest import ROOT
+
+
+def readme_example() -> str:
+    text = (ROOT / "README.md").read_text()
+    section = text[text.index("## Python API"):]
+    return re.search(r"```python\n(.*?)```", section, re.S).group(1)
+
+
+def test_readme_api_example(tmp_path):
+    code = readme_example()
+    expected = [line.split("#", 1)[1].strip() for line in code.splitlines() if line.startswith("print(")]
+    assert len(expected) >= 5
+    r = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, timeout=600,
+                       env=dict(os.environ, PYTHONPATH=str(ROOT)))
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.splitlines() == expected
+    assert (tmp_path / "out" / "api-demo" / "shakehead.mp4").stat().st_size > 0
+    assert len(list((tmp_path / "out" / "api-demo" / "frames").glob("*.exr"))) == 8
+
+
+def test_api_errors_are_shakehead_errors(tmp_path):
+    import pytest
+
+    import shakehead
+    from shakehead.errors import SceneError, UsageError
+
+    with pytest.raises(SceneError, match="frames_per_key"):
+        shakehead.load_scene({"animation": {"frames_per_key": 0}})
+    with pytest.raises(UsageError, match="unknown option 'frame'"):
+        shakehead.load_scene(frame=3)
+    with pytest.raises(UsageError, match="--only"):
+        shakehead.render_job(frames=1, size=[8, 8], spp=1, out=tmp_path / "o", only="9-99", video=False)
+    with pytest.raises(UsageError, match="outside the track"):
+        shakehead.render_pose(frames=1, size=[8, 8], spp=1, frame=99)
