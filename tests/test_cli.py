@@ -3,7 +3,6 @@
 import json
 
 import pytest
-import trimesh
 
 from conftest import ROOT, run_module
 
@@ -30,7 +29,8 @@ HEAD = (ROOT / "scenes" / "head.ply").as_posix()
 
 @pytest.mark.parametrize("text, needles", [
     ('name = "x"\n[animation]\nframes_per_key = = 3\n', ("TOML syntax error", "line 3")),
-    ('[animation]\nframs_per_key = 3\n', ("unknown key 'frams_per_key' in [animation]", "did you mean 'frames_per_key'")),
+    ('[animation]\nframs_per_key = 3\n',
+     ("unknown key 'frams_per_key' in [animation]", "did you mean 'frames_per_key'")),
     ('[animation]\nkeyframes = [[0, 0, 0]]\n', ("keyframes", "at least 2")),
     ('[animation]\nkeyframes = [[0, 0, 0], [1, 2, nan]]\n', ("keyframes[1]", "3 finite numbers")),
     ('[animation]\nkeyframes = [[0, 0, 0], [1, 2]]\n', ("keyframes[1]",)),

@@ -15,7 +15,7 @@ import pytest
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
-from conftest import ROOT, run_module  # noqa: E402
+from conftest import run_module  # noqa: E402
 
 GOLDEN = HERE / "golden"
 ARGS = ["--frames", "1", "--size", "48x36", "--spp", "64", "--no-video", "--no-progress"]

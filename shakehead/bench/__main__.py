@@ -16,7 +16,8 @@ from .measure import ROOT, bench_dask, bench_mesh, child_report, format_table
 
 
 def build_parser() -> cli.ArgumentParser:
-    p = cli.ArgumentParser(prog="python -m shakehead.bench", description="The render loop against Mitsuba's own speed, start-up and memory.")
+    p = cli.ArgumentParser(prog="python -m shakehead.bench",
+                           description="The render loop against Mitsuba's own speed, start-up and memory.")
     p.add_argument("--frames", type=cli.positive_int, default=24, metavar="N", help="frames per run (default 24)")
     p.add_argument("--rounds", type=cli.positive_int, default=3, metavar="N",
                    help="interleaved rounds of the three runs (default 3)")
@@ -59,8 +60,8 @@ def _main(argv: list[str] | None) -> int:
         if not args.no_dask:
             extra["dask"] = bench_dask(args, work)
         results = [bench_mesh(m, meshes[m], scene, args.frames, args.rounds, work) for m in labels]
-    settings = {"frames": args.frames, "rounds": args.rounds, "size": args.size, "spp": args.spp, "sampler": "independent",
-                "max_depth": scene.render.max_depth, "lights": len(scene.lights)}
+    settings = {"frames": args.frames, "rounds": args.rounds, "size": args.size, "spp": args.spp,
+                "sampler": "independent", "max_depth": scene.render.max_depth, "lights": len(scene.lights)}
     print(f"shakehead.bench: {settings}")
     print(format_table(results, extra))
     if args.json:

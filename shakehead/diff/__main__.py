@@ -27,7 +27,7 @@ def build_parser() -> cli.ArgumentParser:
 
 def _main(argv: list[str] | None) -> int:
     from ..files import ensure_dir, write_text
-    from .compare import format_ranges, diff_folders, update
+    from .compare import diff_folders, format_ranges, update
 
     args = build_parser().parse_args(argv)
     only = parse_frames(args.only) if args.only else None

@@ -34,6 +34,7 @@ from ..output import frames as frames_io
 from . import stats
 from .folder import Folder, load_folder
 
+
 @dataclass
 class FrameDiff:
     index: int
@@ -102,8 +103,9 @@ def diff(golden: Folder, test: Folder, only: list[int] | None = None, allow_new:
         indices = only
     else:
         if set(test.frames) != set(golden.frames) and not (allow_new and set(golden.frames) <= set(test.frames)):
+            only_golden = format_ranges(sorted(set(golden.frames) - set(test.frames)))
             raise UsageError(f"different frame sets: GOLDEN has {len(golden.frames)} frames, TEST has "
-                             f"{len(test.frames)}; only in GOLDEN: {format_ranges(sorted(set(golden.frames) - set(test.frames)))}"
+                             f"{len(test.frames)}; only in GOLDEN: {only_golden}"
                              f"; only in TEST: {format_ranges(sorted(set(test.frames) - set(golden.frames)))}")
         indices = sorted(test.frames)
     g_tr = {f["index"]: f for f in (golden.transforms or {}).get("frames", [])}
@@ -160,7 +162,7 @@ def format_ranges(ix: list[int]) -> str:
     if not ix:
         return "none"
     parts, start = [], ix[0]
-    for a, b in zip(ix, ix[1:] + [None]):
+    for a, b in zip(ix, ix[1:] + [None], strict=True):
         if b != a + 1:
             parts.append(f"{start}" if start == a else f"{start}-{a}")
             start = b

@@ -10,9 +10,10 @@ frame on disk whose hash matches this job's is done and is not rendered again
 from __future__ import annotations
 
 import contextlib
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 

@@ -81,11 +81,11 @@ def continuity(curve: Curve) -> list[Continuity]:
         if curve.spline is None:
             vals = []
             for nu in range(3):
-                l = curve.euler(np.array([t_l]), nu, segment=np.array([left]))[0]
-                r = curve.euler(np.array([t_r]), nu, segment=np.array([right]))[0]
+                v_l = curve.euler(np.array([t_l]), nu, segment=np.array([left]))[0]
+                v_r = curve.euler(np.array([t_r]), nu, segment=np.array([right]))[0]
                 if nu == 0 and right == 0:
-                    l = l - curve.ramp  # the seam: one pass gained the ramp's whole turns
-                vals.append(float(np.max(np.abs(l - r))))
+                    v_l = v_l - curve.ramp  # the seam: one pass gained the ramp's whole turns
+                vals.append(float(np.max(np.abs(v_l - v_r))))
         else:
             sp = curve.spline
             seg = np.array([left])

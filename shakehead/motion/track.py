@@ -106,7 +106,7 @@ class Track:
                     continue
                 raise ValueError(f"Track.{name} is required")
             a = np.asarray(a)
-            if a.ndim != len(shape) or any(want not in (-1, got) for want, got in zip(shape, a.shape)):
+            if a.ndim != len(shape) or any(want not in (-1, got) for want, got in zip(shape, a.shape, strict=True)):
                 raise ValueError(f"Track.{name}: need shape {shape}, got {a.shape}")
             if a.dtype.kind == "f" and not np.all(np.isfinite(a)):
                 raise ValueError(f"Track.{name}: values must be finite")

@@ -8,8 +8,9 @@ frame under a real name. EXR header attributes are named ``shakehead:*``.
 from __future__ import annotations
 
 import json
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 

@@ -95,7 +95,7 @@ class VideoWriter:
         with contextlib.suppress(_Aborted):
             self._atomic.__exit__(_Aborted, _Aborted(), None)
 
-    def __enter__(self) -> "VideoWriter":
+    def __enter__(self) -> VideoWriter:
         return self
 
     def __exit__(self, exc_type, exc, tb) -> None:

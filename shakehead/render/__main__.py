@@ -27,7 +27,8 @@ def build_parser() -> cli.ArgumentParser:
     p.add_argument("--size", type=cli.size, metavar="WxH", help="frame size in pixels (render.size)")
     p.add_argument("--seed", type=cli.nonnegative_int, metavar="N", help="scene seed (render.seed)")
     p.add_argument("--variant", choices=VARIANTS, help="Mitsuba variant (render.variant, default auto)")
-    p.add_argument("--threads", type=cli.nonnegative_int, metavar="N", help="render threads, 0 = all cores (render.threads)")
+    p.add_argument("--threads", type=cli.nonnegative_int, metavar="N",
+                   help="render threads, 0 = all cores (render.threads)")
     p.add_argument("--no-video", action="store_true", help="do not encode the MP4")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--only", metavar="FRAMES", help="render just these frames, e.g. 0-99,150,200-210")

@@ -13,8 +13,8 @@ same seed gives bit-identical frames on one machine and variant.
 from __future__ import annotations
 
 import time
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
-from typing import Iterable, Iterator
 
 import numpy as np
 
@@ -53,7 +53,8 @@ class Renderer:
         self.variant = choice.variant
         # Mitsuba's parallel, optimizing loader can order the shapes and emitters differently
         # from run to run, which changes which light a random number picks: load in dict order
-        self.mi_scene = mi.load_dict(scene_dict(mi, scene, mitsuba_mesh(mi, mesh, bsdf_dict(scene))), parallel=False, optimize=False)
+        self.mi_scene = mi.load_dict(scene_dict(mi, scene, mitsuba_mesh(mi, mesh, bsdf_dict(scene))),
+                                     parallel=False, optimize=False)
         #: samples per pixel actually taken (some samplers round the scene's spp up)
         self.spp = int(self.mi_scene.sensors()[0].sampler().sample_count())
         self._params = mi.traverse(self.mi_scene)

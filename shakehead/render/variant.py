@@ -16,7 +16,7 @@ import re
 import subprocess
 import sys
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cache
 
 from ..errors import RenderError
 
@@ -72,7 +72,7 @@ mi.render(s, spp=1).numpy()
 """
 
 
-@lru_cache(maxsize=None)
+@cache
 def probe_llvm(path: str, timeout: float = 120.0) -> bool:
     """Render a 2x2 image with ``path`` in a child process; True if it worked."""
     env = dict(os.environ, DRJIT_LIBLLVM_PATH=path)

@@ -11,13 +11,34 @@ from __future__ import annotations
 import difflib
 import math
 import tomllib
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 from ..errors import SceneError
-from .model import (BOUNDARIES, DEFAULT_LIGHTS, DEFAULT_MESH, EASES, EULER_ORDERS, INTERPOLATIONS, LIGHT_TYPES,
-                    MATERIALS, ORIGINAL_KEYFRAMES, ROTATIONS, SAMPLERS, VARIANTS, Animation, Camera, Light,
-                    Material, MeshSettings, RenderSettings, Scene, VideoSettings, frozen_array)
+from .model import (
+    BOUNDARIES,
+    DEFAULT_LIGHTS,
+    DEFAULT_MESH,
+    EASES,
+    EULER_ORDERS,
+    INTERPOLATIONS,
+    LIGHT_TYPES,
+    MATERIALS,
+    ORIGINAL_KEYFRAMES,
+    ROTATIONS,
+    SAMPLERS,
+    VARIANTS,
+    Animation,
+    Camera,
+    Light,
+    Material,
+    MeshSettings,
+    RenderSettings,
+    Scene,
+    VideoSettings,
+    frozen_array,
+)
 
 # --------------------------------------------------------------------------
 # validation helpers: each takes the context string "file: [section] key"

@@ -7,9 +7,6 @@ import subprocess
 import sys
 import time
 
-import numpy as np
-import pytest
-
 from conftest import ROOT, run_module
 from shakehead.output import frames
 from shakehead.output.video import count_frames

@@ -72,8 +72,6 @@ def test_missing_mesh(tmp_path):
 
 
 def test_default_head_file_is_what_the_generator_makes():
-    from pathlib import Path
-
     stored = trimesh.load(ROOT / "scenes" / "head.ply", process=False)
     made = make_head()
     np.testing.assert_array_equal(np.asarray(stored.faces), np.asarray(made.faces))

@@ -8,9 +8,9 @@ import pytest
 from scipy.spatial.transform import Rotation, RotationSpline
 
 from conftest import run_module
-from shakehead.motion import checks, curve, rotation, rotspline
-from shakehead.scene import parse_scene
+from shakehead.motion import checks, rotation, rotspline
 from shakehead.motion.track import build_track
+from shakehead.scene import parse_scene
 
 D = math.radians
 RNG = np.random.default_rng(11)
@@ -44,7 +44,7 @@ def test_spinning_loop_is_seamless():
 def test_quaternion_open_track_matches_scipy_rotation_spline(n):
     keys = RNG.uniform(-1.5, 1.5, size=(n, 3))
     frames = [0, 7, 19, 30, 44, 61][:n]  # non-uniform key times
-    t = track(keyframes=[{"euler": k.tolist(), "frame": f} for k, f in zip(keys, frames)], loop=False,
+    t = track(keyframes=[{"euler": k.tolist(), "frame": f} for k, f in zip(keys, frames, strict=True)], loop=False,
               rotation="quaternion", fps=24)
     oracle = RotationSpline(np.array(frames) / 24, Rotation.from_euler("xyz", keys))
     np.testing.assert_allclose(t.matrix[:, :3, :3], oracle(t.time).as_matrix(), atol=1e-9)

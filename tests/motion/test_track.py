@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 from scipy.interpolate import CubicSpline as Oracle
 
-from shakehead.scene import ORIGINAL_KEYFRAMES, parse_scene
 from shakehead.motion.io import write_track
 from shakehead.motion.track import build_track
+from shakehead.scene import ORIGINAL_KEYFRAMES, parse_scene
 
 
 def track(**anim):
@@ -39,7 +39,8 @@ def test_open_track():
     np.testing.assert_allclose(t.euler[[0, 10, 20, 30]], np.array(ORIGINAL_KEYFRAMES), atol=1e-12)
 
 
-@pytest.mark.parametrize("loop, boundary", [(True, "periodic"), (True, "natural"), (False, "natural"), (False, "clamped")])
+@pytest.mark.parametrize("loop, boundary",
+                         [(True, "periodic"), (True, "natural"), (False, "natural"), (False, "clamped")])
 def test_euler_channels_match_scipy(loop, boundary):
     t = track(frames_per_key=7, loop=loop, boundary=boundary, fps=24)
     keys = np.array(ORIGINAL_KEYFRAMES)

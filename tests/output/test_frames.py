@@ -1,8 +1,8 @@
 import numpy as np
 import pytest
 
-from shakehead.output import frames
 from shakehead.files import atomic_path
+from shakehead.output import frames
 from shakehead.output.video import VideoWriter, count_frames
 
 

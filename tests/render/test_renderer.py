@@ -100,12 +100,12 @@ def test_same_seed_is_bit_identical_other_seed_is_not(rendered, tmp_path):
 
 def test_frame_zero_is_upright_and_front_on():
     """The default scene's first frame: the head's silhouette is left-right symmetric."""
-    from shakehead.render import variant
+    from conftest import ROOT
     from shakehead.mesh.load import load_mesh
+    from shakehead.motion.track import build_track
+    from shakehead.render import variant
     from shakehead.render.renderer import Renderer
     from shakehead.scene import load_scene
-    from shakehead.motion.track import build_track
-    from conftest import ROOT
 
     scene = load_scene(ROOT / "scenes" / "shakehead.toml", {"render.size": [48, 48], "render.spp": 4})
     track = build_track(scene.name, scene.animation, 0)
@@ -128,11 +128,11 @@ def test_frame_zero_is_upright_and_front_on():
 
 def test_scene_loads_shapes_and_lights_in_a_fixed_order():
     """The order of emitters decides which light a random number picks: it must not vary."""
-    from shakehead.render import variant
+    from conftest import ROOT
     from shakehead.mesh.load import load_mesh
+    from shakehead.render import variant
     from shakehead.render.renderer import Renderer
     from shakehead.scene import load_scene
-    from conftest import ROOT
 
     scene = load_scene(ROOT / "scenes" / "shakehead.toml", {"render.size": [8, 8], "render.spp": 1})
     mesh = load_mesh(scene.mesh.path, scene.mesh.orientation)

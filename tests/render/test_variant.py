@@ -4,8 +4,8 @@ import sys
 
 import pytest
 
-from shakehead.render import variant
 from shakehead.errors import RenderError
+from shakehead.render import variant
 
 
 @pytest.mark.parametrize("path, v", [
@@ -66,7 +66,8 @@ def test_scalar_fallback_renders_in_a_child(tmp_path):
         "v.find_llvm_libraries = lambda: ['/x/libLLVM-15.so.1']\n"
         "v.cuda_available = lambda: False\n"
         "c = v.choose('auto'); mi = v.activate(c)\n"
-        "s = mi.load_dict({'type': 'scene', 'integrator': {'type': 'path'}, 'sensor': {'type': 'perspective', 'film': {'type': 'hdrfilm', 'width': 4, 'height': 4}}, 'e': {'type': 'constant'}})\n"
+        "s = mi.load_dict({'type': 'scene', 'integrator': {'type': 'path'}, 'sensor': {'type': 'perspective',"
+        " 'film': {'type': 'hdrfilm', 'width': 4, 'height': 4}}, 'e': {'type': 'constant'}})\n"
         "print(c.variant, float(mi.render(s, spp=1).numpy().mean()))\n"
     )
     env = {k: v for k, v in os.environ.items() if k != "DRJIT_LIBLLVM_PATH"}

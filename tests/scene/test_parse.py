@@ -4,11 +4,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from conftest import ROOT
 from shakehead.errors import SceneError
 from shakehead.scene import ORIGINAL_KEYFRAMES, load_scene, parse_scene
 from shakehead.scene.model import DEFAULT_MESH
-
-from conftest import ROOT  # noqa: E402
 
 
 def test_defaults_hold_the_original_keyframes():
@@ -40,17 +39,21 @@ def test_overrides_replace_file_values():
 
 
 @pytest.mark.parametrize("raw, pattern", [
-    ({"animation": {"frams_per_key": 3}}, r"unknown key 'frams_per_key' in \[animation\]; did you mean 'frames_per_key'\?"),
+    ({"animation": {"frams_per_key": 3}},
+     r"unknown key 'frams_per_key' in \[animation\]; did you mean 'frames_per_key'\?"),
     ({"rendr": {}}, r"unknown key 'rendr' at the top level; did you mean 'render'\?"),
     ({"animation": {"keyframes": [[0, 0, 0]]}}, r"keyframes .*at least 2 keyframes"),
-    ({"animation": {"keyframes": [[0, 0, 0], [1, 2]]}}, r"keyframes\[1\] = \[1, 2\]: each keyframe must be 3 finite numbers"),
+    ({"animation": {"keyframes": [[0, 0, 0], [1, 2]]}},
+     r"keyframes\[1\] = \[1, 2\]: each keyframe must be 3 finite numbers"),
     ({"animation": {"keyframes": [[0, 0, 0], [1, 2, "a"]]}}, r"keyframes\[1\]"),
     ({"animation": {"keyframes": [[0, 0, 0], [1, 2, float("nan")]]}}, r"keyframes\[1\]"),
-    ({"animation": {"boundary": "natrual"}}, r"boundary = 'natrual': must be one of natural, periodic, clamped; did you mean 'natural'\?"),
+    ({"animation": {"boundary": "natrual"}},
+     r"boundary = 'natrual': must be one of natural, periodic, clamped; did you mean 'natural'\?"),
     ({"animation": {"euler_order": "xxz"}}, r"euler_order = 'xxz': must be one of"),
     ({"animation": {"frames_per_key": 0}}, r"frames_per_key = 0: must be an integer >= 1"),
     ({"animation": {"frames_per_key": 2.5}}, r"frames_per_key = 2.5"),
-    ({"animation": {"loop": False, "boundary": "periodic", "keyframes": [[0, 0, 0], [1, 0, 0]]}}, r"periodic open track"),
+    ({"animation": {"loop": False, "boundary": "periodic", "keyframes": [[0, 0, 0], [1, 0, 0]]}},
+     r"periodic open track"),
     ({"render": {"spp": 0}}, r"\[render\] spp = 0: must be an integer >= 1"),
     ({"render": {"size": [0, 10]}}, r"\[render\] size = \[0, 10\]"),
     ({"render": {"variant": "gpu"}}, r"variant = 'gpu'"),
