@@ -1,0 +1,58 @@
+"""The project's metadata and its one command: what pip installs and what ``shakehead`` runs."""
+
+import re
+import tomllib
+
+import setuptools
+
+from conftest import ROOT, run_module
+
+PYPROJECT = tomllib.loads((ROOT / "pyproject.toml").read_text())
+
+
+def test_requires_python_allows_no_interpreter_without_tomllib():
+    """scene/parse.py imports tomllib, which Python has from 3.11 on."""
+    assert any(re.search(r"^import tomllib$", p.read_text(), re.M) for p in (ROOT / "shakehead").rglob("*.py"))
+    spec = PYPROJECT["project"]["requires-python"]
+    m = re.fullmatch(r">=\s*(\d+)\.(\d+)", spec.strip())
+    assert m, f"requires-python {spec!r}: expected a plain lower bound like >=3.11"
+    assert (int(m.group(1)), int(m.group(2))) >= (3, 11), spec
+
+
+def test_every_subpackage_is_packaged():
+    """A wheel must hold shakehead.scene, shakehead.motion, ... and not only the top package."""
+    tool = PYPROJECT["tool"]["setuptools"]
+    wanted = {".".join(p.relative_to(ROOT).parent.parts) for p in (ROOT / "shakehead").rglob("__init__.py")}
+    if "packages" in tool and isinstance(tool["packages"], list):
+        packaged = set(tool["packages"])
+    else:
+        find = tool["packages"]["find"]
+        packaged = set(setuptools.find_packages(str(ROOT), include=find.get("include", ["*"]),
+                                                exclude=find.get("exclude", ())))
+    assert wanted <= packaged, sorted(wanted - packaged)
+
+
+def test_console_script_is_the_module_entry_point():
+    assert PYPROJECT["project"]["scripts"]["shakehead"] == "shakehead.__main__:main"
+
+
+def test_python_m_shakehead_lists_the_commands():
+    r = run_module("shakehead")
+    assert r.returncode == 0, r.stderr
+    listed = re.findall(r"^  (\w+)  ", r.stdout, re.M)
+    assert listed == ["render", "spline", "diff", "bench", "headmesh"], r.stdout
+
+
+def test_subcommand_is_the_module_command():
+    via = run_module("shakehead", "spline", "--frames", "3", "--stdout")
+    direct = run_module("shakehead.spline", "--frames", "3", "--stdout")
+    assert via.returncode == direct.returncode == 0, via.stderr + direct.stderr
+    assert via.stdout == direct.stdout and '"frames_per_key": 3' in via.stdout
+
+
+def test_unknown_subcommand_is_one_line_and_exit_2():
+    r = run_module("shakehead", "rendr")
+    assert r.returncode == 2
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and "unknown command 'rendr'" in lines[0] and "did you mean 'render'" in lines[0], r.stderr
+    assert "Traceback" not in r.stderr and not r.stdout
