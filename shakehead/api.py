@@ -80,7 +80,13 @@ def load_scene(source: str | Path | Mapping[str, Any] | Scene | None = None,
 
     over = {**(overrides or {}), **option_overrides(**options)}
     if isinstance(source, Scene):
-        return parse_scene(source.to_dict(), source=source.source, overrides=over) if over else source
+        if not over:
+            return source
+        raw = source.to_dict()
+        if source.animation.key_times is None:  # evenly spaced keys: let frames and fps respace them
+            for key in raw["animation"]["keyframes"]:
+                del key["time"]
+        return parse_scene(raw, source=source.source, overrides=over)
     if isinstance(source, Mapping):
         return parse_scene(source, overrides=over)
     return load_file(Path(source) if source is not None else default_scene(), over)

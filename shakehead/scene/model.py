@@ -101,7 +101,11 @@ class MeshSettings(_ByValue):
 
 @dataclass(frozen=True, eq=False)
 class Animation(_ByValue):
-    """Keyframes and timing. ``interpolation`` is filled in per key (cubic) when not given."""
+    """Keyframes and timing. ``interpolation`` is filled in per key (cubic) when not given.
+
+    ``key_times`` equal to the even spacing (k * frames_per_key / fps) are stored as None, so that a
+    scene and ``parse_scene(scene.to_dict())`` (which writes every key's time) are equal.
+    """
 
     keyframes: np.ndarray  # (K, 3) float64, Euler angles in radians
     frames_per_key: int = 50
@@ -124,11 +128,13 @@ class Animation(_ByValue):
             raise ValueError("animation.keyframes: need at least 2 keyframes")
         object.__setattr__(self, "keyframes", keys)
         object.__setattr__(self, "end_slopes", frozen_array(self.end_slopes, (2, 3), "animation.end_slopes"))
+        if not (self.fps > 0 and math.isfinite(self.fps)) or self.frames_per_key < 1:
+            raise ValueError("animation: fps must be > 0 and frames_per_key >= 1")
         if self.key_times is not None:
             times = frozen_array(self.key_times, (len(keys),), "animation.key_times")
             if np.any(np.diff(times) <= 0):
                 raise ValueError("animation.key_times: must be strictly increasing")
-            object.__setattr__(self, "key_times", times)
+            object.__setattr__(self, "key_times", None if np.array_equal(times, self._even_times()) else times)
         interp = tuple(self.interpolation) or ("cubic",) * len(keys)
         if len(interp) != len(keys) or any(m not in INTERPOLATIONS for m in interp):
             raise ValueError(f"animation.interpolation: need one of {', '.join(INTERPOLATIONS)} per key "
@@ -136,14 +142,15 @@ class Animation(_ByValue):
         object.__setattr__(self, "interpolation", interp)
         if self.euler_order not in EULER_ORDERS:
             raise ValueError(f"animation.euler_order: {self.euler_order!r} is not one of scipy's 12 orders")
-        if not (self.fps > 0 and math.isfinite(self.fps)) or self.frames_per_key < 1:
-            raise ValueError("animation: fps must be > 0 and frames_per_key >= 1")
+
+    def _even_times(self) -> np.ndarray:
+        return np.arange(len(self.keyframes)) * self.frames_per_key / self.fps
 
     def times(self) -> np.ndarray:
         """(K,) key times in seconds."""
         if self.key_times is not None:
             return np.asarray(self.key_times)
-        return np.arange(len(self.keyframes)) * self.frames_per_key / self.fps
+        return self._even_times()
 
     def closing_time(self) -> float:
         """A loop's end, where it is back at key 0: one frames_per_key after the last key."""
