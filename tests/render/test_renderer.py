@@ -2,6 +2,7 @@
 
 import json
 import os
+import re
 import subprocess
 import sys
 
@@ -35,7 +36,7 @@ def test_every_output_is_there(rendered):
         assert (out / name).stat().st_size > 0, name
     assert not [p for p in out.rglob(".*")]  # no temporary left behind
     assert "8 frames in" in r.stdout and "fps" in r.stdout and "tiny.mp4" in r.stdout
-    assert "variant llvm_ad_rgb" in r.stderr or "variant scalar_rgb" in r.stderr
+    assert re.search(r"^shakehead: variant (cuda_ad_rgb|llvm_ad_rgb|scalar_rgb) ", r.stderr, re.M), r.stderr
 
 
 def test_video_has_every_frame(rendered):
@@ -173,3 +174,24 @@ def test_export_mitsuba_renders_the_same_frame_with_mitsuba_alone(rendered, tmp_
     ref, _ = frames.read_exr(out / "frames" / "0000.exr")
     assert img.shape == ref.shape
     assert np.max(np.abs(img - ref)) < 1e-4
+
+
+def test_scalar_rgb_renders_end_to_end(tiny_scene, tmp_path):
+    """scalar_rgb takes the mesh's vertices as its own buffer types (mi.Float is a plain float there)."""
+    scene = tiny_scene(fpk=1, w=16, h=12)
+    runs = {}
+    for name in ("scalar_rgb", "auto"):
+        out = tmp_path / name
+        r = run_module("shakehead.render", str(scene), "--out", str(out), "--variant", name, "--spp", "4",
+                       "--only", "0-1", "--no-video", "--no-progress")
+        assert r.returncode == 0, r.stderr
+        runs[name] = [frames.read_exr(out / "frames" / f"{i:04d}.exr") for i in (0, 1)]
+    for (img, attrs), (ref, ref_attrs) in zip(runs["scalar_rgb"], runs["auto"], strict=True):
+        assert attrs["variant"] == "scalar_rgb" and attrs["frame"] == ref_attrs["frame"]
+        assert img.shape == (12, 16, 3) and np.all(np.isfinite(img)) and np.all(img >= 0)
+        assert 0.02 < img.mean() < 0.5  # the lit head over the dim backdrop, not black, not blown out
+        # the same picture as the other variant's, up to noise: same brightness, same shape
+        assert abs(img.mean() / ref.mean() - 1) < 0.2
+        assert np.corrcoef(img.mean(axis=2).ravel(), ref.mean(axis=2).ravel())[0, 1] > 0.6
+    (f0, _), (f1, _) = runs["scalar_rgb"]
+    assert np.mean(np.abs(f0 - f1)) > 0.005  # frame 1 is turned: the pose reached the scalar scene
