@@ -12,7 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from .. import cli
-from .measure import ROOT, bench_dask, bench_mesh, child_report, format_table
+from .measure import ROOT, bench_dask, bench_mesh, child_report, format_table, memory_record
 
 
 def build_parser() -> cli.ArgumentParser:
@@ -53,10 +53,8 @@ def _main(argv: list[str] | None) -> int:
             common = ["--size", "64x64", "--spp", "4", "--variant", args.variant]
             rep, _ = child_report(["--frames", "1", "--no-video", *common], work / "startup")
             extra["startup_seconds"] = rep["startup_seconds"]
-            short_rep, short = child_report(["--frames", "5", *common], work / "mem-short")
-            long_rep, long = child_report(["--frames", "100", *common], work / "mem-long")
-            extra["peak_rss_mib"] = {"short_frames": short_rep["track_frames"], "short": short / 1024,
-                                     "long_frames": long_rep["track_frames"], "long": long / 1024}
+            extra["peak_rss_mib"] = memory_record(child_report(["--frames", "5", *common], work / "mem-short"),
+                                                  child_report(["--frames", "100", *common], work / "mem-long"))
         if not args.no_dask:
             extra["dask"] = bench_dask(args, work)
         results = [bench_mesh(m, meshes[m], scene, args.frames, args.rounds, work) for m in labels]

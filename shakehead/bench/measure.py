@@ -58,6 +58,17 @@ def child_report(args: list[str], out: Path) -> tuple[dict[str, Any], int]:
     return json.loads((out / "report.json").read_text()), usage.ru_maxrss
 
 
+def memory_record(short: tuple[dict[str, Any], int], long: tuple[dict[str, Any], int]) -> dict[str, Any]:
+    """The ``peak_rss_mib`` entry from two :func:`child_report` results, (report, peak RSS in KiB).
+
+    Each run's frame count is its report's ``track_frames``, the length of the track it rendered
+    (20 for the default 4-key loop at --frames 5, not for every scene), not a constant.
+    """
+    (short_rep, short_kib), (long_rep, long_kib) = short, long
+    return {"short_frames": short_rep["track_frames"], "short": short_kib / 1024,
+            "long_frames": long_rep["track_frames"], "long": long_kib / 1024}
+
+
 def bench_mesh(label: str, mesh_path: Path, scene, frames: int, rounds: int, workdir: Path) -> dict[str, Any]:
     """limit / naive / shakehead for one mesh, in this process, ``rounds`` times interleaved."""
     from ..files import ensure_dir
