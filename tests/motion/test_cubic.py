@@ -88,3 +88,26 @@ def test_bad_input():
         cubic.fit([0.0, 1.0, 2.0], [1.0, 2.0, 3.0], "periodic")
     with pytest.raises(ValueError, match="unknown boundary"):
         cubic.fit([0.0, 1.0], [1.0, 2.0], "bogus")
+
+
+@pytest.mark.parametrize("boundary", ["natural", "periodic", "clamped"])
+def test_third_derivative_is_the_jerk(boundary):
+    """nu = 3 is the constant third derivative per segment (once it silently gave the second)."""
+    x = knots(6, uniform=False)
+    y = RNG.normal(size=(7, 3))
+    if boundary == "periodic":
+        y[-1] = y[0]
+    s = cubic.fit(x, y, boundary)
+    mid = (x[:-1] + x[1:]) / 2
+    h = 1e-4
+    np.testing.assert_allclose(s(mid, 3), (s(mid + h, 2) - s(mid - h, 2)) / (2 * h), rtol=1e-6, atol=1e-6)
+    np.testing.assert_allclose(s(mid, 3), Oracle(x, y, bc_type=boundary)(mid, 3), rtol=1e-9, atol=1e-9)
+    assert not np.allclose(s(mid, 3), s(mid, 2))
+
+
+def test_fourth_derivative_is_refused():
+    s = cubic.fit(np.arange(4.0), RNG.normal(size=(4, 2)))
+    with pytest.raises(ValueError, match="derivative order must be 0..3, got 4"):
+        s(np.array([0.5]), 4)
+    with pytest.raises(ValueError, match="derivative order"):
+        cubic.evaluate(s.coefficients()[:1], np.array([0.5]), -1)

@@ -8,7 +8,7 @@ import pytest
 from scipy.spatial.transform import Rotation, RotationSpline
 
 from conftest import run_module
-from shakehead.motion import checks, rotation, rotspline
+from shakehead.motion import checks, curve, rotation, rotspline
 from shakehead.motion.track import build_track
 from shakehead.scene import parse_scene
 
@@ -65,10 +65,19 @@ def test_quaternion_loop_is_c2_at_every_key_and_the_seam():
 def test_rotation_spline_periodic_derivatives_by_finite_differences():
     keys = rotation.continuous_sign(rotation.euler_to_quaternion(RNG.normal(size=(5, 3))))
     s = rotspline.fit(np.arange(6.0), np.vstack([keys, keys[:1]]), periodic=True)
-    h = 1e-8
-    for tk in (1.0, 2.0, 5.0 - 1e-12):
-        left, right = s.angular_rate(np.array([tk - h])), s.angular_rate(np.array([(tk + h) % 5.0]))
-        np.testing.assert_allclose(left, right, atol=1e-6)
+    # inside the segments: the rate is the derivative of the pose, the acceleration that of the rate
+    t, h = np.array([0.3, 1.7, 2.5, 3.05, 4.9]), 1e-5
+    rate, accel = s.angular_rate(t), s.angular_acceleration(t)
+    np.testing.assert_allclose(rate, rotation.relative_rotvec(s(t - h), s(t + h)) / (2 * h), atol=1e-7)
+    np.testing.assert_allclose(accel, (s.angular_rate(t + h) - s.angular_rate(t - h)) / (2 * h), atol=1e-6)
+    assert np.abs(accel).max() > 0.1  # a real acceleration, not a constant-rate curve
+    # at every key and at the seam (5 -> 0): both one-sided limits agree, rate and acceleration
+    for k in range(1, 6):
+        before, after = np.array([float(k)]), np.array([float(k % 5)])
+        for derivative in (s.angular_rate, s.angular_acceleration):
+            left = derivative(before, segment=np.array([k - 1]))
+            right = derivative(after, segment=np.array([k % 5]))
+            np.testing.assert_allclose(left, right, atol=1e-7, err_msg=f"{derivative.__name__} at key {k}")
 
 
 def test_key_frames_times_and_interpolation_modes():
@@ -154,3 +163,23 @@ def test_seam_is_named_by_its_frame_with_key_times():
     t = track(keyframes=keys, frames_per_key=60)
     assert len(t) == t.period == 150
     assert [p.frame for p in checks.check(t)] == [0]  # the hold's step back to key 0, at the seam
+
+
+@pytest.mark.parametrize("loop", [False, True])
+def test_curve_third_derivative_and_no_fourth(loop):
+    """Curve.euler(t, nu=3) is the jerk (it once returned the acceleration), nu=4 is refused."""
+    from scipy.interpolate import CubicSpline as Oracle
+
+    a = parse_scene({"animation": {"frames_per_key": 9, "loop": loop}}).animation
+    c = curve.build_curve(a)
+    mid = (c.knots[:-1] + c.knots[1:]) / 2
+    h = 1e-4
+    jerk = c.euler(mid, 3)
+    np.testing.assert_allclose(jerk, (c.euler(mid + h, 2) - c.euler(mid - h, 2)) / (2 * h), rtol=1e-6, atol=1e-6)
+    keys = np.asarray(a.keyframes)
+    keys = np.vstack([keys, keys[:1]]) if loop else keys
+    oracle = Oracle(c.knots, keys, bc_type="periodic" if loop else "natural")
+    np.testing.assert_allclose(jerk, oracle(mid, 3), rtol=1e-9, atol=1e-9)
+    assert np.abs(jerk).max() > 0.1 and not np.allclose(jerk, c.euler(mid, 2))
+    with pytest.raises(ValueError, match="derivative order must be 0..3"):
+        c.euler(mid, 4)

@@ -47,8 +47,10 @@ def test_euler_channels_match_scipy(loop, boundary):
     if loop:
         keys = np.vstack([keys, keys[:1]])
     x = np.arange(len(keys)) * 7 / 24
-    bc = "periodic" if boundary == "periodic" else ("natural" if boundary == "natural" else "clamped")
-    np.testing.assert_allclose(t.euler, Oracle(x, keys, bc_type=bc)(t.time), atol=1e-9)
+    assert t.animation.boundary == boundary and t.header()["boundary"] == boundary
+    # scipy's names mean the same: clamped with zero end slopes (the scene's default end_slopes)
+    assert not t.animation.end_slopes.any()
+    np.testing.assert_allclose(t.euler, Oracle(x, keys, bc_type=boundary)(t.time), atol=1e-9)
 
 
 def test_transforms_are_consistent_and_read_only():
