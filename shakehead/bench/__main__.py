@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from .. import cli
+from ..scene.model import VARIANTS
 from .measure import ROOT, bench_dask, bench_mesh, child_report, format_table, memory_record
 
 
@@ -23,7 +24,7 @@ def build_parser() -> cli.ArgumentParser:
                    help="interleaved rounds of the three runs (default 3)")
     p.add_argument("--size", type=cli.size, default=[256, 256], metavar="WxH", help="default 256x256")
     p.add_argument("--spp", type=cli.positive_int, default=32, metavar="N", help="default 32")
-    p.add_argument("--variant", default="auto", choices=("auto", "scalar_rgb", "llvm_ad_rgb", "cuda_ad_rgb"))
+    p.add_argument("--variant", default="auto", choices=VARIANTS)
     p.add_argument("--meshes", default="small,large", help="small, large or both (default)")
     p.add_argument("--no-memory", action="store_true", help="skip the start-up and peak-memory runs")
     p.add_argument("--no-dask", action="store_true", help="skip the Dask scheduling-overhead run")
