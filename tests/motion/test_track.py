@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 from scipy.interpolate import CubicSpline as Oracle
 
-from shakehead.scene import ORIGINAL_KEYFRAMES, parse_scene
 from shakehead.motion.io import write_track
 from shakehead.motion.track import build_track
+from shakehead.scene import ORIGINAL_KEYFRAMES, parse_scene
 
 
 def track(**anim):
@@ -39,15 +39,18 @@ def test_open_track():
     np.testing.assert_allclose(t.euler[[0, 10, 20, 30]], np.array(ORIGINAL_KEYFRAMES), atol=1e-12)
 
 
-@pytest.mark.parametrize("loop, boundary", [(True, "periodic"), (True, "natural"), (False, "natural"), (False, "clamped")])
+@pytest.mark.parametrize("loop, boundary",
+                         [(True, "periodic"), (True, "natural"), (False, "natural"), (False, "clamped")])
 def test_euler_channels_match_scipy(loop, boundary):
     t = track(frames_per_key=7, loop=loop, boundary=boundary, fps=24)
     keys = np.array(ORIGINAL_KEYFRAMES)
     if loop:
         keys = np.vstack([keys, keys[:1]])
     x = np.arange(len(keys)) * 7 / 24
-    bc = "periodic" if boundary == "periodic" else ("natural" if boundary == "natural" else "clamped")
-    np.testing.assert_allclose(t.euler, Oracle(x, keys, bc_type=bc)(t.time), atol=1e-9)
+    assert t.animation.boundary == boundary and t.header()["boundary"] == boundary
+    # scipy's names mean the same: clamped with zero end slopes (the scene's default end_slopes)
+    assert not t.animation.end_slopes.any()
+    np.testing.assert_allclose(t.euler, Oracle(x, keys, bc_type=boundary)(t.time), atol=1e-9)
 
 
 def test_transforms_are_consistent_and_read_only():
