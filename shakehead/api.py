@@ -27,7 +27,7 @@ OPTION_KEYS = {
     "frames": "animation.frames_per_key", "fps": "animation.fps", "loops": "animation.loops",
     "turntable": "animation.turntable", "turns": "animation.turns",
     "spp": "render.spp", "size": "render.size", "seed": "render.seed", "variant": "render.variant",
-    "threads": "render.threads",
+    "threads": "render.threads", "passes": "render.passes", "alpha": "render.alpha", "shutter": "render.shutter",
 }
 
 DEFAULT_SCENE = Path(__file__).resolve().parent.parent / "scenes" / "shakehead.toml"
@@ -51,9 +51,11 @@ def option_overrides(**options: Any) -> dict[str, Any]:
     for name, value in options.items():
         if name not in OPTION_KEYS:
             raise UsageError(f"unknown option {name!r}; valid: {', '.join(OPTION_KEYS)}")
-        if value is None or (name == "turntable" and value is False):
+        if value is None or (name in ("turntable", "alpha") and value is False):
             continue
-        out[OPTION_KEYS[name]] = list(value) if name == "size" else value
+        if name == "passes" and isinstance(value, str):  # the command line's "depth,normal"
+            value = [p.strip() for p in value.split(",") if p.strip()]
+        out[OPTION_KEYS[name]] = list(value) if name in ("size", "passes") else value
     return out
 
 

@@ -33,7 +33,8 @@ def build_parser() -> cli.ArgumentParser:
 def _main(argv: list[str] | None) -> int:
     from .files import ensure_dir
     from .motion import checks
-    from .motion.io import write_track
+    from .motion.io import transforms_json, write_track
+    from .scene.camera import pinhole
 
     args = build_parser().parse_args(argv)
     scene = api.load_scene(args.scene, **cli.options(args, cli.MOTION_OPTIONS))
@@ -49,12 +50,12 @@ def _main(argv: list[str] | None) -> int:
                  f", closest to gimbal lock {math.degrees(s['min_gimbal_distance']):.1f} degrees"))
         return 1 if problems else 0
     if args.stdout:
-        json.dump(track.to_json(), sys.stdout, indent=1)
+        json.dump(transforms_json(track, pinhole(scene), scene.render.shutter), sys.stdout, indent=1)
         sys.stdout.write("\n")
         return 0
     out_dir = args.out if args.out is not None else Path("out") / scene.name
     ensure_dir(out_dir)
-    write_track(track, out_dir)
+    write_track(track, out_dir, camera=pinhole(scene), shutter=scene.render.shutter)
     print(f"shakehead: {len(track)} frames -> {out_dir}/transforms.json, euler.csv, euler.png, motion.png")
     return 0
 

@@ -31,7 +31,7 @@ import numpy as np
 from ..errors import UsageError
 from ..files import atomic_path
 from ..output import frames as frames_io
-from . import stats
+from . import channels, stats
 from .folder import Folder, load_folder
 
 @dataclass
@@ -63,10 +63,17 @@ class FrameDiff:
 
 
 def _read(path: Path, role: str):
+    """(rgb, variance or None, attributes, every channel by name) of one frame."""
     try:
-        return frames_io.read_exr(path, variance=True)
+        channels, attrs = frames_io.read_channels(path)
     except OSError as err:
         raise UsageError(f"{role} frame {path}: unreadable ({err})") from err
+    if not all(c in channels for c in "RGB"):
+        raise UsageError(f"{role} frame {path}: unreadable (no R, G, B channels)")
+    rgb = np.stack([channels[c] for c in "RGB"], axis=2)
+    var = (np.stack([channels[c] for c in frames_io.VARIANCE_CHANNELS], axis=2)
+           if all(c in channels for c in frames_io.VARIANCE_CHANNELS) else None)
+    return rgb, var, attrs, channels
 
 
 def _severity(mu: np.ndarray, x: np.ndarray) -> tuple[float, dict[str, float], np.ndarray]:
@@ -118,8 +125,8 @@ def diff(golden: Folder, test: Folder, only: list[int] | None = None, allow_new:
             out.append(FrameDiff(i, "new", ["new frame: not in GOLDEN"]))
             prev = None
             continue
-        mu, var, ga = _read(golden.frames[i], "GOLDEN")
-        x, _, ta = _read(test.frames[i], "TEST")
+        mu, var, ga, g_ch = _read(golden.frames[i], "GOLDEN")
+        x, _, ta, t_ch = _read(test.frames[i], "TEST")
         if mu.shape != x.shape:
             raise UsageError(f"frame {i}: GOLDEN is {mu.shape[1]}x{mu.shape[0]}, TEST is {x.shape[1]}x{x.shape[0]}")
         d = FrameDiff(i, "statistical")
@@ -145,6 +152,7 @@ def diff(golden: Folder, test: Folder, only: list[int] | None = None, allow_new:
                 # a jump out of a frame that failed on its own is that frame's failure, not flicker
                 if abs(d.temporal_z) > flicker_limit and prev.passed:
                     d.failures.append(f"flicker: the mean residual jumps from frame {i - 1} (z = {d.temporal_z:+.1f})")
+        d.failures += channels.compare(g_ch, t_ch, identical=d.mode == "identical")
         if i in g_tr and i in t_tr:
             deg = _rotation_deg(g_tr[i]["matrix"], t_tr[i]["matrix"])
             if deg > 1e-6:
@@ -189,7 +197,7 @@ def update(golden: Folder, test: Folder, results: list[FrameDiff], log) -> list[
     todo = [d.index for d in results if not d.passed]
     if not todo:
         return []
-    _, var, attrs = _read(next(iter(golden.frames.values())), "GOLDEN")
+    _, var, attrs, _ = _read(next(iter(golden.frames.values())), "GOLDEN")
     if var is None:  # an ordinary render as golden: take the test's frames as they are
         for i in todo:
             for ext in ("exr", "png"):

@@ -22,7 +22,7 @@ from typing import Callable, Iterator, Protocol, Sequence
 
 from ..errors import RenderError
 from ..motion.io import write_track
-from ..output import frames as frames_io
+from ..scene.camera import pinhole
 from .plan import Plan, clean_partials, select_frames
 from .report import FailedFrame, FrameRecord, RunReport, Timing, collect_frames
 from .writer import FrameWriter
@@ -63,7 +63,7 @@ def encode_from_disk(p: Plan, fresh: set[int]) -> Path | None:
     with _open_video(p) as v:
         for i in range(len(p.track)):
             try:
-                v.write(frames_io.read_png(p.stem(i).with_suffix(".png")))
+                v.write(p.video_frame(i))
             except OSError as err:
                 raise RenderError(f"cannot encode the video: {err}") from err
     return p.video_path
@@ -99,7 +99,7 @@ def run(p: Plan, backend: Backend | None = None, video: bool = True, progress: b
     todo, done = select_frames(p, frames, force)
     if done:
         log(f"shakehead: {len(done)} frames already rendered with these settings, {len(todo)} to go")
-    write_track(track, p.out_dir)
+    write_track(track, p.out_dir, camera=pinhole(scene), shutter=scene.render.shutter)
 
     want_video = video and scene.video.enabled
     stream = want_video and backend.ordered and not backend.writes_frames and todo == list(range(len(track)))

@@ -29,8 +29,9 @@ from ..scene.model import Scene
 def render_key(scene: Scene, mesh: NormalizedMesh, variant_name: str, golden_batches: int = 0) -> str:
     """sha256 (hex) of everything but the motion that decides a frame's pixels."""
     d = scene.to_dict()
-    return json_digest({"camera": d["camera"], "lights": d["lights"], "material": d["material"],
-                        "render": {k: d["render"][k] for k in ("size", "spp", "max_depth", "sampler")},
+    render = {k: d["render"][k] for k in ("size", "spp", "max_depth", "sampler")}
+    render.update({k: d["render"][k] for k in ("passes", "alpha", "shutter") if d["render"][k]})  # when set
+    return json_digest({"camera": d["camera"], "lights": d["lights"], "material": d["material"], "render": render,
                         "variant": variant_name, "mesh": mesh.digest, "golden_batches": golden_batches,
                         "version": __version__})
 
@@ -82,17 +83,32 @@ class Plan:
         attrs = frames_io.read_attrs(stem.with_suffix(".exr"))
         return attrs is not None and attrs.get("frame_hash") == frame_hash(self.key, self.track, i)
 
+    def video_frame(self, i: int) -> np.ndarray:
+        """Frame ``i`` on disk as the video shows it: (H, W, 3) uint8 sRGB (RGBA frames over the backdrop)."""
+        if not self.scene.render.alpha:
+            return frames_io.read_png(self.stem(i).with_suffix(".png"))
+        channels, _ = frames_io.read_channels(self.stem(i).with_suffix(".exr"))
+        rgb = np.stack([channels[c] for c in "RGB"], axis=2)
+        background = [sum(x.radiance[c] for x in self.scene.lights if x.type == "constant") for c in range(3)]
+        return frames_io.to_srgb8(frames_io.over(rgb, channels["A"], background))
+
     def write_frame(self, result) -> np.ndarray:
         """Write one rendered frame's EXR and PNG (each atomically); returns the 8-bit sRGB pixels.
 
         ``result`` is a :class:`shakehead.render.renderer.FrameResult`.
         """
         stem = self.stem(result.index)
-        frames_io.write_exr(stem.with_suffix(".exr"), result.rgb, self.attrs(result.index, result.spp),
-                            result.variance)
-        srgb8 = frames_io.to_srgb8(result.rgb)
-        frames_io.write_png(stem.with_suffix(".png"), srgb8)
-        return srgb8
+        attrs = self.attrs(result.index, result.spp)
+        if result.shutter is not None:
+            attrs["shutter"] = list(result.shutter)
+        frames_io.write_exr(stem.with_suffix(".exr"), result.rgb, attrs, result.variance, result.alpha,
+                            result.passes)
+        if result.alpha is None:
+            srgb8 = frames_io.to_srgb8(result.rgb)
+            frames_io.write_png(stem.with_suffix(".png"), srgb8)
+            return srgb8
+        frames_io.write_png(stem.with_suffix(".png"), frames_io.straight_srgb8(result.rgb, result.alpha))
+        return frames_io.to_srgb8(frames_io.over(result.rgb, result.alpha, result.background))  # the video
 
 
 def plan(scene: Scene, out_dir: Path, make_output: bool = True, golden_batches: int = 0) -> Plan:

@@ -190,39 +190,68 @@ def _euler_view(quat: np.ndarray, order: str, first: np.ndarray) -> np.ndarray:
     return e + np.round((first - e[0]) / curves.TWO_PI) * curves.TWO_PI
 
 
+def _period(a: Animation) -> int:
+    """Frames in one pass over the keys (turntable or loop); an open track's frame count."""
+    if a.turntable:
+        return a.frames_per_key * a.turns
+    if a.loop:
+        return int(round(a.closing_time() * a.fps))
+    return int(round(a.times()[-1] * a.fps)) + 1
+
+
+def _rotations(a: Animation, curve, f: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+    """(quaternions (not yet sign-continuous), Euler angles or None) at frame positions ``f`` (float,
+    any value: loops repeat, spins go on turning, open tracks hold their ends)."""
+    keys = np.asarray(a.keyframes, dtype=np.float64)
+    period = _period(a)
+    if a.turntable:  # even steps about the vertical axis from key 0's pose: a seamless loop
+        theta = 2.0 * np.pi * np.mod(f, period) / a.frames_per_key
+        turn = np.zeros((len(f), 4))
+        turn[:, 0], turn[:, 2] = np.cos(theta / 2), np.sin(theta / 2)
+        return rotation.quaternion_multiply(turn, rotation.euler_to_quaternion(keys[:1], a.euler_order)), None
+    local = np.mod(f, period) if a.loop else np.clip(f, 0, period - 1)
+    t = local / a.fps
+    if a.rotation == "quaternion":
+        return curve.quaternion(t), None
+    # a spinning loop goes on turning: each pass adds the curve's whole turns
+    euler = curve.euler(t) + curve.ramp * ((f - local) // period)[:, None]  # (open tracks: no ramp)
+    return rotation.euler_to_quaternion(euler, a.euler_order), euler
+
+
+def matrix_sampler(animation: Animation):
+    """A function: (T,) frame positions (floats: sub-frame times for motion blur) -> (T, 4, 4) matrices.
+
+    The same motion as :func:`build_track` gives at whole frames; loops wrap (a
+    shutter around frame 0 reaches back into the loop's end), open tracks hold
+    their first and last pose.
+    """
+    curve = None if animation.turntable else curves.build_curve(animation)
+
+    def sample(frames: np.ndarray) -> np.ndarray:
+        quat, _ = _rotations(animation, curve, np.asarray(frames, dtype=np.float64))
+        return rotation.to_homogeneous(rotation.quaternion_to_matrix(quat))
+
+    return sample
+
+
 def build_track(name: str, animation: Animation, scene_seed: int = 0) -> Track:
     """Interpolate the keyframes into one transform per frame (see module docstring)."""
     a = animation
     keys = np.asarray(a.keyframes, dtype=np.float64)
     continuity: list[Continuity] = []
-    if a.turntable:  # even steps about the vertical axis from key 0's pose: a seamless loop
-        period = a.frames_per_key * a.turns
-        index = np.arange(period * a.loops, dtype=np.int64)
-        theta = 2.0 * np.pi * (index % period) / a.frames_per_key
-        turn = np.zeros((len(index), 4))
-        turn[:, 0], turn[:, 2] = np.cos(theta / 2), np.sin(theta / 2)
-        quat = rotation.quaternion_multiply(turn, rotation.euler_to_quaternion(keys[:1], a.euler_order))
-        quat = rotation.continuous_sign(quat)
-        euler = _euler_view(quat, a.euler_order, keys[0])
+    period = _period(a)
+    index = np.arange(period * a.loops if (a.loop or a.turntable) else period, dtype=np.int64)
+    curve = None
+    if a.turntable:
         knot_times = np.array([0.0, period / a.fps])
     else:
         curve = curves.build_curve(a)
         knot_times = curve.knots
-        if a.loop:
-            period = int(round(a.closing_time() * a.fps))
-            index = np.arange(period * a.loops, dtype=np.int64)
-            local = index % period
-        else:
-            index = np.arange(int(round(knot_times[-1] * a.fps)) + 1, dtype=np.int64)
-            local, period = index, len(index)
-        t = local / a.fps
-        if a.rotation == "quaternion":
-            quat = rotation.continuous_sign(curve.quaternion(t))
-            euler = _euler_view(quat, a.euler_order, keys[0])
-        else:  # a spinning loop goes on turning: each pass adds the curve's whole turns
-            euler = curve.euler(t) + curve.ramp * ((index - local) // period)[:, None]
-            quat = rotation.continuous_sign(rotation.euler_to_quaternion(euler, a.euler_order))
         continuity = checks.continuity(curve)
+    quat, euler = _rotations(a, curve, index.astype(np.float64))
+    quat = rotation.continuous_sign(quat)
+    if euler is None:
+        euler = _euler_view(quat, a.euler_order, keys[0])
     matrix = rotation.to_homogeneous(rotation.quaternion_to_matrix(quat))
     speed, accel = checks.angular_motion(quat, a.fps, a.loop or a.turntable)
     gimbal = None

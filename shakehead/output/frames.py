@@ -53,13 +53,16 @@ def _attribute(spec, name: str, value: Any) -> None:
 VARIANCE_CHANNELS = ("variance.R", "variance.G", "variance.B")
 
 
-def _write(path: Path, fmt: str, pixels: np.ndarray, attrs: Mapping[str, Any], compression: str) -> None:
+def _write(path: Path, fmt: str, pixels: np.ndarray, attrs: Mapping[str, Any], compression: str,
+           names: tuple[str, ...] | None = None) -> None:
     import OpenImageIO as oiio
 
     h, w, c = pixels.shape
     spec = oiio.ImageSpec(w, h, c, oiio.FLOAT if pixels.dtype == np.float32 else oiio.UINT8)
-    if c == 6:
-        spec.channelnames = ("R", "G", "B") + VARIANCE_CHANNELS
+    if names is not None:
+        spec.channelnames = names
+        if "A" in names:
+            spec.alpha_channel = names.index("A")
     spec.attribute("compression", compression)
     spec.attribute("png:compressionLevel", 1)  # 4x faster than zlib's default for 10% more bytes
     spec.attribute("Software", "shakehead")
@@ -76,19 +79,45 @@ def _write(path: Path, fmt: str, pixels: np.ndarray, attrs: Mapping[str, Any], c
             raise RenderError(f"{path}: cannot write {fmt} (disk full?): {out.geterror()}")
 
 
-def write_exr(path: Path, rgb: np.ndarray, attrs: Mapping[str, Any], variance: np.ndarray | None = None) -> None:
+def write_exr(path: Path, rgb: np.ndarray, attrs: Mapping[str, Any], variance: np.ndarray | None = None,
+              alpha: np.ndarray | None = None, extra: Mapping[str, np.ndarray] | None = None) -> None:
     """(H, W, 3) float32 linear RGB -> lossless (zip) float EXR with ``shakehead:`` attributes.
 
-    A golden frame also stores its (H, W, 3) per-pixel ``variance`` as channels
-    variance.R, variance.G, variance.B.
+    ``alpha`` (H, W) adds channel A (the colour is premultiplied by it, as EXR
+    expects); a golden frame also stores its (H, W, 3) per-pixel ``variance``
+    as channels variance.R, variance.G, variance.B; ``extra`` maps more channel
+    names (the passes: Z, N.X, ...) to (H, W) arrays.
     """
-    pixels = rgb if variance is None else np.concatenate([rgb, variance], axis=2)
-    _write(path, "exr", pixels.astype(np.float32, copy=False), attrs, "zip")
+    names, planes = ["R", "G", "B"], [rgb]
+    if alpha is not None:
+        names.append("A")
+        planes.append(alpha[..., None])
+    if variance is not None:
+        names += VARIANCE_CHANNELS
+        planes.append(variance)
+    for name, plane in (extra or {}).items():
+        names.append(name)
+        planes.append(plane[..., None])
+    pixels = np.concatenate(planes, axis=2) if len(planes) > 1 else rgb
+    _write(path, "exr", pixels.astype(np.float32, copy=False), attrs, "zip", tuple(names) if len(names) > 3 else None)
 
 
 def write_png(path: Path, srgb8: np.ndarray) -> None:
-    """(H, W, 3) uint8 sRGB -> PNG."""
-    _write(path, "png", srgb8, {}, "zip")
+    """(H, W, 3) uint8 sRGB, or (H, W, 4) with straight (not premultiplied) alpha -> PNG."""
+    _write(path, "png", srgb8, {}, "zip", ("R", "G", "B", "A") if srgb8.shape[2] == 4 else None)
+
+
+def straight_srgb8(rgb: np.ndarray, alpha: np.ndarray) -> np.ndarray:
+    """Premultiplied linear RGB and alpha -> (H, W, 4) uint8: sRGB colour with straight alpha (PNG's way)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        straight = np.where(alpha[..., None] > 0, rgb / alpha[..., None], 0.0)
+    a8 = (np.clip(alpha, 0.0, 1.0) * 255.0 + 0.5).astype(np.uint8)
+    return np.concatenate([to_srgb8(straight), a8[..., None]], axis=2)
+
+
+def over(rgb: np.ndarray, alpha: np.ndarray, background) -> np.ndarray:
+    """Premultiplied ``rgb`` with ``alpha`` over a uniform linear ``background`` colour: (H, W, 3)."""
+    return rgb + (1.0 - alpha[..., None]) * np.asarray(background, dtype=np.float32)
 
 
 def _decode(spec) -> dict[str, Any]:
@@ -127,10 +156,8 @@ def read_png(path: Path) -> np.ndarray:
     return np.asarray(px)[..., :3]
 
 
-def read_exr(path: Path, variance: bool = False):
-    """(H, W, 3) float32 pixels and the ``shakehead:*`` attributes (prefix removed, values decoded).
-
-    With ``variance``, returns (rgb, variance or None, attributes).
+def read_channels(path: Path) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+    """Every channel of an EXR by name ((H, W) float32 each) and the ``shakehead:*`` attributes.
 
     Raises
     ------
@@ -144,17 +171,32 @@ def read_exr(path: Path, variance: bool = False):
         raise OSError(f"{path}: cannot read: {oiio.geterror()}")
     try:
         spec = inp.spec()
-        channels = list(spec.channelnames)
-        nch = 6 if variance and channels[3:6] == list(VARIANCE_CHANNELS) else 3
-        if len(channels) < 3:
-            raise OSError(f"{path}: has {len(channels)} channels, not RGB")
-        pixels = inp.read_image(0, 0, 0, nch, oiio.FLOAT)
+        pixels = inp.read_image(0, 0, 0, spec.nchannels, oiio.FLOAT)
         if pixels is None:
             raise OSError(f"{path}: cannot read pixels: {inp.geterror()}")
         attrs = _decode(spec)
     finally:
         inp.close()
-    pixels = np.asarray(pixels, dtype=np.float32).reshape(spec.height, spec.width, nch)
+    pixels = np.asarray(pixels, dtype=np.float32).reshape(spec.height, spec.width, spec.nchannels)
+    return {name: pixels[..., k] for k, name in enumerate(spec.channelnames)}, attrs
+
+
+def read_exr(path: Path, variance: bool = False):
+    """(H, W, 3) float32 pixels (R, G, B) and the ``shakehead:*`` attributes (prefix removed, values decoded).
+
+    With ``variance``, returns (rgb, variance or None, attributes).
+
+    Raises
+    ------
+    OSError
+        If the file cannot be read as an image or has no R, G, B channels.
+    """
+    channels, attrs = read_channels(path)
+    if not all(c in channels for c in "RGB"):
+        raise OSError(f"{path}: has channels {', '.join(channels)}, not R, G, B")
+    rgb = np.stack([channels[c] for c in "RGB"], axis=2)
     if not variance:
-        return pixels, attrs
-    return pixels[..., :3], (pixels[..., 3:] if nch == 6 else None), attrs
+        return rgb, attrs
+    var = np.stack([channels[c] for c in VARIANCE_CHANNELS], axis=2) if all(
+        c in channels for c in VARIANCE_CHANNELS) else None
+    return rgb, var, attrs

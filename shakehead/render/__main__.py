@@ -28,6 +28,12 @@ def build_parser() -> cli.ArgumentParser:
     p.add_argument("--seed", type=cli.nonnegative_int, metavar="N", help="scene seed (render.seed)")
     p.add_argument("--variant", choices=VARIANTS, help="Mitsuba variant (render.variant, default auto)")
     p.add_argument("--threads", type=cli.nonnegative_int, metavar="N", help="render threads, 0 = all cores (render.threads)")
+    p.add_argument("--passes", metavar="LIST",
+                   help="extra EXR channels, any of depth,normal,mask,flow,albedo,uv (render.passes)")
+    p.add_argument("--alpha", action="store_true", help="transparent background: RGBA frames (render.alpha)")
+    p.add_argument("--shutter", type=cli.fraction, metavar="S",
+                   help="motion blur: shutter open for this fraction of a frame, 0..1; 0.5 = 180 degrees "
+                        "(render.shutter)")
     p.add_argument("--no-video", action="store_true", help="do not encode the MP4")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--only", metavar="FRAMES", help="render just these frames, e.g. 0-99,150,200-210")
@@ -53,7 +59,7 @@ def build_parser() -> cli.ArgumentParser:
     return p
 
 
-RENDER_OPTIONS = (*cli.MOTION_OPTIONS, "spp", "size", "seed", "variant", "threads")
+RENDER_OPTIONS = (*cli.MOTION_OPTIONS, "spp", "size", "seed", "variant", "threads", "passes", "alpha", "shutter")
 
 
 def _main(argv: list[str] | None) -> int:

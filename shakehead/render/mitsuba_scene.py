@@ -8,12 +8,12 @@ order (``light_0``, ``light_1``, ...), which fixes the order of the emitters.
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import numpy as np
 
 from ..mesh.load import NormalizedMesh
+from ..scene.camera import clip_range, eye_position, look_at_up
 from ..scene.model import Light, Scene
 
 
@@ -21,16 +21,10 @@ def _rgb(value) -> dict[str, Any]:
     return {"type": "rgb", "value": list(value)}
 
 
-def camera_distance(fov_deg: float, margin: float) -> float:
-    """Distance at which a sphere of radius ``margin`` just fills ``fov_deg``."""
-    return margin / math.sin(math.radians(fov_deg) / 2.0)
-
-
 def _look_at(mi, origin, target):
     origin, target = np.asarray(origin, float), np.asarray(target, float)
-    d = target - origin
-    up = [0.0, 1.0, 0.0] if abs(d[1]) < 0.999 * np.linalg.norm(d) else [0.0, 0.0, 1.0]
-    return mi.ScalarTransform4f().look_at(origin=origin.tolist(), target=target.tolist(), up=up)
+    return mi.ScalarTransform4f().look_at(origin=origin.tolist(), target=target.tolist(),
+                                          up=look_at_up(origin, target))
 
 
 def bsdf_dict(scene: Scene) -> dict[str, Any]:
@@ -79,21 +73,34 @@ def mitsuba_mesh(mi, mesh: NormalizedMesh, bsdf: dict[str, Any]):
     return m
 
 
+#: passes that Mitsuba's aov integrator renders alongside the beauty pass: name -> (aov type, channels)
+AOV_PASSES = {"albedo": ("albedo", 3), "normal": ("sh_normal", 3), "uv": ("uv", 2)}
+
+
+def aov_spec(passes) -> str:
+    """The aov integrator's ``aovs`` string for the requested passes ('' if none is an AOV)."""
+    return ",".join(f"{name}:{AOV_PASSES[name][0]}" for name in passes if name in AOV_PASSES)
+
+
 def scene_dict(mi, scene: Scene, mesh_shape) -> dict[str, Any]:
     """The Mitsuba scene description; ``mesh_shape`` is a mesh object or a ply dict."""
     c, r = scene.camera, scene.render
-    dist = camera_distance(c.fov, c.margin)
-    el, az = math.radians(c.elevation), math.radians(c.azimuth)
-    eye = [dist * math.cos(el) * math.sin(az), dist * math.sin(el), dist * math.cos(el) * math.cos(az)]
+    near, far = clip_range(scene)
+    integrator: dict[str, Any] = {"type": "path", "max_depth": r.max_depth}
+    if r.alpha:  # the backdrop seen directly is left out: premultiplied colour over a transparent background
+        integrator["hide_emitters"] = True
+    aovs = aov_spec(r.passes)
+    if aovs:  # the beauty pass is unchanged inside the aov integrator (same rays, same random numbers)
+        integrator = {"type": "aov", "aovs": aovs, "beauty": integrator}
     d: dict[str, Any] = {
         "type": "scene",
-        "integrator": {"type": "path", "max_depth": r.max_depth},
+        "integrator": integrator,
         "sensor": {
             "type": "perspective", "fov": c.fov, "fov_axis": "smaller",
-            "near_clip": max(dist - 1.5 * c.margin, 1e-3), "far_clip": dist + 100.0,
-            "to_world": _look_at(mi, eye, [0.0, 0.0, 0.0]),
+            "near_clip": near, "far_clip": far,
+            "to_world": _look_at(mi, eye_position(scene), [0.0, 0.0, 0.0]),
             "film": {"type": "hdrfilm", "width": r.width, "height": r.height,
-                     "pixel_format": "rgb", "rfilter": {"type": "box"}},
+                     "pixel_format": "rgba" if r.alpha else "rgb", "rfilter": {"type": "box"}},
             "sampler": {"type": r.sampler, "sample_count": r.spp},
         },
         "object_group": {"type": "shapegroup", "mesh": mesh_shape},

@@ -13,16 +13,22 @@ same seed gives bit-identical frames on one machine and variant.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Iterable, Iterator
 
 import numpy as np
 
 from ..mesh.load import NormalizedMesh
-from ..motion.track import Track, frame_seeds
+from ..motion.track import Track, frame_seeds, matrix_sampler
+from ..scene.camera import pinhole
 from ..scene.model import Scene
-from . import variant as variant_mod
-from .mitsuba_scene import bsdf_dict, mitsuba_mesh, scene_dict
+from . import passes as geometry, shutter as blur, variant as variant_mod
+from .mitsuba_scene import AOV_PASSES, bsdf_dict, mitsuba_mesh, scene_dict
+
+#: EXR channel names of each pass
+PASS_CHANNELS = {"depth": ("Z",), "normal": ("N.X", "N.Y", "N.Z"), "mask": ("mask",),
+                 "flow": ("flow.u", "flow.v", "back.u", "back.v"), "albedo": ("albedo.R", "albedo.G", "albedo.B"),
+                 "uv": ("uv.U", "uv.V")}
 
 
 @dataclass(frozen=True, eq=False)
@@ -35,6 +41,10 @@ class FrameResult:
     spp: int  # samples per pixel taken
     kernels_compiled: int = 0  # JIT kernels not found in Dr.Jit's cache: compiled for this frame
     variance: np.ndarray | None = None  # golden frames: (H, W, 3) variance of one render at this spp
+    alpha: np.ndarray | None = None  # render.alpha: (H, W) coverage; rgb is then premultiplied by it
+    passes: dict[str, np.ndarray] = field(default_factory=dict)  # EXR channel name -> (H, W) float32
+    shutter: tuple[float, float] | None = None  # motion blur: the (open, close) times in seconds
+    background: tuple[float, float, float] = (0.0, 0.0, 0.0)  # what shows through where alpha < 1
 
 
 class Renderer:
@@ -60,6 +70,15 @@ class Renderer:
         import drjit as dr
 
         self._dr = dr
+        r = scene.render
+        self.scene = scene
+        self.camera = pinhole(scene)
+        self._aovs = [name for name in r.passes if name in AOV_PASSES]
+        self._geometry = (geometry.GeometryPasses(mi, self.mi_scene, self.camera)
+                          if {"depth", "mask", "flow"} & set(r.passes) else None)
+        self.background = tuple(float(sum(x.radiance[c] for x in scene.lights if x.type == "constant"))
+                                for c in range(3))
+        self._blur: tuple[str, int, object] | None = None  # (track hash, poses per frame, pose sampler)
         dr.set_flag(dr.JitFlag.KernelHistory, True)
         dr.kernel_history()  # drop what the scene build launched
 
@@ -68,13 +87,72 @@ class Renderer:
         jit = self._dr.KernelType.JIT
         return sum(1 for k in self._dr.kernel_history() if k.get("type") == jit and not k.get("cache_hit"))
 
-    def render(self, matrix: np.ndarray, seed: int) -> np.ndarray:
-        """Render the object under the (4, 4) row-major ``matrix``: (H, W, 3) float32 linear RGB."""
-        mi = self.mi
-        self._params["object.to_world"] = mi.Transform4f(np.asarray(matrix, dtype=np.float64).tolist())
+    def set_pose(self, matrix: np.ndarray) -> None:
+        """Move the object to the (4, 4) row-major to-world ``matrix``."""
+        self._params["object.to_world"] = self.mi.Transform4f(np.asarray(matrix, dtype=np.float64).tolist())
         self._params.update()
-        img = mi.render(self.mi_scene, seed=int(seed))
+
+    def render(self, matrix: np.ndarray, seed: int, spp: int | None = None) -> np.ndarray:
+        """Render the object under the (4, 4) row-major ``matrix``: (H, W, C) float32 linear RGB,
+        then alpha (``render.alpha``) and the AOV passes' channels (``render.passes``)."""
+        self.set_pose(matrix)
+        img = self.mi.render(self.mi_scene, seed=int(seed)) if spp is None else \
+            self.mi.render(self.mi_scene, seed=int(seed), spp=int(spp))
         return np.array(img, dtype=np.float32)
+
+    def _poses(self, track: Track) -> tuple[int, object]:
+        """(sub-frame poses per frame, the pose sampler) of ``track`` for motion blur, once per track."""
+        if self._blur is None or self._blur[0] != track.content_hash:
+            r, c = self.scene.render, self.scene.camera
+            sample = matrix_sampler(track.animation)
+            n = blur.pose_count(sample, track.index.astype(np.float64), r.shutter, self.camera, c.fov, c.margin,
+                                self.spp, r.sampler)
+            self._blur = (track.content_hash, n, sample)
+        return self._blur[1], self._blur[2]
+
+    def _beauty(self, track: Track, i: int, seed: int) -> np.ndarray:
+        """Frame ``i``'s channels: one render, or with a shutter the mean over its sub-frame poses."""
+        n, sample = self._poses(track)
+        if n == 1:
+            return self.render(track.matrix[i], seed)
+        mats = sample(i + blur.offsets(n, self.scene.render.shutter))
+        seeds = frame_seeds(seed, np.arange(n))
+        total = sum(self.render(m, int(s), spp=self.spp // n).astype(np.float64) for m, s in zip(mats, seeds))
+        self.set_pose(track.matrix[i])
+        return (total / n).astype(np.float32)
+
+    def _geometry_passes(self, track: Track, i: int) -> dict[str, np.ndarray]:
+        """depth, mask and flow of frame ``i`` (exact, at the frame's own pose)."""
+        want, g, cam, out = self.scene.render.passes, self._geometry, self.camera, {}
+        self.set_pose(track.matrix[i])
+        hit, points, mask = g.surface()
+        if "depth" in want:
+            out["Z"] = geometry.depth(cam, hit, points)
+        if "mask" in want:
+            out["mask"] = mask
+        if "flow" in want:
+            n, loop = len(track), track.animation.loop or track.animation.turntable
+            for name, j in (("flow", i + 1), ("back", i - 1)):
+                if not loop and not 0 <= j < n:
+                    flow = np.full(hit.shape + (2,), np.nan, dtype=np.float32)
+                else:
+                    m_to = track.matrix[j % n]
+                    flow, idx, q = geometry.carry(cam, hit, points, track.matrix[i], m_to)
+                    self.set_pose(m_to)
+                    flow = geometry.finish_flow(flow, idx, g.visible(q), hit.shape)
+                out[f"{name}.u"], out[f"{name}.v"] = flow[..., 0], flow[..., 1]
+            self.set_pose(track.matrix[i])
+        return out
+
+    def _split(self, stack: np.ndarray) -> tuple[np.ndarray, np.ndarray | None, dict[str, np.ndarray]]:
+        """(rgb, alpha, AOV channels) of a rendered channel stack."""
+        k = 4 if self.scene.render.alpha else 3
+        rgb, alpha, out = stack[..., :3], stack[..., 3] if k == 4 else None, {}
+        for name in self._aovs:
+            for c, channel in enumerate(PASS_CHANNELS[name]):
+                out[channel] = stack[..., k + c]
+            k += AOV_PASSES[name][1]
+        return rgb, alpha, out
 
     def render_golden(self, matrix: np.ndarray, seed: int, batches: int) -> tuple[np.ndarray, np.ndarray]:
         """A reference frame: the mean of ``batches`` renders with independent seeds, and the
@@ -87,19 +165,26 @@ class Renderer:
             total_sq = img * img if total_sq is None else total_sq + img * img
         mean = total / batches
         var = np.maximum(total_sq - batches * mean * mean, 0.0) / (batches - 1)
-        return mean.astype(np.float32), var.astype(np.float32)
+        return mean.astype(np.float32), var[..., :3].astype(np.float32)
 
     def render_frames(self, track: Track, frames: Iterable[int], golden_batches: int = 0) -> Iterator[FrameResult]:
         """Render exactly the given frame indices of ``track``, in the order given.
 
         With ``golden_batches`` > 1 each frame is a reference (see :meth:`render_golden`).
         """
+        shutter = self.scene.render.shutter
         for i in frames:
             t0 = time.perf_counter()
             var = None
             if golden_batches > 1:
-                rgb, var = self.render_golden(track.matrix[i], int(track.seed[i]), golden_batches)
+                stack, var = self.render_golden(track.matrix[i], int(track.seed[i]), golden_batches)
             else:
-                rgb = self.render(track.matrix[i], int(track.seed[i]))
+                stack = self._beauty(track, int(i), int(track.seed[i]))
+            rgb, alpha, passes = self._split(stack)
+            if self._geometry is not None:
+                passes.update(self._geometry_passes(track, int(i)))
+            passes = {c: passes[c] for name in self.scene.render.passes for c in PASS_CHANNELS[name]}
             seconds = time.perf_counter() - t0
-            yield FrameResult(int(i), rgb, seconds, self.spp, self._compiled(), var)
+            yield FrameResult(int(i), rgb, seconds, self.spp, self._compiled(), var, alpha, passes,
+                              blur.interval(int(i), track.animation.fps, shutter) if shutter > 0 else None,
+                              self.background)

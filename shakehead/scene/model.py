@@ -32,6 +32,8 @@ EASES = ("none", "in", "out", "both")
 VARIANTS = ("auto", "scalar_rgb", "llvm_ad_rgb", "cuda_ad_rgb")
 MATERIALS = ("diffuse", "plastic", "roughplastic", "principled")
 LIGHT_TYPES = ("area", "point", "constant", "directional")
+#: extra per-frame channels (see README "Passes"), in their canonical order
+PASSES = ("depth", "normal", "mask", "flow", "albedo", "uv")
 SAMPLERS = ("ldsampler", "independent", "stratified", "multijitter", "orthogonal")
 __all__ = ["EULER_ORDERS", "ORIGINAL_KEYFRAMES", "Scene", "Animation", "MeshSettings", "Camera", "Light",
            "Material", "RenderSettings", "VideoSettings"]
@@ -185,6 +187,9 @@ class RenderSettings:
     sampler: str = "ldsampler"  # Mitsuba sampler plugin; low-discrepancy converges fastest here
     variant: str = "auto"
     threads: int = 0  # 0 = all cores
+    passes: tuple[str, ...] = ()  # extra channels: depth, normal, mask, flow, albedo, uv
+    alpha: bool = False  # transparent background: RGBA frames
+    shutter: float = 0.0  # motion blur: the shutter's open time as a fraction of a frame interval
 
 
 @dataclass(frozen=True)

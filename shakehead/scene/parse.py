@@ -16,7 +16,7 @@ from typing import Any, Mapping
 
 from ..errors import SceneError
 from .model import (BOUNDARIES, DEFAULT_LIGHTS, DEFAULT_MESH, EASES, EULER_ORDERS, INTERPOLATIONS, LIGHT_TYPES,
-                    MATERIALS, ORIGINAL_KEYFRAMES, ROTATIONS, SAMPLERS, VARIANTS, Animation, Camera, Light,
+                    MATERIALS, ORIGINAL_KEYFRAMES, PASSES, ROTATIONS, SAMPLERS, VARIANTS, Animation, Camera, Light,
                     Material, MeshSettings, RenderSettings, Scene, VideoSettings, frozen_array)
 
 # --------------------------------------------------------------------------
@@ -236,8 +236,15 @@ def _parse_material(ctx: _Ctx, t: dict[str, Any]) -> Material:
 
 
 def _parse_render(ctx: _Ctx, t: dict[str, Any]) -> RenderSettings:
-    _check_keys(ctx, t, ("size", "spp", "seed", "max_depth", "sampler", "variant", "threads"))
+    _check_keys(ctx, t, ("size", "spp", "seed", "max_depth", "sampler", "variant", "threads", "passes", "alpha",
+                         "shutter"))
     d = RenderSettings()
+    passes = t.get("passes", [])
+    if not isinstance(passes, list) or any(p not in PASSES for p in passes):
+        bad = next((p for p in passes if p not in PASSES), passes) if isinstance(passes, list) else passes
+        hint = difflib.get_close_matches(str(bad), PASSES, n=1)
+        raise ctx.fail("passes", passes, f"must be a list of {', '.join(PASSES)} (got {bad!r}"
+                       + (f"; did you mean '{hint[0]}'?)" if hint else ")"))
     size = t.get("size", [d.width, d.height])
     if not (isinstance(size, list) and len(size) == 2
             and all(isinstance(s, int) and not isinstance(s, bool) and 1 <= s <= 16384 for s in size)):
@@ -253,6 +260,9 @@ def _parse_render(ctx: _Ctx, t: dict[str, Any]) -> RenderSettings:
         sampler=_choice(ctx, "sampler", t.get("sampler", d.sampler), SAMPLERS),
         variant=_choice(ctx, "variant", t.get("variant", d.variant), VARIANTS),
         threads=_integer(ctx, "threads", t.get("threads", d.threads), lo=0, hi=1024),
+        passes=tuple(p for p in PASSES if p in passes),  # canonical order, each once
+        alpha=_boolean(ctx, "alpha", t.get("alpha", d.alpha)),
+        shutter=_number(ctx, "shutter", t.get("shutter", d.shutter), lo=0.0, hi=1.0),
     )
 
 

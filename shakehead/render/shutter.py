@@ -1,0 +1,61 @@
+"""Motion blur: a frame integrates the motion over its shutter interval, as sub-frame poses.
+
+Mitsuba 3 has no animated transforms, so a blurred frame is the average of
+renders at ``n`` poses evenly spaced over the shutter interval, centred on
+the frame's time: [f - s/2, f + s/2] frames for ``render.shutter = s`` (0.5 is
+a 180-degree film shutter). The poses come from the spline at sub-frame times
+(loops wrap across the seam, so a looping video stays seamless). ``n`` is
+chosen once per job from the fastest frame: enough poses that no point of
+the object (inside the unit sphere) moves more than about a pixel between two
+of them, so no ghost shows; the frame's samples are split among them, so a
+blurred frame takes about the samples of a sharp one plus ``n`` pose updates.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..scene.camera import PinholeCamera, camera_distance
+
+MAX_POSES = 64
+_ARC_STEPS = 8  # pieces of the shutter interval over which the swept angle is summed
+
+
+def swept_angles(sample, frames: np.ndarray, shutter: float) -> np.ndarray:
+    """(F,) radians the object turns during each frame's shutter (summed over short pieces)."""
+    steps = np.linspace(-shutter / 2, shutter / 2, _ARC_STEPS + 1)
+    mats = np.stack([sample(frames + s)[:, :3, :3] for s in steps])  # (S+1, F, 3, 3)
+    rel = np.einsum("sfji,sfjk->sfik", mats[:-1], mats[1:])  # R_a^T R_b
+    cos = np.clip((np.trace(rel, axis1=2, axis2=3) - 1) / 2, -1.0, 1.0)
+    return np.arccos(cos).sum(axis=0)
+
+
+def pose_count(sample, frames: np.ndarray, shutter: float, camera: PinholeCamera, fov: float, margin: float,
+               spp: int, sampler: str) -> int:
+    """Sub-frame poses per frame for the job (1: no blur)."""
+    if shutter <= 0 or len(frames) == 0:
+        return 1
+    nearest = max(camera_distance(fov, margin) - 1.0, 0.1)  # the closest any surface point comes
+    pixels = float(np.max(swept_angles(sample, frames, shutter))) * max(camera.fx, camera.fy) / nearest
+    n = max(1, min(math.ceil(pixels), MAX_POSES, spp))
+    if sampler == "ldsampler":  # each pose's samples a power of 4, at least 4, as that sampler wants
+        up = 1
+        while up < n:
+            up *= 4
+        cap = 1
+        while cap * 4 <= spp // 4:
+            cap *= 4
+        n = min(up, cap)
+    return n
+
+
+def offsets(n: int, shutter: float) -> np.ndarray:
+    """(n,) frame offsets of the sub-frame poses: the centres of n even pieces of the interval."""
+    return ((np.arange(n) + 0.5) / n - 0.5) * shutter
+
+
+def interval(index: int, fps: float, shutter: float) -> tuple[float, float]:
+    """The (open, close) times in seconds of frame ``index``'s shutter."""
+    return ((index - shutter / 2) / fps, (index + shutter / 2) / fps)

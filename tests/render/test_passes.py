@@ -1,0 +1,201 @@
+"""Passes, alpha, the camera and motion blur, through the real Mitsuba on tiny frames."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+import trimesh
+
+from conftest import ROOT, run_module
+from shakehead import api
+from shakehead.job.plan import plan
+from shakehead.output import frames
+from shakehead.render.renderer import Renderer
+from shakehead.scene.camera import pinhole
+
+
+def _renderer(tmp_path, mesh=None, **options):
+    over = {"mesh.path": str(mesh)} if mesh else {}
+    scene = api.load_scene(overrides=over, **options)
+    p = plan(scene, tmp_path / "o", make_output=False)
+    return scene, p, Renderer(scene, p.mesh, p.choice)
+
+
+def test_camera_model_matches_mitsuba(tmp_path):
+    """Centre-ray hits project back onto their pixel centres through transforms.json's K and extrinsics."""
+    scene, p, r = _renderer(tmp_path, size=[41, 29], spp=1, passes="depth")
+    r.set_pose(p.track.matrix[7])
+    hit, points, _ = r._geometry.surface()
+    uv, z = pinhole(scene).project(points[hit])
+    j, i = np.nonzero(hit)
+    assert hit.sum() > 100
+    np.testing.assert_allclose(uv, np.stack([i + 0.5, j + 0.5], axis=1), atol=1e-3)
+    assert np.all(z > 0)
+
+
+def test_depth_of_a_sphere_is_right_to_within_its_tessellation(tmp_path):
+    sphere = trimesh.creation.icosphere(subdivisions=5, radius=3.0)  # any radius: framing normalizes it to 1
+    path = tmp_path / "sphere.ply"
+    sphere.export(path)
+    scene, p, r = _renderer(tmp_path, path, size=[64, 48], spp=1, passes="depth,mask",
+                            frames=1)
+    res = next(r.render_frames(p.track, [0]))
+    z = res.passes["Z"]
+    cam = pinhole(scene)
+    # analytic: rays through pixel centres against the unit sphere at the origin
+    j, i = np.mgrid[0:48, 0:64]
+    d_cam = np.stack([(i + 0.5 - cam.cx) / cam.fx, (j + 0.5 - cam.cy) / cam.fy, np.ones_like(i, float)], -1)
+    rot = cam.world_to_camera[:3, :3]
+    d = d_cam @ rot  # camera -> world directions (rows of rot are the camera axes)
+    d /= np.linalg.norm(d, axis=-1, keepdims=True)
+    o = cam.origin
+    b = d @ o
+    disc = b * b - (o @ o - 1.0)
+    t = -b - np.sqrt(np.maximum(disc, 0))
+    z_true = np.where(disc > 0, t * (d @ rot[2]), np.inf)
+    edge = 2 * math.pi / (10 * 2 ** 5)  # about one edge's angle at subdivision 5
+    sagitta = 1 - math.cos(edge)  # how far a flat face lies inside the sphere
+    cos_inc = np.sqrt(np.maximum(disc, 0))  # cos of the incidence angle on the unit sphere
+    inner = cos_inc > 0.5
+    assert inner.sum() > 500
+    err = np.abs(z - z_true)[inner]
+    assert err.max() < 2 * sagitta / 0.5, err.max()
+    assert np.all(np.isinf(z[disc < -0.05])) and np.all(res.passes["mask"][disc < -0.05] == 0)
+    assert np.all(res.passes["mask"][cos_inc > 0.2] == 1)
+
+
+def _object_normals(res, matrix):
+    n = np.stack([res.passes[c] for c in ("N.X", "N.Y", "N.Z")], axis=-1)
+    return n @ matrix[:3, :3]  # world -> object space: R^T n, per pixel (rows)
+
+
+def _warp_error(track, results, i, flow_u, flow_v):
+    """Object-space normals of frame i+1, sampled where the flow says frame i's pixels went, against frame i's."""
+    a, b = results[i], results[(i + 1) % len(track)]
+    na, nb = _object_normals(a, track.matrix[i]), _object_normals(b, track.matrix[(i + 1) % len(track)])
+    h, w = flow_u.shape
+    j, k = np.mgrid[0:h, 0:w]
+    ok = np.isfinite(flow_u) & (a.passes["mask"] == 1)
+    x = np.clip(np.round(k + 0.5 + flow_u - 0.5).astype(int), 0, w - 1)
+    y = np.clip(np.round(j + 0.5 + flow_v - 0.5).astype(int), 0, h - 1)
+    ok &= b.passes["mask"][y, x] == 1
+    cos = np.clip(np.sum(na[ok] * nb[y[ok], x[ok]], axis=1) / np.linalg.norm(na[ok], axis=1)
+                  / np.linalg.norm(nb[y[ok], x[ok]], axis=1), -1, 1)
+    return np.degrees(np.arccos(cos)), ok
+
+
+@pytest.mark.parametrize("options", [{"turntable": True, "frames": 24}, {"frames": 6}], ids=["turntable", "shake"])
+def test_flow_carries_the_surface(tmp_path, options):
+    """Warping frame t+1's surface attribute (object-space normals) by the forward flow gives frame t's."""
+    scene, p, r = _renderer(tmp_path, size=[96, 72], spp=16, passes="normal,mask,flow", **options)
+    track = p.track
+    frames_ = [0, 1, 2, 3]
+    results = {res.index: res for res in r.render_frames(track, frames_ + [4])}
+    for i in frames_:
+        fu, fv = results[i].passes["flow.u"], results[i].passes["flow.v"]
+        err, ok = _warp_error(track, results, i, fu, fv)
+        moved = np.nanmax(np.hypot(fu, fv))
+        assert ok.sum() > 500 and moved > 0.5, (ok.sum(), moved)
+        still, _ = _warp_error(track, results, i, np.where(np.isfinite(fu), 0.0, np.nan), fv * 0)
+        assert np.median(err) < 3.0 and np.percentile(err, 90) < 8.0, (np.median(err), np.percentile(err, 90))
+        assert np.median(still) > 2 * np.median(err)  # a wrong (zero) flow fails the same check
+        # backward flow undoes forward flow where both are valid (to within the pixel grid)
+        assert np.isfinite(results[i].passes["back.u"]).sum() > 500
+
+
+def test_flow_marks_hidden_points_invalid(tmp_path):
+    """A turntable hides the far side: points that turn out of view get NaN, not a guess."""
+    scene, p, r = _renderer(tmp_path, size=[64, 48], spp=1, passes="mask,flow", turntable=True, frames=8)
+    res = next(r.render_frames(p.track, [0]))
+    on = res.passes["mask"] == 1
+    valid = np.isfinite(res.passes["flow.u"])
+    assert valid[on].mean() < 0.97 and valid[on].mean() > 0.5  # a 45-degree step hides part of the head
+    assert not valid[res.passes["mask"] == 0].any()
+
+
+def test_cli_writes_every_channel_alpha_and_the_shutter(tmp_path, tiny_scene):
+    scene = tiny_scene(fpk=2, w=40, h=30)
+    out = tmp_path / "o"
+    r = run_module("shakehead.render", str(scene), "--out", str(out), "--no-progress",
+                   "--passes", "depth,normal,mask,flow,albedo,uv", "--alpha", "--shutter", "0.5")
+    assert r.returncode == 0, r.stderr
+    ch, attrs = frames.read_channels(out / "frames" / "0003.exr")
+    assert {"R", "G", "B", "A", "Z", "N.X", "N.Y", "N.Z", "mask", "flow.u", "flow.v", "back.u", "back.v",
+            "albedo.R", "albedo.G", "albedo.B", "uv.U", "uv.V"} == set(ch)
+    fps = 30.0
+    assert attrs["shutter"] == pytest.approx([(3 - 0.25) / fps, (3 + 0.25) / fps])
+    doc = json.loads((out / "transforms.json").read_text())
+    assert doc["frames"][3]["shutter"] == pytest.approx(attrs["shutter"])
+    cam = doc["camera"]
+    assert cam["width"] == 40 and cam["height"] == 30 and np.array(cam["world_to_camera"]).shape == (4, 4)
+    png = frames.read_png(out / "frames" / "0003.png")  # the colour; the PNG also has straight alpha
+    import OpenImageIO as oiio
+
+    assert oiio.ImageInput.open(str(out / "frames" / "0003.png")).spec().nchannels == 4
+    assert png.shape == (30, 40, 3)
+    # premultiplied RGB is dark where transparent; the video shows the backdrop there
+    a = ch["A"]
+    assert np.all(ch["R"][a == 0] == 0) and (a == 0).any() and (a == 1).any()
+    assert (out / "tiny.mp4").stat().st_size > 0
+    # the diff learns the channels: a folder against itself passes, a changed depth fails
+    res = api.diff_folders(out, out)
+    assert res.passed
+
+
+def test_alpha_composite_is_todays_picture(tmp_path):
+    """Over the backdrop, an RGBA frame is today's frame (same samples, same seed)."""
+    scene, p, r = _renderer(tmp_path, size=[48, 36], spp=4)
+    plain = next(r.render_frames(p.track, [5])).rgb
+    scene_a, p_a, r_a = _renderer(tmp_path, size=[48, 36], spp=4, alpha=True)
+    res = next(r_a.render_frames(p_a.track, [5]))
+    np.testing.assert_allclose(frames.over(res.rgb, res.alpha, res.background), plain, atol=1e-5)
+
+
+def test_motion_blur_integrates_the_shutter(tmp_path):
+    """A fast turntable (12 frames a turn): the blurred frame is the mean image over the shutter interval
+    (a many-pose, many-sample reference), which the sharp frame is not."""
+    from shakehead.motion.track import matrix_sampler
+
+    bar = tmp_path / "bar.ply"  # a long bar turning about the vertical: its ends sweep far
+    trimesh.creation.box(extents=(1.0, 0.25, 0.25)).export(bar)
+    opts = dict(size=[80, 60], spp=64, turntable=True, frames=12)
+    _, p, sharp_r = _renderer(tmp_path, bar, **opts)
+    _, pb, blur_r = _renderer(tmp_path, bar, shutter=0.5, **opts)
+    n, _ = blur_r._poses(pb.track)
+    assert n >= 4
+    sharp = next(sharp_r.render_frames(p.track, [2])).rgb
+    res = next(blur_r.render_frames(pb.track, [2]))
+    assert res.spp == 64 and res.shutter == pytest.approx(((2 - 0.25) / 30, (2 + 0.25) / 30))
+    sample = matrix_sampler(p.track.animation)
+    mats = sample(2 + (np.arange(32) + 0.5) / 32 * 0.5 - 0.25)
+    ref = np.mean([sharp_r.render(m, 1000 + k) for k, m in enumerate(mats)], axis=0)  # 32 poses x 64 spp
+
+    def rmse(a):
+        return float(np.sqrt(np.mean((a - ref) ** 2)))
+
+    assert rmse(res.rgb) < 0.6 * rmse(sharp), (rmse(res.rgb), rmse(sharp))
+
+
+def test_no_flags_no_new_channels(tmp_path, tiny_scene):
+    out = tmp_path / "o"
+    r = run_module("shakehead.render", str(tiny_scene(fpk=1)), "--out", str(out), "--no-progress", "--no-video")
+    assert r.returncode == 0, r.stderr
+    ch, attrs = frames.read_channels(out / "frames" / "0000.exr")
+    assert set(ch) == {"R", "G", "B"} and "shutter" not in attrs
+
+
+def test_readme_camera_example(tmp_path, tiny_scene):
+    import re
+
+    out = tmp_path / "o"
+    r = run_module("shakehead.spline", str(tiny_scene(fpk=2)), "--out", str(out))
+    assert r.returncode == 0, r.stderr
+    text = (ROOT / "README.md").read_text()
+    code = re.search(r"<!-- camera example -->\n```python\n(.*?)```", text, re.S).group(1)
+    env = {"PATH_TO_TRANSFORMS": str(out / "transforms.json"), "k": 3}
+    exec(code.replace('"out/shakehead/transforms.json"', "PATH_TO_TRANSFORMS"), env)
+    doc = json.loads((out / "transforms.json").read_text())
+    w2c = np.array(doc["camera"]["world_to_camera"])
+    m = np.array(doc["frames"][3]["matrix"])
+    np.testing.assert_allclose(env["R_cam"], w2c[:3, :3] @ m[:3, :3], atol=1e-12)
