@@ -25,6 +25,7 @@ from .model import (
     LIGHT_TYPES,
     MATERIALS,
     ORIGINAL_KEYFRAMES,
+    PASSES,
     ROTATIONS,
     SAMPLERS,
     VARIANTS,
@@ -171,8 +172,13 @@ def _parse_material(ctx: Ctx, t: dict[str, Any]) -> Material:
 
 
 def _parse_render(ctx: Ctx, t: dict[str, Any]) -> RenderSettings:
-    check_keys(ctx, t, ("size", "spp", "seed", "max_depth", "sampler", "variant", "threads"))
+    check_keys(ctx, t, ("size", "spp", "seed", "max_depth", "sampler", "variant", "threads", "passes", "alpha",
+                        "shutter"))
     d = RenderSettings()
+    passes = t.get("passes", [])
+    if not isinstance(passes, list):
+        raise ctx.fail("passes", passes, f"must be a list of {', '.join(PASSES)}")
+    passes = {choice(ctx, f"passes[{k}]", name, PASSES) for k, name in enumerate(passes)}
     size = t.get("size", [d.width, d.height])
     if not (isinstance(size, list) and len(size) == 2
             and all(isinstance(s, int) and not isinstance(s, bool) and 1 <= s <= 16384 for s in size)):
@@ -188,6 +194,9 @@ def _parse_render(ctx: Ctx, t: dict[str, Any]) -> RenderSettings:
         sampler=choice(ctx, "sampler", t.get("sampler", d.sampler), SAMPLERS),
         variant=choice(ctx, "variant", t.get("variant", d.variant), VARIANTS),
         threads=integer(ctx, "threads", t.get("threads", d.threads), lo=0, hi=1024),
+        passes=tuple(name for name in PASSES if name in passes),  # canonical order, each once
+        alpha=boolean(ctx, "alpha", t.get("alpha", d.alpha)),
+        shutter=number(ctx, "shutter", t.get("shutter", d.shutter), lo=0.0, hi=1.0),
     )
 
 
