@@ -28,6 +28,7 @@ OPTION_KEYS = {
     "turntable": "animation.turntable", "turns": "animation.turns",
     "spp": "render.spp", "size": "render.size", "seed": "render.seed", "variant": "render.variant",
     "threads": "render.threads",
+    "mesh": "mesh.path", "up": "mesh.up", "front": "mesh.front", "clay": "material.source",
 }
 
 DEFAULT_SCENE = Path(__file__).resolve().parent.parent / "scenes" / "shakehead.toml"
@@ -40,7 +41,10 @@ def default_scene() -> Path:
 
 
 def option_overrides(**options: Any) -> dict[str, Any]:
-    """Scene keys ("section.key") for the given options; None (and a False turntable) means not given.
+    """Scene keys ("section.key") for the given options; None (and a False turntable or clay) means not given.
+
+    ``mesh`` is a path relative to the working folder (made absolute here); ``clay = True`` is
+    ``material.source = "scene"``.
 
     Raises
     ------
@@ -51,8 +55,12 @@ def option_overrides(**options: Any) -> dict[str, Any]:
     for name, value in options.items():
         if name not in OPTION_KEYS:
             raise UsageError(f"unknown option {name!r}; valid: {', '.join(OPTION_KEYS)}")
-        if value is None or (name == "turntable" and value is False):
+        if value is None or (name in ("turntable", "clay") and value is False):
             continue
+        if name == "mesh":
+            value = str(Path(value).expanduser().resolve())
+        elif name == "clay":
+            value = "scene"
         out[OPTION_KEYS[name]] = list(value) if name == "size" else value
     return out
 
@@ -64,12 +72,13 @@ def load_scene(source: str | Path | Mapping[str, Any] | Scene | None = None,
     Parameters
     ----------
     source : path, mapping or Scene, optional
-        Default: the project's scenes/shakehead.toml.
+        Default: the project's scenes/shakehead.toml; with a ``mesh`` option and no source,
+        every default instead (the scene named after the mesh file, shown upright).
     overrides : mapping of "section.key" -> value, optional
         Any scene key, e.g. ``{"camera.fov": 25}``.
     **options
         The command-line options by name: frames, fps, loops, turntable, turns,
-        spp, size, seed, variant, threads.
+        spp, size, seed, variant, threads, mesh, up, front, clay.
 
     Raises
     ------
@@ -82,6 +91,8 @@ def load_scene(source: str | Path | Mapping[str, Any] | Scene | None = None,
         return parse_scene(source.to_dict(), source=source.source, overrides=over) if over else source
     if isinstance(source, Mapping):
         return parse_scene(source, overrides=over)
+    if source is None and options.get("mesh") is not None:  # a bare mesh: not the head's scene file
+        return parse_scene({}, overrides=over)
     return load_file(Path(source) if source is not None else default_scene(), over)
 
 

@@ -50,6 +50,37 @@ def size(text: str) -> list[int]:
     return [int(m.group(1)), int(m.group(2))]
 
 
+def axis(text: str) -> str:
+    a = text.strip().lower()
+    a = a if a == "auto" or a[:1] in "+-" else "+" + a
+    if a not in ("auto", "+x", "-x", "+y", "-y", "+z", "-z"):
+        raise argparse.ArgumentTypeError(f"must be auto or an axis: +x, -x, +y, -y, +z, -z; got {text!r}")
+    return a
+
+
+def axis_or_degrees(text: str) -> str | float:
+    try:
+        v = float(text)
+    except ValueError:
+        return axis(text)
+    if not v == v or abs(v) == float("inf"):
+        raise argparse.ArgumentTypeError(f"must be an axis or a finite number of degrees, got {text!r}")
+    return v
+
+
+def join_signed_axes(argv: list[str], flags: tuple[str, ...]) -> list[str]:
+    """``--up -x`` -> ``--up=-x``: argparse would take a value starting with '-' for a flag."""
+    out, i = [], 0
+    while i < len(argv):
+        if argv[i] in flags and i + 1 < len(argv) and re.fullmatch(r"-[xyzXYZ]", argv[i + 1]):
+            out.append(f"{argv[i]}={argv[i + 1]}")
+            i += 2
+        else:
+            out.append(argv[i])
+            i += 1
+    return out
+
+
 def add_scene_argument(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("scene", nargs="?", type=Path, default=None, metavar="SCENE",
                         help="scene file (TOML); default scenes/shakehead.toml")

@@ -95,6 +95,8 @@ def run(p: Plan, backend: Backend | None = None, video: bool = True, progress: b
     backend = backend or LocalBackend()
     scene, track = p.scene, p.track
     log(f"shakehead: variant {p.choice.variant} ({p.choice.reason})")
+    if p.mesh.upright is not None:
+        log(f"shakehead: mesh {p.mesh.source.name}: {p.mesh.upright.describe()}")
     clean_partials(p.out_dir)
     todo, done = select_frames(p, frames, force)
     if done:

@@ -29,7 +29,9 @@ from ..scene.model import Scene
 def render_key(scene: Scene, mesh: NormalizedMesh, variant_name: str, golden_batches: int = 0) -> str:
     """sha256 (hex) of everything but the motion that decides a frame's pixels."""
     d = scene.to_dict()
-    return json_digest({"camera": d["camera"], "lights": d["lights"], "material": d["material"],
+    # material.source acts through the mesh digest (which holds the asset's materials only when they are used)
+    material = {k: v for k, v in d["material"].items() if k != "source"}
+    return json_digest({"camera": d["camera"], "lights": d["lights"], "material": material,
                         "render": {k: d["render"][k] for k in ("size", "spp", "max_depth", "sampler")},
                         "variant": variant_name, "mesh": mesh.digest, "golden_batches": golden_batches,
                         "version": __version__})
@@ -104,7 +106,8 @@ def plan(scene: Scene, out_dir: Path, make_output: bool = True, golden_batches: 
         On a bad mesh, an unusable variant or an output folder that cannot be made.
     """
     track = build_track(scene.name, scene.animation, scene.render.seed)
-    mesh = load_mesh(scene.mesh.path, scene.mesh.orientation, scene.animation.euler_order, scene.mesh.smooth)
+    m = scene.mesh
+    mesh = load_mesh(m.path, m.orientation, scene.animation.euler_order, m.smooth, m.up, m.front)
     choice = variant.choose(scene.render.variant)
     if make_output:
         ensure_dir(Path(out_dir) / "frames")

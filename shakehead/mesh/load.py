@@ -16,6 +16,7 @@ import numpy as np
 
 from ..errors import MeshError
 from ..motion import rotation
+from .orient import Upright, resolve
 
 FORMATS = ("obj", "ply", "stl", "glb", "gltf", "off")
 
@@ -43,6 +44,7 @@ class NormalizedMesh:
     center: np.ndarray
     scale: float
     source: Path
+    upright: Upright | None = None  # how the asset was stood upright (mesh.up, mesh.front)
 
     @property
     def digest(self) -> str:
@@ -75,7 +77,7 @@ def _read(path: Path):
 
 
 def load_mesh(path: str | Path, orientation: np.ndarray | None = None, euler_order: str = "xyz",
-              smooth: bool = True) -> NormalizedMesh:
+              smooth: bool = True, up: str = "auto", front: str | float = "auto") -> NormalizedMesh:
     """Read, check and normalize a mesh file.
 
     Parameters
@@ -86,6 +88,10 @@ def load_mesh(path: str | Path, orientation: np.ndarray | None = None, euler_ord
         e.g. to turn a Z-up scan upright.
     smooth : bool
         Compute area-weighted vertex normals for smooth shading.
+    up, front : str or float
+        The asset's up axis and front (see :func:`shakehead.mesh.orient.resolve`): the mesh is
+        turned so that they point along +Y and +Z, before ``orientation``. "auto" goes by the
+        file format, unless ``orientation`` is non-zero (then the mesh is taken as stored).
 
     Raises
     ------
@@ -94,6 +100,11 @@ def load_mesh(path: str | Path, orientation: np.ndarray | None = None, euler_ord
         non-finite vertices or has zero extent.
     """
     path = Path(path)
+    turned = orientation is not None and bool(np.any(orientation))
+    try:
+        upright = resolve(path, up, front, as_stored=turned)
+    except ValueError as err:
+        raise MeshError(f"{path}: {err}") from err
     mesh = _read(path)
     v = np.asarray(mesh.vertices, dtype=np.float64)
     f = np.asarray(mesh.faces, dtype=np.int64)
@@ -112,14 +123,16 @@ def load_mesh(path: str | Path, orientation: np.ndarray | None = None, euler_ord
     if not scale > 0.0:
         raise MeshError(f"{path}: mesh has zero extent (all vertices in one point)")
     v /= scale
-    if orientation is not None and np.any(orientation):
+    if not upright.is_identity:
+        v = v @ upright.matrix.T
+    if turned:
         r = rotation.quaternion_to_matrix(rotation.euler_to_quaternion(orientation, euler_order))[0]
         v = v @ r.T
     normals = None
     if smooth:
         normals = _vertex_normals(v, f)
     return NormalizedMesh(vertices=v.astype(np.float32), faces=f.astype(np.uint32),
-                          normals=normals, center=center, scale=scale, source=path)
+                          normals=normals, center=center, scale=scale, source=path, upright=upright)
 
 
 def _vertex_normals(v: np.ndarray, f: np.ndarray) -> np.ndarray:

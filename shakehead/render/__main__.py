@@ -22,6 +22,14 @@ def build_parser() -> cli.ArgumentParser:
                                        "Flags override the scene file.")
     cli.add_scene_argument(p)
     cli.add_motion_arguments(p)
+    p.add_argument("--mesh", type=Path, metavar="PATH",
+                   help="the mesh file to render (mesh.path); without a SCENE, every other setting is the default")
+    p.add_argument("--up", type=cli.axis, metavar="AXIS", help="the mesh's up axis: auto, +x, -x, +y, -y, +z, -z "
+                   "(mesh.up; auto: +Y for glTF, OBJ, PLY, OFF, +Z for STL, 3MF)")
+    p.add_argument("--front", type=cli.axis_or_degrees, metavar="AXIS|DEG",
+                   help="the mesh's front: an axis, or a yaw in degrees from the default front (mesh.front)")
+    p.add_argument("--clay", action="store_true",
+                   help="the scene's material everywhere, not the mesh's own (material.source = \"scene\")")
     p.add_argument("--out", type=Path, metavar="DIR", help="output folder (default out/<scene name>)")
     p.add_argument("--spp", type=cli.positive_int, metavar="N", help="samples per pixel (render.spp)")
     p.add_argument("--size", type=cli.size, metavar="WxH", help="frame size in pixels (render.size)")
@@ -53,10 +61,11 @@ def build_parser() -> cli.ArgumentParser:
     return p
 
 
-RENDER_OPTIONS = (*cli.MOTION_OPTIONS, "spp", "size", "seed", "variant", "threads")
+RENDER_OPTIONS = (*cli.MOTION_OPTIONS, "spp", "size", "seed", "variant", "threads", "mesh", "up", "front", "clay")
 
 
 def _main(argv: list[str] | None) -> int:
+    argv = cli.join_signed_axes(sys.argv[1:] if argv is None else list(argv), ("--up", "--front"))
     args = build_parser().parse_args(argv)
     if args.seed is not None and args.seed >= 2**32:
         raise cli.UsageError(f"argument --seed: must be below 2**32, got {args.seed}")

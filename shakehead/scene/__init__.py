@@ -4,9 +4,9 @@
 Pure Python and numpy: nothing here imports Mitsuba.
 """
 
-from .model import (EULER_ORDERS, ORIGINAL_KEYFRAMES, VARIANTS, Animation, Camera, Light, Material, MeshSettings,
+from .model import (EULER_ORDERS, ORIGINAL_KEYFRAMES, RELATIVE_KEYFRAMES, VARIANTS, Animation, Camera, Light, Material, MeshSettings,
                     RenderSettings, Scene, VideoSettings)
 from .parse import load_scene, parse_scene
 
-__all__ = ["EULER_ORDERS", "ORIGINAL_KEYFRAMES", "VARIANTS", "Animation", "Camera", "Light", "Material",
+__all__ = ["EULER_ORDERS", "ORIGINAL_KEYFRAMES", "RELATIVE_KEYFRAMES", "VARIANTS", "Animation", "Camera", "Light", "Material",
            "MeshSettings", "RenderSettings", "Scene", "VideoSettings", "load_scene", "parse_scene"]

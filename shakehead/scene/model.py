@@ -24,6 +24,10 @@ ORIGINAL_KEYFRAMES = (
     (math.pi, 0.0, 0.0),
     (math.pi, -1.0472, -0.5236),
 )
+#: The same motion relative to key 0 (alpha - pi): frame 0 is the mesh as it stands. The default keys of a
+#: scene that gives a mesh but neither keyframes nor mesh.orientation. With R = Rz(gamma) Ry(beta) Rx(alpha)
+#: ("xyz"), R(key_k) = R(relative_k) Rx(pi): the same head shake, without the original's half turn.
+RELATIVE_KEYFRAMES = tuple((a - ORIGINAL_KEYFRAMES[0][0], b, g) for a, b, g in ORIGINAL_KEYFRAMES)
 
 BOUNDARIES = ("natural", "periodic", "clamped")
 ROTATIONS = ("euler", "quaternion")
@@ -31,9 +35,11 @@ INTERPOLATIONS = ("cubic", "linear", "constant")
 EASES = ("none", "in", "out", "both")
 VARIANTS = ("auto", "scalar_rgb", "llvm_ad_rgb", "cuda_ad_rgb")
 MATERIALS = ("diffuse", "plastic", "roughplastic", "principled")
+MATERIAL_SOURCES = ("asset", "scene")  # the mesh file's own materials where it has them, or the scene's always
+UP_AXES = ("auto", "+x", "-x", "+y", "-y", "+z", "-z")
 LIGHT_TYPES = ("area", "point", "constant", "directional")
 SAMPLERS = ("ldsampler", "independent", "stratified", "multijitter", "orthogonal")
-__all__ = ["EULER_ORDERS", "ORIGINAL_KEYFRAMES", "Scene", "Animation", "MeshSettings", "Camera", "Light",
+__all__ = ["EULER_ORDERS", "ORIGINAL_KEYFRAMES", "RELATIVE_KEYFRAMES", "Scene", "Animation", "MeshSettings", "Camera", "Light",
            "Material", "RenderSettings", "VideoSettings"]
 
 DEFAULT_MESH = Path(__file__).resolve().parent.parent.parent / "scenes" / "head.ply"
@@ -93,9 +99,17 @@ class MeshSettings(_ByValue):
     path: Path
     orientation: np.ndarray = field(default_factory=lambda: frozen_array([0.0, 0.0, 0.0], (3,)))  # (3,) radians
     smooth: bool = True
+    up: str = "auto"  # the asset's up axis: auto (by file format) or one of +x -x +y -y +z -z
+    front: str | float = "auto"  # the asset's front: auto, an axis, or degrees of yaw from the default front
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "path", Path(self.path))
+        if self.up not in UP_AXES:
+            raise ValueError(f"mesh.up: {self.up!r} is not one of {', '.join(UP_AXES)}")
+        if isinstance(self.front, str) and self.front not in UP_AXES:
+            raise ValueError(f"mesh.front: {self.front!r} is not auto, an axis or a yaw in degrees")
+        if not isinstance(self.front, str) and not math.isfinite(self.front):
+            raise ValueError("mesh.front: degrees must be finite")
         object.__setattr__(self, "orientation", frozen_array(self.orientation, (3,), "mesh.orientation"))
 
 
@@ -173,6 +187,7 @@ class Material:
     type: str = "roughplastic"
     color: tuple[float, float, float] = (0.80, 0.56, 0.46)
     roughness: float = 0.35
+    source: str = "asset"  # asset: the mesh file's own materials where it has any; scene: this one everywhere
 
 
 @dataclass(frozen=True)

@@ -8,101 +8,16 @@ Pure Python and numpy: nothing here imports Mitsuba.
 
 from __future__ import annotations
 
-import difflib
-import math
 import tomllib
 from pathlib import Path
 from typing import Any, Mapping
 
 from ..errors import SceneError
+from .values import _axis, _boolean, _check_keys, _choice, _Ctx, _finite, _integer, _is_number, _number, _table, _triple
 from .model import (BOUNDARIES, DEFAULT_LIGHTS, DEFAULT_MESH, EASES, EULER_ORDERS, INTERPOLATIONS, LIGHT_TYPES,
-                    MATERIALS, ORIGINAL_KEYFRAMES, ROTATIONS, SAMPLERS, VARIANTS, Animation, Camera, Light,
+                    MATERIAL_SOURCES, MATERIALS, ORIGINAL_KEYFRAMES, RELATIVE_KEYFRAMES, ROTATIONS, SAMPLERS,
+                    VARIANTS, Animation, Camera, Light,
                     Material, MeshSettings, RenderSettings, Scene, VideoSettings, frozen_array)
-
-# --------------------------------------------------------------------------
-# validation helpers: each takes the context string "file: [section] key"
-
-class _Ctx:
-    def __init__(self, file: str, section: str):
-        self.file, self.section = file, section
-
-    def fail(self, key: str, value: Any, what: str) -> SceneError:
-        where = f"[{self.section}] " if self.section else ""
-        return SceneError(f"{self.file}: {where}{key} = {value!r}: {what}")
-
-
-def _is_number(v: Any) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool)
-
-
-def _finite(v: Any) -> bool:
-    """A number that is finite as a float (a huge TOML integer is not)."""
-    try:
-        return _is_number(v) and math.isfinite(v)
-    except OverflowError:
-        return False
-
-
-def _number(ctx: _Ctx, key: str, v: Any, lo: float | None = None, hi: float | None = None,
-            lo_open: bool = False) -> float:
-    ok = _finite(v)
-    ok = ok and (lo is None or (v > lo if lo_open else v >= lo)) and (hi is None or v <= hi)
-    if not ok:
-        rng = "" if lo is None else f" {'>' if lo_open else '>='} {lo}"
-        rng += "" if hi is None else f" and <= {hi}"
-        raise ctx.fail(key, v, f"must be a finite number{rng}")
-    return float(v)
-
-
-def _integer(ctx: _Ctx, key: str, v: Any, lo: int | None = None, hi: int | None = None) -> int:
-    if not (isinstance(v, int) and not isinstance(v, bool)) or (lo is not None and v < lo) \
-            or (hi is not None and v > hi):
-        rng = "" if lo is None else f" >= {lo}"
-        rng += "" if hi is None else f" and <= {hi}"
-        raise ctx.fail(key, v, f"must be an integer{rng}")
-    return v
-
-
-def _boolean(ctx: _Ctx, key: str, v: Any) -> bool:
-    if not isinstance(v, bool):
-        raise ctx.fail(key, v, "must be true or false")
-    return v
-
-
-def _choice(ctx: _Ctx, key: str, v: Any, choices: tuple[str, ...]) -> str:
-    if v not in choices:
-        hint = difflib.get_close_matches(str(v), choices, n=1)
-        tail = f"; did you mean '{hint[0]}'?" if hint else ""
-        raise ctx.fail(key, v, f"must be one of {', '.join(choices)}{tail}")
-    return v
-
-
-def _triple(ctx: _Ctx, key: str, v: Any, lo: float | None = None) -> tuple[float, float, float]:
-    """Three finite numbers; a single number is broadcast (for colours)."""
-    if _is_number(v) and lo is not None:
-        v = [v, v, v]
-    if not (isinstance(v, list) and len(v) == 3 and all(_finite(x) for x in v)) \
-            or (lo is not None and min(v) < lo):
-        rng = "" if lo is None else f", each >= {lo}"
-        raise ctx.fail(key, v, f"must be 3 finite numbers [x, y, z]{rng}")
-    return (float(v[0]), float(v[1]), float(v[2]))
-
-
-def _check_keys(ctx: _Ctx, table: Mapping[str, Any], known: tuple[str, ...]) -> None:
-    for key in table:
-        if key not in known:
-            hint = difflib.get_close_matches(key, known, n=1)
-            tail = f"; did you mean '{hint[0]}'?" if hint else f"; valid keys: {', '.join(known)}"
-            where = f" in [{ctx.section}]" if ctx.section else " at the top level"
-            raise SceneError(f"{ctx.file}: unknown key '{key}'{where}{tail}")
-
-
-def _table(ctx: _Ctx, raw: Mapping[str, Any], key: str) -> dict[str, Any]:
-    v = raw.get(key, {})
-    if not isinstance(v, dict):
-        raise ctx.fail(key, v, "must be a table ([" + key + "])")
-    return v
-
 
 # --------------------------------------------------------------------------
 # sections
@@ -111,7 +26,7 @@ _TOP = ("name", "mesh", "animation", "camera", "lights", "material", "render", "
 
 
 def _parse_mesh(ctx: _Ctx, t: dict[str, Any], base: Path | None) -> MeshSettings:
-    _check_keys(ctx, t, ("path", "orientation", "smooth"))
+    _check_keys(ctx, t, ("path", "orientation", "smooth", "up", "front"))
     path = DEFAULT_MESH
     if "path" in t:
         if not isinstance(t["path"], str) or not t["path"]:
@@ -121,7 +36,9 @@ def _parse_mesh(ctx: _Ctx, t: dict[str, Any], base: Path | None) -> MeshSettings
             path = base / path
     orient = _triple(ctx, "orientation", t.get("orientation", [0.0, 0.0, 0.0]))
     return MeshSettings(path=path, orientation=frozen_array(orient, (3,)),
-                        smooth=_boolean(ctx, "smooth", t.get("smooth", True)))
+                        smooth=_boolean(ctx, "smooth", t.get("smooth", True)),
+                        up=_axis(ctx, "up", t.get("up", "auto"), degrees=False),
+                        front=_axis(ctx, "front", t.get("front", "auto"), degrees=True))
 
 
 def _parse_keyframes(ctx: _Ctx, v: Any, fps: float, fpk: int, default_interp: str):
@@ -162,14 +79,16 @@ def _parse_keyframes(ctx: _Ctx, v: Any, fps: float, fpk: int, default_interp: st
     return frozen_array(eulers, (len(eulers), 3)), key_times, tuple(interps)
 
 
-def _parse_animation(ctx: _Ctx, t: dict[str, Any]) -> Animation:
+def _parse_animation(ctx: _Ctx, t: dict[str, Any], relative: bool = False) -> Animation:
+    """``relative``: default to :data:`RELATIVE_KEYFRAMES` (frame 0 upright) instead of the original's."""
     _check_keys(ctx, t, ("keyframes", "frames_per_key", "loop", "loops", "boundary", "euler_order", "fps",
                          "end_slopes", "rotation", "interpolation", "ease", "turntable", "turns"))
     fps = _number(ctx, "fps", t.get("fps", 30), lo=0.0, hi=1000.0, lo_open=True)
     fpk = _integer(ctx, "frames_per_key", t.get("frames_per_key", 50), lo=1, hi=10**6)
     default_interp = _choice(ctx, "interpolation", t.get("interpolation", "cubic"), INTERPOLATIONS)
     keys, key_times, interps = _parse_keyframes(
-        ctx, t.get("keyframes", [list(k) for k in ORIGINAL_KEYFRAMES]), fps, fpk, default_interp)
+        ctx, t.get("keyframes", [list(k) for k in (RELATIVE_KEYFRAMES if relative else ORIGINAL_KEYFRAMES)]),
+        fps, fpk, default_interp)
     loop = _boolean(ctx, "loop", t.get("loop", True))
     boundary = _choice(ctx, "boundary", t.get("boundary", "periodic" if loop else "natural"), BOUNDARIES)
     if boundary == "periodic" and not loop and not (keys[0] == keys[-1]).all():
@@ -226,9 +145,10 @@ def _parse_light(ctx: _Ctx, t: Any) -> Light:
 
 
 def _parse_material(ctx: _Ctx, t: dict[str, Any]) -> Material:
-    _check_keys(ctx, t, ("type", "color", "roughness"))
+    _check_keys(ctx, t, ("type", "color", "roughness", "source"))
     d = Material()
     return Material(
+        source=_choice(ctx, "source", t.get("source", d.source), MATERIAL_SOURCES),
         type=_choice(ctx, "type", t.get("type", d.type), MATERIALS),
         color=_triple(ctx, "color", t.get("color", list(d.color)), lo=0.0),
         roughness=_number(ctx, "roughness", t.get("roughness", d.roughness), lo=0.001, hi=1.0),
@@ -293,10 +213,17 @@ def parse_scene(raw: Mapping[str, Any], source: Path | None = None,
     fname = str(source) if source is not None else "<scene>"
     top = _Ctx(fname, "")
     _check_keys(top, raw, _TOP)
-    name = raw.get("name", source.stem if source is not None else "scene")
+    mesh_raw = _table(top, raw, "mesh")
+    stem = Path(mesh_raw["path"]).stem if isinstance(mesh_raw.get("path"), str) else ""
+    name = raw.get("name", source.stem if source is not None else (stem if stem and stem[0] != "." else "scene"))
     if not isinstance(name, str) or not name or any(c in name for c in "/\\\0") or name.startswith("."):
         raise top.fail("name", name, "must be a non-empty string usable as a file name")
-    animation = _parse_animation(_Ctx(fname, "animation"), _table(top, raw, "animation"))
+    # a mesh of one's own with no keys and no orientation: the default motion starts from the mesh upright
+    anim_raw = _table(top, raw, "animation")
+    orient = mesh_raw.get("orientation", [0.0, 0.0, 0.0])
+    turned = not (isinstance(orient, list) and all(_is_number(x) and x == 0 for x in orient))
+    relative = "path" in mesh_raw and not turned and "keyframes" not in anim_raw
+    animation = _parse_animation(_Ctx(fname, "animation"), anim_raw, relative)
     lights_raw = raw.get("lights", [dict(x) for x in DEFAULT_LIGHTS])
     if not isinstance(lights_raw, list):
         raise top.fail("lights", lights_raw, "must be an array of tables ([[lights]])")
@@ -304,7 +231,7 @@ def parse_scene(raw: Mapping[str, Any], source: Path | None = None,
     return Scene(
         name=name,
         source=source,
-        mesh=_parse_mesh(_Ctx(fname, "mesh"), _table(top, raw, "mesh"), base),
+        mesh=_parse_mesh(_Ctx(fname, "mesh"), mesh_raw, base),
         animation=animation,
         camera=_parse_camera(_Ctx(fname, "camera"), _table(top, raw, "camera")),
         lights=tuple(_parse_light(_Ctx(fname, f"lights[{i}]"), t) for i, t in enumerate(lights_raw)),

@@ -76,3 +76,36 @@ def test_mesh_path_relative_to_scene_file(tmp_path):
     p.parent.mkdir()
     p.write_text('[mesh]\npath = "m.obj"\n')
     assert load_scene(p).mesh.path == p.parent.resolve() / "m.obj"
+
+
+def test_a_mesh_without_keys_gets_the_default_motion_relative_to_upright():
+    from shakehead.scene import RELATIVE_KEYFRAMES
+
+    s = parse_scene({"mesh": {"path": "/x/duck.glb"}})
+    assert s.name == "duck"  # no scene file: named after the mesh
+    np.testing.assert_array_equal(s.animation.keyframes, np.array(RELATIVE_KEYFRAMES))
+    np.testing.assert_array_equal(s.animation.keyframes[0], [0, 0, 0])
+    # the same motion as the original's, less its half turn about x (scipy "xyz": R = Rz Ry Rx)
+    from scipy.spatial.transform import Rotation
+
+    orig = Rotation.from_euler("xyz", np.array(ORIGINAL_KEYFRAMES))
+    rel = Rotation.from_euler("xyz", s.animation.keyframes)
+    np.testing.assert_allclose((rel * Rotation.from_euler("x", math.pi)).as_matrix(), orig.as_matrix(), atol=1e-12)
+    # a scene that turns the mesh itself, or gives keys, keeps what it says
+    turned = parse_scene({"mesh": {"path": "h.ply", "orientation": [math.pi, 0, 0]}})
+    np.testing.assert_array_equal(turned.animation.keyframes, np.array(ORIGINAL_KEYFRAMES))
+    keyed = parse_scene({"mesh": {"path": "h.ply"}, "animation": {"keyframes": [[1, 0, 0], [2, 0, 0]]}})
+    np.testing.assert_array_equal(keyed.animation.keyframes[:, 0], [1, 2])
+
+
+def test_up_front_and_material_source_keys():
+    s = parse_scene({"mesh": {"path": "a.stl", "up": "Z", "front": -30}, "material": {"source": "scene"}})
+    assert (s.mesh.up, s.mesh.front, s.material.source) == ("+z", -30.0, "scene")
+    assert parse_scene({}).mesh.up == "auto" and parse_scene({}).material.source == "asset"
+    assert parse_scene(s.to_dict()).mesh == s.mesh
+    for table, needle in [({"mesh": {"up": "up"}}, "[mesh] up = 'up': must be auto or an axis"),
+                          ({"mesh": {"front": "sideways"}}, "or a yaw in degrees"),
+                          ({"material": {"source": "assets"}}, "did you mean 'asset'")]:
+        with pytest.raises(SceneError) as err:
+            parse_scene(table)
+        assert needle in str(err.value)
