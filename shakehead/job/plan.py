@@ -107,7 +107,8 @@ def plan(scene: Scene, out_dir: Path, make_output: bool = True, golden_batches: 
     """
     track = build_track(scene.name, scene.animation, scene.render.seed)
     m = scene.mesh
-    mesh = load_mesh(m.path, m.orientation, scene.animation.euler_order, m.smooth, m.up, m.front)
+    mesh = load_mesh(m.path, m.orientation, scene.animation.euler_order, m.smooth, m.up, m.front,
+                     materials=scene.material.source == "asset")
     choice = variant.choose(scene.render.variant)
     if make_output:
         ensure_dir(Path(out_dir) / "frames")

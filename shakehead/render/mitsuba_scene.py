@@ -15,6 +15,7 @@ import numpy as np
 
 from ..mesh.load import NormalizedMesh
 from ..scene.model import Light, Scene
+from .materials import asset_bsdf, mitsuba_uv
 
 
 def _rgb(value) -> dict[str, Any]:
@@ -57,12 +58,15 @@ def _light(mi, light: Light) -> dict[str, Any]:
     return {"type": "constant", "radiance": _rgb(light.radiance)}
 
 
-def mitsuba_mesh(mi, mesh: NormalizedMesh, bsdf: dict[str, Any]):
-    """A Mitsuba ``Mesh`` named ``object`` holding the normalized mesh's buffers and ``bsdf``."""
+def mitsuba_mesh(mi, mesh: NormalizedMesh, bsdf: dict[str, Any], name: str = "object", uv: np.ndarray | None = None):
+    """A Mitsuba ``Mesh`` holding a normalized mesh's (or a :class:`MeshPart`'s) buffers and ``bsdf``.
+
+    ``uv`` : (V, 2) trimesh texture coordinates (flipped to Mitsuba's here), optional.
+    """
     props = mi.Properties()
     props["bsdf"] = mi.load_dict(bsdf)
-    m = mi.Mesh("object", len(mesh.vertices), len(mesh.faces), props=props,
-                has_vertex_normals=mesh.normals is not None)
+    m = mi.Mesh(name, len(mesh.vertices), len(mesh.faces), props=props,
+                has_vertex_normals=mesh.normals is not None, has_vertex_texcoords=uv is not None)
     params = mi.traverse(m)
 
     def buffer(a: np.ndarray):
@@ -75,12 +79,26 @@ def mitsuba_mesh(mi, mesh: NormalizedMesh, bsdf: dict[str, Any]):
     params["faces"] = type(params["faces"])(buffer(mesh.faces))
     if mesh.normals is not None:
         params["vertex_normals"] = type(params["vertex_normals"])(buffer(mesh.normals))
+    if uv is not None:
+        params["vertex_texcoords"] = type(params["vertex_texcoords"])(buffer(mitsuba_uv(uv)))
     params.update()
     return m
 
 
+def object_shapes(mi, mesh: NormalizedMesh, scene: Scene) -> dict[str, Any]:
+    """The shapes of the object's shapegroup: the whole mesh in the scene's material, or one mesh
+    per part (``part_0``, ...), each in its own material (the scene's where it has none)."""
+    if not mesh.parts:
+        return {"mesh": mitsuba_mesh(mi, mesh, bsdf_dict(scene))}
+    scene_bsdf = bsdf_dict(scene)
+    return {f"part_{i}": mitsuba_mesh(mi, p, scene_bsdf if p.material is None else asset_bsdf(mi, p.material),
+                                      name=f"part_{i}", uv=p.uv if p.material is not None else None)
+            for i, p in enumerate(mesh.parts)}
+
 def scene_dict(mi, scene: Scene, mesh_shape) -> dict[str, Any]:
-    """The Mitsuba scene description; ``mesh_shape`` is a mesh object or a ply dict."""
+    """The Mitsuba scene description; ``mesh_shape`` is a mesh object or a ply dict, or a dict
+    of them by name (:func:`object_shapes`)."""
+    shapes = mesh_shape if isinstance(mesh_shape, dict) and "type" not in mesh_shape else {"mesh": mesh_shape}
     c, r = scene.camera, scene.render
     dist = camera_distance(c.fov, c.margin)
     el, az = math.radians(c.elevation), math.radians(c.azimuth)
@@ -96,7 +114,7 @@ def scene_dict(mi, scene: Scene, mesh_shape) -> dict[str, Any]:
                      "pixel_format": "rgb", "rfilter": {"type": "box"}},
             "sampler": {"type": r.sampler, "sample_count": r.spp},
         },
-        "object_group": {"type": "shapegroup", "mesh": mesh_shape},
+        "object_group": {"type": "shapegroup", **shapes},
         "object": {"type": "instance", "shapegroup": {"type": "ref", "id": "object_group"}},
     }
     for i, light in enumerate(scene.lights):

@@ -22,7 +22,7 @@ from ..mesh.load import NormalizedMesh
 from ..motion.track import Track, frame_seeds
 from ..scene.model import Scene
 from . import variant as variant_mod
-from .mitsuba_scene import bsdf_dict, mitsuba_mesh, scene_dict
+from .mitsuba_scene import object_shapes, scene_dict
 
 
 @dataclass(frozen=True, eq=False)
@@ -53,7 +53,8 @@ class Renderer:
         self.variant = choice.variant
         # Mitsuba's parallel, optimizing loader can order the shapes and emitters differently
         # from run to run, which changes which light a random number picks: load in dict order
-        self.mi_scene = mi.load_dict(scene_dict(mi, scene, mitsuba_mesh(mi, mesh, bsdf_dict(scene))), parallel=False, optimize=False)
+        self.mi_scene = mi.load_dict(scene_dict(mi, scene, object_shapes(mi, mesh, scene)), parallel=False,
+                                     optimize=False)
         #: samples per pixel actually taken (some samplers round the scene's spp up)
         self.spp = int(self.mi_scene.sensors()[0].sampler().sample_count())
         self._params = mi.traverse(self.mi_scene)

@@ -1,0 +1,93 @@
+"""An asset's own materials in Mitsuba: :class:`~shakehead.mesh.materials.AssetMaterial` -> BSDF dicts.
+
+glTF metallic-roughness maps onto ``principled`` (``roughplastic`` cannot take
+a texture colour); a normal map wraps it in ``normalmap``, double-sided in
+``twosided``, alpha MASK/BLEND in ``mask``. Colour maps are uint8
+``mi.Bitmap`` (sRGB: base colour, emissive), data maps (metallic-roughness,
+normals, opacity) float and ``raw``. trimesh's UV origin is bottom-left and
+Mitsuba samples v = 0 at the top row, so the mesh's v is flipped
+(:func:`mitsuba_uv`). Mitsuba does not instance emitters: emissive terms are
+not rendered (the review page lists them).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from ..mesh.materials import AssetMaterial, Texture, srgb_to_linear
+
+
+def mitsuba_uv(uv: np.ndarray) -> np.ndarray:
+    """(V, 2) trimesh UVs (v up from the bottom) -> Mitsuba's (v down from the top), float32."""
+    out = np.array(uv, dtype=np.float32)
+    out[:, 1] = 1.0 - out[:, 1]
+    return out
+
+
+def _bitmap(mi, a: np.ndarray, raw: bool, filter_type: str = "bilinear") -> dict[str, Any]:
+    a = np.array(a, order="C")  # a writable copy: mi.Bitmap refuses read-only arrays
+    return {"type": "bitmap", "bitmap": mi.Bitmap(a), "raw": raw, "filter_type": filter_type}
+
+
+def _channels(tex: Texture) -> np.ndarray:
+    """(H, W, C) linear float of a texture (sRGB uint8 decoded)."""
+    if tex.linear is not None:
+        return np.asarray(tex.linear, dtype=np.float32)
+    return srgb_to_linear(tex.pixels / 255.0).astype(np.float32)
+
+
+def _base_color(mi, m: AssetMaterial) -> dict[str, Any]:
+    factor = np.asarray(m.base_color[:3], dtype=np.float64)
+    t = m.base_texture
+    if t is None:
+        return {"type": "rgb", "value": factor.tolist()}
+    if t.linear is None and np.all(factor == 1.0):
+        rgb = t.pixels[..., :3] if t.pixels.shape[2] >= 3 else np.repeat(t.pixels[..., :1], 3, axis=2)
+        return _bitmap(mi, rgb, raw=False)  # uint8: Mitsuba decodes sRGB itself
+    lin = _channels(t)
+    rgb = lin[..., :3] if lin.shape[2] >= 3 else np.repeat(lin[..., :1], 3, axis=2)
+    return _bitmap(mi, (rgb * factor).astype(np.float32), raw=True)
+
+
+def _data(mi, tex: Texture, channel: int, factor: float) -> dict[str, Any]:
+    a = tex.pixels[..., min(channel, tex.pixels.shape[2] - 1)].astype(np.float32) / 255.0 * factor
+    return _bitmap(mi, a[..., None], raw=True)
+
+
+def _opacity(mi, m: AssetMaterial) -> dict[str, Any] | float | None:
+    if m.alpha_mode not in ("MASK", "BLEND"):
+        return None
+    t, a = m.base_texture, float(m.base_color[3])
+    if t is not None and t.pixels is not None and t.pixels.shape[2] in (2, 4):
+        alpha = t.pixels[..., -1].astype(np.float32) / 255.0 * a
+    else:
+        alpha = np.full((1, 1), a, dtype=np.float32)
+    if m.alpha_mode == "MASK":
+        alpha = (alpha >= m.alpha_cutoff).astype(np.float32)
+    if np.all(alpha >= 1.0):
+        return None
+    if alpha.size == 1:
+        return float(alpha.ravel()[0])
+    return _bitmap(mi, alpha[..., None], raw=True, filter_type="nearest" if m.alpha_mode == "MASK" else "bilinear")
+
+
+def asset_bsdf(mi, m: AssetMaterial) -> dict[str, Any]:
+    """The Mitsuba BSDF dict of an asset material (bitmaps already loaded)."""
+    bsdf: dict[str, Any] = {"type": "principled", "base_color": _base_color(mi, m)}
+    mr = m.metallic_roughness_texture
+    if mr is not None and mr.pixels is not None:
+        bsdf["roughness"] = _data(mi, mr, 1, m.roughness)
+        bsdf["metallic"] = _data(mi, mr, 2, m.metallic)
+    else:
+        bsdf["roughness"], bsdf["metallic"] = float(np.clip(m.roughness, 0.0, 1.0)), float(np.clip(m.metallic, 0, 1))
+    if m.normal_texture is not None and m.normal_texture.pixels is not None:
+        px = m.normal_texture.pixels[..., :3].astype(np.float32) / 255.0
+        bsdf = {"type": "normalmap", "normalmap": _bitmap(mi, px, raw=True), "bsdf": bsdf}
+    if m.double_sided:
+        bsdf = {"type": "twosided", "bsdf": bsdf}
+    opacity = _opacity(mi, m)
+    if opacity is not None:
+        bsdf = {"type": "mask", "opacity": opacity, "bsdf": bsdf}
+    return bsdf
