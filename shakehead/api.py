@@ -127,7 +127,8 @@ def render_job(scene: Scene | str | Path | Mapping[str, Any] | None = None, *, o
                only: Sequence[int] | str | None = None, force: bool = False, video: bool = True,
                progress: bool = False, workers: int | None = None, scheduler: str | None = None,
                chunk: int = 8, retries: int = 2, shared_output: bool = False, golden_batches: int = 0,
-               log: Callable[[str], None] | None = None, started: float | None = None, **options: Any):
+               log: Callable[[str], None] | None = None, started: float | None = None, review: bool = True,
+               **options: Any):
     """Render a job: frames (EXR + PNG), transforms, plots, the MP4 and report.json.
 
     Parameters
@@ -146,6 +147,8 @@ def render_job(scene: Scene | str | Path | Mapping[str, Any] | None = None, *, o
         ``shared_output``: the workers write the frames into ``out`` themselves.
     golden_batches : int
         Render reference frames for the diff (mean and variance of this many renders; 0: off).
+    review : bool
+        Write review.html beside the frames (with six small orientation views of frame 0).
 
     Returns
     -------
@@ -175,7 +178,7 @@ def render_job(scene: Scene | str | Path | Mapping[str, Any] | None = None, *, o
     out_dir = Path(out) if out is not None else Path("out") / scene.name
     p = planning.plan(scene, out_dir, golden_batches=golden_batches)
     return loop.run(p, backend, video=video, progress=progress, frames=frames, force=force, log=log,
-                    started=started)
+                    started=started, review=review)
 
 
 def render_pose(scene: Scene | str | Path | Mapping[str, Any] | None = None, *, frame: int | None = None,

@@ -20,7 +20,7 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Callable, Iterator, Protocol, Sequence
 
-from ..errors import RenderError
+from ..errors import RenderError, ShakeheadError
 from ..motion.io import write_track
 from ..output import frames as frames_io
 from .plan import Plan, clean_partials, select_frames
@@ -71,7 +71,7 @@ def encode_from_disk(p: Plan, fresh: set[int]) -> Path | None:
 
 def run(p: Plan, backend: Backend | None = None, video: bool = True, progress: bool = True,
         frames: Sequence[int] | None = None, force: bool = False, log: Callable[[str], None] | None = None,
-        started: float | None = None) -> RunReport:
+        started: float | None = None, review: bool = True) -> RunReport:
     """Render the job planned in ``p``; returns the report (also written as report.json).
 
     Parameters
@@ -87,6 +87,8 @@ def run(p: Plan, backend: Backend | None = None, video: bool = True, progress: b
     started : float, optional
         ``time.perf_counter()`` when the job started (imports included), for
         the start-up figure; defaults to now.
+    review : bool
+        Write review.html (and render its orientation views) after the report; not for golden frames.
     """
     from .local import LocalBackend
 
@@ -155,4 +157,22 @@ def run(p: Plan, backend: Backend | None = None, video: bool = True, progress: b
     report = RunReport(plan=p, spp=spp, frames=collect_frames(p, records), timing=timing, video=video_path,
                        failed=tuple(sorted(failed, key=lambda f: f.index)), backend=backend.describe())
     report.write()
+    if review and not p.golden_batches:
+        write_review(p, log)
     return report
+
+
+def write_review(p: Plan, log: Callable[[str], None]) -> Path | None:
+    """The orientation views (rendered here, small) and review.html; a failure is a note, not an error."""
+    from ..review.page import write_page
+    from ..review.views import render_views
+
+    try:
+        render_views(p)
+    except Exception as err:  # the frames are done; the review page says what is missing
+        log(f"shakehead: note: orientation views not rendered ({type(err).__name__}: {err})")
+    try:
+        return write_page(p.out_dir)
+    except (OSError, ShakeheadError) as err:
+        log(f"shakehead: note: review.html not written ({err})")
+        return None

@@ -132,7 +132,11 @@ class RunReport:
             "versions": package_versions(),
             "mesh": {"path": str(p.mesh.source), "vertices": len(p.mesh.vertices), "faces": len(p.mesh.faces),
                      "center": p.mesh.center.tolist(), "scale": p.mesh.scale,
-                     "orientation": p.mesh.upright.to_json() if p.mesh.upright is not None else None},
+                     "orientation": p.mesh.upright.to_json() if p.mesh.upright is not None else None,
+                     "stats": p.mesh.stats, "warnings": list(p.mesh.warnings),
+                     "materials": [{"name": m.name, "textures": len(m.textures), "alpha_mode": m.alpha_mode,
+                                    "double_sided": m.double_sided, "emissive": list(m.emissive)}
+                                   for m in p.mesh.materials]},
             "track_hash": track.content_hash,
             "track_frames": len(track),
             "motion": {**checks.summary(track), "continuity": [c.to_json() for c in track.continuity]},
@@ -153,7 +157,7 @@ class RunReport:
             "failed_frames": [{"index": f.index, "error": f.error} for f in self.failed],
             "outputs": {"frames": "frames/", "transforms": "transforms.json", "euler_csv": "euler.csv",
                         "euler_plot": "euler.png", "motion_plot": "motion.png",
-                        "video": self.video.name if self.video else None},
+                        "video": self.video.name if self.video else None, "review": "review.html"},
         }
 
     def write(self) -> Path:

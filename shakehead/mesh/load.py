@@ -12,7 +12,7 @@ keeps its own look (:mod:`.materials`) as a :class:`MeshPart`.
 from __future__ import annotations
 
 import hashlib
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -22,6 +22,7 @@ from ..motion import rotation
 from . import materials as mats
 from .materials import AssetMaterial
 from .orient import Upright, resolve
+from .stats import mesh_stats
 
 FORMATS = ("obj", "ply", "stl", "glb", "gltf", "off")
 
@@ -73,6 +74,8 @@ class NormalizedMesh:
         Geometries in the file.
     warnings : tuple of str
         One line per problem that was worked around (a missing texture, ...).
+    stats : dict
+        :func:`shakehead.mesh.stats.mesh_stats` of the file (not part of the digest).
     """
 
     vertices: np.ndarray
@@ -85,6 +88,7 @@ class NormalizedMesh:
     parts: tuple[MeshPart, ...] = ()
     geometries: int = 1
     warnings: tuple[str, ...] = ()
+    stats: dict = field(default_factory=dict)
 
     @property
     def materials(self) -> tuple[AssetMaterial, ...]:
@@ -216,9 +220,13 @@ def load_mesh(path: str | Path, orientation: np.ndarray | None = None, euler_ord
     if smooth:
         normals = (np.concatenate([p.normals for p in parts]) if parts and all(p.normals is not None for p in parts)
                    else _vertex_normals(v, f))
+    own = [p.material for p in parts if p.material is not None]
+    distinct = {id(m): m for m in own}.values()
+    stats = mesh_stats(geoms, materials=len(distinct),
+                       textures=len({id(t) for m in distinct for t in m.textures}))
     return NormalizedMesh(vertices=v.astype(np.float32), faces=f.astype(np.uint32),
                           normals=normals, center=center, scale=scale, source=path, upright=upright,
-                          parts=parts, geometries=len(geoms), warnings=tuple(warnings))
+                          parts=parts, geometries=len(geoms), warnings=tuple(warnings), stats=stats)
 
 
 def _looks(path: Path, geoms: list, warnings: list[str]) -> list:

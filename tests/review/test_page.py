@@ -1,0 +1,104 @@
+"""review.html: written by every render, rebuilt from disk by python -m shakehead.review, played in Chromium."""
+
+import json
+import shutil
+from pathlib import Path
+
+import pytest
+
+from assets import write_figure
+from conftest import ROOT, run_module
+from shakehead.review.page import build_page, ranges, sheet_frames
+
+CHROMIUM = Path("/usr/bin/chromium")
+
+
+@pytest.fixture(scope="module")
+def turntable(tmp_path_factory):
+    """A 24-frame turntable of the figure (glTF), video and review page."""
+    base = tmp_path_factory.mktemp("review")
+    mesh = write_figure(base / "figure.glb")
+    out = base / "out"
+    r = run_module("shakehead.render", "--mesh", str(mesh), "--turntable", "--frames", "24", "--size", "48x48",
+                   "--spp", "4", "--no-progress", "--out", str(out))
+    assert r.returncode == 0, r.stderr
+    return out
+
+
+def test_ranges_and_sheet_frames():
+    assert ranges([0, 1, 2, 5, 7, 8]) == "0-2, 5, 7-8" and ranges([]) == "none"
+    assert sheet_frames(list(range(24)), 24, 24) == list(range(0, 24, 2))  # 12 angles, 30 degrees apart
+    assert sheet_frames([0, 1, 9], 16, 16) == [0, 1, 9]
+
+
+def test_every_render_writes_a_self_contained_page(turntable):
+    page = (turntable / "review.html").read_text()
+    assert "src='figure.mp4'" in page  # the one outside file, beside the page
+    assert page.count("data:image/png;base64,") == 12 + 6 + 2  # contact sheet, six views, two plots
+    for needle in ("watertight", "boundary edges", "non-manifold edges", "degenerate faces", "bounds (file units)",
+                   "glTF is +Y up", "start-up", "llvm_ad_rgb" if "llvm" in page else "variant"):
+        assert needle in page, needle
+    assert len(list((turntable / "review").glob("view_*.png"))) == 6
+    assert json.loads((turntable / "report.json").read_text())["outputs"]["review"] == "review.html"
+
+
+def test_rebuild_from_disk_for_an_only_folder(turntable, tmp_path):
+    part = tmp_path / "part"
+    shutil.copytree(turntable, part)
+    (part / "figure.mp4").unlink()
+    for f in (part / "frames").glob("*"):
+        if int(f.stem) not in (0, 1, 2, 7):
+            f.unlink()
+    (part / "review.html").unlink()
+    r = run_module("shakehead.review", str(part))
+    assert r.returncode == 0, r.stderr
+    page = (part / "review.html").read_text()
+    assert "0-2, 7</span> (4 of 24)" in page and "no video yet" in page
+    bad = run_module("shakehead.review", str(tmp_path / "nothing"))
+    assert bad.returncode == 2 and "no report.json" in bad.stderr and "Traceback" not in bad.stderr
+
+
+def test_page_builds_without_the_views(turntable, tmp_path):
+    copy = tmp_path / "c"
+    shutil.copytree(turntable, copy, ignore=shutil.ignore_patterns("review"))
+    assert "not rendered" in build_page(copy)
+
+
+@pytest.mark.skipif(not CHROMIUM.exists(), reason="needs Debian's chromium (apt-get install chromium)")
+def test_in_chromium_the_video_plays_and_steps_to_the_right_frame(turntable):
+    sync_playwright = pytest.importorskip("playwright.sync_api").sync_playwright
+    errors = []
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=str(CHROMIUM), args=["--autoplay-policy=no-user-gesture-required"])
+        try:
+            page = browser.new_page(viewport={"width": 1100, "height": 900})
+            page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
+            page.on("pageerror", lambda e: errors.append(str(e)))
+            page.goto((turntable / "review.html").as_uri())  # file://: http.server has no Range requests
+            page.wait_for_function("document.getElementById('video').readyState >= 2", timeout=20000)
+            page.wait_for_function("document.getElementById('video').currentTime > 0.05", timeout=20000)  # plays
+            assert page.evaluate("document.getElementById('video').loop")
+            page.evaluate("() => { const e = document.getElementById('video'); e.pause(); e.currentTime = 0.5 / 30; }")
+            page.wait_for_function("document.getElementById('readout').dataset.frame === '0'")
+            for _ in range(5):
+                page.keyboard.press(".")
+            page.keyboard.press("ArrowRight")
+            page.keyboard.press(",")
+            page.wait_for_timeout(200)
+            frame, t = page.evaluate("[document.getElementById('readout').dataset.frame, "
+                                     "document.getElementById('video').currentTime]")
+            assert frame == "5" and abs(t - 5.5 / 30) < 1e-3
+            assert "frame 5 / 23" in page.text_content("#readout") and "75.0\u00b0 from frame 0" in \
+                page.text_content("#readout")  # a turntable of 24 frames: 15 degrees a frame
+            page.keyboard.press("ArrowLeft")
+            page.wait_for_timeout(100)
+            assert page.evaluate("document.getElementById('readout').dataset.frame") == "4"
+            loaded = page.evaluate("Array.from(document.images).map(i => i.complete && i.naturalWidth > 0)")
+            assert len(loaded) == 20 and all(loaded)
+            assert "watertight" in page.text_content("#stats") and "24" in page.text_content("#stats")
+            shot = ROOT / "out" / "review-test" / "review.png"
+            shot.parent.mkdir(parents=True, exist_ok=True)
+            page.screenshot(path=str(shot), full_page=True)
+        finally:
+            browser.close()
+    assert errors == []
