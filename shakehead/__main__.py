@@ -1,7 +1,7 @@
 """``python -m shakehead`` / ``shakehead``: one command, its subcommands the pipeline's command lines.
 
 ``shakehead render ...`` is ``python -m shakehead.render ...``; the same for
-spline, diff, bench and headmesh.
+spline, diff, review, bench and headmesh.
 """
 
 from __future__ import annotations
@@ -14,6 +14,7 @@ COMMANDS = {
     "render": ("shakehead.render.__main__", "render a scene to EXR/PNG frames, an MP4 and report.json"),
     "spline": ("shakehead.spline", "the spline stage alone: transforms.json, euler.csv, plots, --check"),
     "diff": ("shakehead.diff.__main__", "regression-diff two render output folders, telling changes from noise"),
+    "review": ("shakehead.review.__main__", "rebuild a render folder's review.html from what is on disk"),
     "bench": ("shakehead.bench.__main__", "the render loop's speed against Mitsuba's own, and memory"),
     "headmesh": ("shakehead.mesh.head", "regenerate the default scene's head mesh"),
 }
