@@ -5,7 +5,8 @@ terms; OBJ/MTL via trimesh's ``to_pbr``) and per-vertex UVs:
 
 - a glTF PBR material: base colour factor and texture, metallic-roughness,
   normal map, emissive, alpha mode, double-sided;
-- an OBJ/MTL material: Kd and map_Kd (trimesh's ``SimpleMaterial``);
+- an OBJ/MTL material: Kd (linear, as Blender reads it) and map_Kd (trimesh's
+  ``SimpleMaterial``); trimesh's grey stand-in for an OBJ without one is no material;
 - vertex colours (PLY, glTF COLOR_0) and face colours: baked into a float
   colour atlas, one 2x2-texel cell per face whose bilinear lookup inside the
   face is exactly the linear interpolation of its corners' colours. A UV
@@ -104,8 +105,8 @@ def _image_name(image) -> str:
 
 def from_pbr(mat, warn, name: str = "") -> AssetMaterial:
     """A trimesh PBRMaterial (or SimpleMaterial, via ``to_pbr``) -> AssetMaterial."""
-    srgb_factor = not hasattr(mat, "baseColorFactor")
-    if srgb_factor and hasattr(mat, "to_pbr"):
+    name = str(getattr(mat, "name", "") or name)
+    if not hasattr(mat, "baseColorFactor") and hasattr(mat, "to_pbr"):  # an MTL: Kd (linear, as Blender reads it)
         mat = mat.to_pbr()
 
     def tex(attr: str) -> Texture | None:
@@ -115,8 +116,6 @@ def from_pbr(mat, warn, name: str = "") -> AssetMaterial:
     base = np.ones(4) if mat.baseColorFactor is None else np.asarray(mat.baseColorFactor).ravel()
     base = base / 255.0 if base.dtype.kind in "iu" else base.astype(np.float64)  # trimesh keeps uint8 RGBA
     base = tuple(float(x) for x in (*base[:3], base[3] if len(base) > 3 else 1.0))
-    if srgb_factor:  # an MTL's Kd, like all of OBJ's colours, is a display value
-        base = (*(float(x) for x in srgb_to_linear(base[:3])), base[3])
     emissive = mat.emissiveFactor
     emissive = (0.0, 0.0, 0.0) if emissive is None else tuple(float(x) for x in np.asarray(emissive, float).ravel()[:3])
 
@@ -124,13 +123,23 @@ def from_pbr(mat, warn, name: str = "") -> AssetMaterial:
         return default if v is None else float(v)
 
     return AssetMaterial(
-        name=str(getattr(mat, "name", "") or name), base_color=base, base_texture=tex("baseColorTexture"),
+        name=name, base_color=base, base_texture=tex("baseColorTexture"),
         metallic=factor(mat.metallicFactor, 1.0 if mat.metallicRoughnessTexture is not None else 0.0),
         roughness=factor(mat.roughnessFactor, 1.0),
         metallic_roughness_texture=tex("metallicRoughnessTexture"), normal_texture=tex("normalTexture"),
         emissive=emissive, emissive_texture=tex("emissiveTexture"),
         alpha_mode=str(mat.alphaMode or "OPAQUE").upper(), alpha_cutoff=factor(mat.alphaCutoff, 0.5),
         double_sided=bool(mat.doubleSided))
+
+
+def _invented(mat) -> bool:
+    """trimesh's stand-in for a file that names no material (an OBJ with UVs but no MTL): plain grey 102."""
+    grey = [102, 102, 102, 255]
+    if hasattr(mat, "baseColorFactor") or not np.array_equal(np.asarray(getattr(mat, "diffuse", [])).ravel(), grey):
+        return False
+    image = getattr(mat, "image", None)  # none, or a tiny image of that grey
+    return image is None or (max(image.size) <= 4
+                             and np.all(np.abs(np.asarray(image.convert("RGBA"), dtype=int) - grey) <= 3))
 
 
 def color_atlas(corner_colors: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -178,7 +187,7 @@ def extract(geom, warn, srgb_vertex_colors: bool = True):
     kind = getattr(vis, "kind", None)
     if kind == "texture":
         mat = getattr(vis, "material", None)
-        if mat is None:
+        if mat is None or _invented(mat):
             return None, None, False
         uv = None if vis.uv is None or len(vis.uv) != len(geom.vertices) else np.asarray(vis.uv, dtype=np.float64)
         m = from_pbr(mat, warn)

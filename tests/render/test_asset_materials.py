@@ -174,3 +174,12 @@ def test_gltf_pbr_maps_alpha_mask_and_double_sided(tmp_path):
     h = img.shape[0]
     back, kept = img[h // 2, int(0.3 * h)], img[h // 2, int(0.7 * h)]
     assert back.mean() < 0.1 < kept.mean()
+
+
+def test_obj_kd_is_a_material_and_uvs_without_an_mtl_are_not(tmp_path):
+    (tmp_path / "m.mtl").write_text("newmtl red\nKd 0.8 0.1 0.1\n")
+    (tmp_path / "kd.obj").write_text("mtllib m.mtl\nusemtl red\nv 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
+    (tmp_path / "vt.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 0 1\nf 1/1 2/2 3/3\n")
+    kd = load_mesh(tmp_path / "kd.obj", materials=True).parts[0].material
+    assert kd.name == "red" and np.allclose(kd.base_color[:3], [0.8, 0.1, 0.1], atol=0.01)
+    assert load_mesh(tmp_path / "vt.obj", materials=True).parts == ()  # trimesh's grey stand-in is no material
