@@ -107,3 +107,20 @@ def two_boxes_glb(path: Path) -> Path:
         sc.add_geometry(b, node_name=name, geom_name=name, transform=t)
     sc.export(path)
     return path
+
+
+def glowing_panel_glb(path: Path) -> Path:
+    """A glTF scene: a grey box, and beside it on the left (-x) an emissive orange panel facing +z."""
+    from trimesh.visual.material import PBRMaterial
+
+    sc = trimesh.Scene()
+    box = trimesh.creation.box(extents=[1.0, 1.0, 1.0])
+    box.visual = trimesh.visual.TextureVisuals(material=PBRMaterial(baseColorFactor=[150, 150, 150, 255], name="grey"))
+    sc.add_geometry(box, node_name="box", geom_name="box")
+    panel = plane(PBRMaterial(baseColorFactor=[20, 20, 20, 255], emissiveFactor=[4.0, 1.5, 0.2], name="glow"))
+    panel.apply_scale(0.4)
+    t = np.eye(4)
+    t[:3, 3] = [-1.2, 0.0, 0.5]
+    sc.add_geometry(panel, node_name="panel", geom_name="panel", transform=t)
+    sc.export(path)
+    return path

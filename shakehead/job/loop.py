@@ -101,8 +101,6 @@ def run(p: Plan, backend: Backend | None = None, video: bool = True, progress: b
         log(f"shakehead: mesh {p.mesh.source.name}: {p.mesh.upright.describe()}")
     for warning in p.mesh.warnings:
         log(f"shakehead: warning: {warning}")
-    if any(m.emits for m in p.mesh.materials):  # Mitsuba does not instance emitters
-        log(f"shakehead: note: {p.mesh.source.name}'s emissive terms are not rendered (Mitsuba instances no emitters)")
     clean_partials(p.out_dir)
     todo, done = select_frames(p, frames, force)
     if done:

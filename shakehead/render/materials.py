@@ -6,8 +6,9 @@ a texture colour); a normal map wraps it in ``normalmap``, double-sided in
 ``mi.Bitmap`` (sRGB: base colour, emissive), data maps (metallic-roughness,
 normals, opacity) float and ``raw``. trimesh's UV origin is bottom-left and
 Mitsuba samples v = 0 at the top row, so the mesh's v is flipped
-(:func:`mitsuba_uv`). Mitsuba does not instance emitters: emissive terms are
-not rendered (the review page lists them).
+(:func:`mitsuba_uv`). Mitsuba does not instance emitters: emissive parts are
+rendered by a world-space copy of the part that the renderer moves each frame
+(:func:`emitter_dict`).
 """
 
 from __future__ import annotations
@@ -91,3 +92,13 @@ def asset_bsdf(mi, m: AssetMaterial) -> dict[str, Any]:
     if opacity is not None:
         bsdf = {"type": "mask", "opacity": opacity, "bsdf": bsdf}
     return bsdf
+
+
+def emitter_dict(mi, m: AssetMaterial) -> dict[str, Any]:
+    """An area emitter of the material's emissive factor times its emissive texture (linear radiance)."""
+    factor = np.asarray(m.emissive, dtype=np.float64)
+    if m.emissive_texture is None or m.emissive_texture.pixels is None:
+        return {"type": "area", "radiance": {"type": "rgb", "value": factor.tolist()}}
+    lin = _channels(m.emissive_texture)
+    rgb = lin[..., :3] if lin.shape[2] >= 3 else np.repeat(lin[..., :1], 3, axis=2)
+    return {"type": "area", "radiance": _bitmap(mi, (rgb * factor).astype(np.float32), raw=True)}

@@ -15,7 +15,7 @@ import numpy as np
 
 from ..mesh.load import NormalizedMesh
 from ..scene.model import Light, Scene
-from .materials import asset_bsdf, mitsuba_uv
+from .materials import asset_bsdf, emitter_dict, mitsuba_uv
 
 
 def _rgb(value) -> dict[str, Any]:
@@ -58,13 +58,17 @@ def _light(mi, light: Light) -> dict[str, Any]:
     return {"type": "constant", "radiance": _rgb(light.radiance)}
 
 
-def mitsuba_mesh(mi, mesh: NormalizedMesh, bsdf: dict[str, Any], name: str = "object", uv: np.ndarray | None = None):
+def mitsuba_mesh(mi, mesh: NormalizedMesh, bsdf: dict[str, Any], name: str = "object", uv: np.ndarray | None = None,
+                 emitter: dict[str, Any] | None = None):
     """A Mitsuba ``Mesh`` holding a normalized mesh's (or a :class:`MeshPart`'s) buffers and ``bsdf``.
 
     ``uv`` : (V, 2) trimesh texture coordinates (flipped to Mitsuba's here), optional.
+    ``emitter`` : an area emitter dict, optional.
     """
     props = mi.Properties()
     props["bsdf"] = mi.load_dict(bsdf)
+    if emitter is not None:
+        props["emitter"] = mi.load_dict(emitter)
     m = mi.Mesh(name, len(mesh.vertices), len(mesh.faces), props=props,
                 has_vertex_normals=mesh.normals is not None, has_vertex_texcoords=uv is not None)
     params = mi.traverse(m)
@@ -85,19 +89,33 @@ def mitsuba_mesh(mi, mesh: NormalizedMesh, bsdf: dict[str, Any], name: str = "ob
     return m
 
 
-def object_shapes(mi, mesh: NormalizedMesh, scene: Scene) -> dict[str, Any]:
-    """The shapes of the object's shapegroup: the whole mesh in the scene's material, or one mesh
-    per part (``part_0``, ...), each in its own material (the scene's where it has none)."""
-    if not mesh.parts:
-        return {"mesh": mitsuba_mesh(mi, mesh, bsdf_dict(scene))}
-    scene_bsdf = bsdf_dict(scene)
-    return {f"part_{i}": mitsuba_mesh(mi, p, scene_bsdf if p.material is None else asset_bsdf(mi, p.material),
-                                      name=f"part_{i}", uv=p.uv if p.material is not None else None)
-            for i, p in enumerate(mesh.parts)}
+def object_shapes(mi, mesh: NormalizedMesh, scene: Scene) -> tuple[dict[str, Any], dict[str, Any]]:
+    """(the object's shapegroup shapes, its emitting shapes), each by name.
 
-def scene_dict(mi, scene: Scene, mesh_shape) -> dict[str, Any]:
+    The group holds the whole mesh in the scene's material, or one mesh per part
+    (``part_0``, ...) in its own material (the scene's where it has none). Mitsuba
+    instances no emitters, so an emissive part (``emissive_<i>``) stands outside the
+    group, in world space; :class:`~shakehead.render.renderer.Renderer` moves its
+    vertices each frame.
+    """
+    if not mesh.parts:
+        return {"mesh": mitsuba_mesh(mi, mesh, bsdf_dict(scene))}, {}
+    scene_bsdf = bsdf_dict(scene)
+    group, emitting = {}, {}
+    for i, p in enumerate(mesh.parts):
+        m = p.material
+        if m is not None and m.emits:
+            emitting[f"emissive_{i}"] = mitsuba_mesh(mi, p, asset_bsdf(mi, m), name=f"emissive_{i}", uv=p.uv,
+                                                     emitter=emitter_dict(mi, m))
+        else:
+            group[f"part_{i}"] = mitsuba_mesh(mi, p, scene_bsdf if m is None else asset_bsdf(mi, m),
+                                              name=f"part_{i}", uv=p.uv if m is not None else None)
+    return group, emitting
+
+
+def scene_dict(mi, scene: Scene, mesh_shape, emitting: dict[str, Any] | None = None) -> dict[str, Any]:
     """The Mitsuba scene description; ``mesh_shape`` is a mesh object or a ply dict, or a dict
-    of them by name (:func:`object_shapes`)."""
+    of them by name, and ``emitting`` shapes outside the instance (:func:`object_shapes`)."""
     shapes = mesh_shape if isinstance(mesh_shape, dict) and "type" not in mesh_shape else {"mesh": mesh_shape}
     c, r = scene.camera, scene.render
     dist = camera_distance(c.fov, c.margin)
@@ -114,9 +132,11 @@ def scene_dict(mi, scene: Scene, mesh_shape) -> dict[str, Any]:
                      "pixel_format": "rgb", "rfilter": {"type": "box"}},
             "sampler": {"type": r.sampler, "sample_count": r.spp},
         },
-        "object_group": {"type": "shapegroup", **shapes},
-        "object": {"type": "instance", "shapegroup": {"type": "ref", "id": "object_group"}},
     }
+    if shapes:  # empty when every part of the asset emits
+        d["object_group"] = {"type": "shapegroup", **shapes}
+        d["object"] = {"type": "instance", "shapegroup": {"type": "ref", "id": "object_group"}}
+    d.update(emitting or {})
     for i, light in enumerate(scene.lights):
         d[f"light_{i}"] = _light(mi, light)
     return d

@@ -53,8 +53,11 @@ class Renderer:
         self.variant = choice.variant
         # Mitsuba's parallel, optimizing loader can order the shapes and emitters differently
         # from run to run, which changes which light a random number picks: load in dict order
-        self.mi_scene = mi.load_dict(scene_dict(mi, scene, object_shapes(mi, mesh, scene)), parallel=False,
-                                     optimize=False)
+        group, emitting = object_shapes(mi, mesh, scene)
+        self.mi_scene = mi.load_dict(scene_dict(mi, scene, group, emitting), parallel=False, optimize=False)
+        self._instanced = bool(group)
+        # emissive parts live outside the instance (Mitsuba instances no emitters): moved by hand each frame
+        self._emitting = [(name, mesh.parts[int(name.rsplit("_", 1)[1])]) for name in emitting]
         #: samples per pixel actually taken (some samplers round the scene's spp up)
         self.spp = int(self.mi_scene.sensors()[0].sampler().sample_count())
         self._params = mi.traverse(self.mi_scene)
@@ -72,7 +75,17 @@ class Renderer:
     def render(self, matrix: np.ndarray, seed: int) -> np.ndarray:
         """Render the object under the (4, 4) row-major ``matrix``: (H, W, 3) float32 linear RGB."""
         mi = self.mi
-        self._params["object.to_world"] = mi.Transform4f(np.asarray(matrix, dtype=np.float64).tolist())
+        matrix = np.asarray(matrix, dtype=np.float64)
+        if self._instanced:
+            self._params["object.to_world"] = mi.Transform4f(matrix.tolist())
+        for name, part in self._emitting:
+            v = part.vertices.astype(np.float64) @ matrix[:3, :3].T + matrix[:3, 3]
+            self._params[f"{name}.vertex_positions"] = type(self._params[f"{name}.vertex_positions"])(
+                v.astype(np.float32).ravel())
+            if part.normals is not None:
+                n = part.normals.astype(np.float64) @ matrix[:3, :3].T
+                self._params[f"{name}.vertex_normals"] = type(self._params[f"{name}.vertex_normals"])(
+                    n.astype(np.float32).ravel())
         self._params.update()
         img = mi.render(self.mi_scene, seed=int(seed))
         return np.array(img, dtype=np.float32)

@@ -183,3 +183,20 @@ def test_obj_kd_is_a_material_and_uvs_without_an_mtl_are_not(tmp_path):
     kd = load_mesh(tmp_path / "kd.obj", materials=True).parts[0].material
     assert kd.name == "red" and np.allclose(kd.base_color[:3], [0.8, 0.1, 0.1], atol=0.01)
     assert load_mesh(tmp_path / "vt.obj", materials=True).parts == ()  # trimesh's grey stand-in is no material
+
+
+def test_an_emissive_part_glows_and_moves_with_the_object(tmp_path):
+    """Mitsuba instances no emitters: the emissive panel is a world-space shape moved every frame."""
+    from assets import glowing_panel_glb
+
+    path = glowing_panel_glb(tmp_path / "glow.glb")
+    still, mesh = render(path, size=64)
+    assert any(m.emits for m in mesh.materials)
+    rolled, _ = render(path, matrix=_turn(0, roll_deg=180), size=64)  # the panel goes from left to right
+
+    def glow_column(img):
+        orange = (img[..., 0] > 1.0) & (img[..., 0] > 2 * img[..., 2])
+        assert orange.sum() > 5, "no glowing pixels"
+        return np.flatnonzero(orange.any(axis=0)).mean()
+
+    assert glow_column(still) < 20 and glow_column(rolled) > 44
