@@ -249,7 +249,9 @@ def texture_problems(path) -> list[str]:
                 for line in mtl.read_text(errors="replace").splitlines():
                     words = line.split()
                     if len(words) > 1 and words[0].lower() in _MTL_MAPS:
-                        found.append(_image_problem(mtl.parent / words[-1], mtl.name))
+                        rest = line.strip().split(None, 1)[1]  # a name with spaces, or options then a name
+                        name = rest if (mtl.parent / rest).is_file() else words[-1]
+                        found.append(_image_problem(mtl.parent / name, mtl.name))
         elif ext == ".gltf":
             for image in json.loads(path.read_text()).get("images", []):
                 uri = image.get("uri", "")

@@ -109,6 +109,6 @@ def resolve(path: Path | str, up: str = "auto", front: str | float = "auto", as_
         why.append(f"front yawed {float(front):g} deg from {default.upper()} by mesh.front")
     y, z = u, f
     x = np.cross(y, z)
-    matrix = np.stack([x, y, z])
+    matrix = np.stack([x, y, z]) + 0.0  # + 0.0: no -0.0 in report.json
     matrix.setflags(write=False)
     return Upright(up=up, front=front_name, matrix=matrix, reason="; ".join(why))

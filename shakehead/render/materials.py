@@ -57,7 +57,8 @@ def _data(mi, tex: Texture, channel: int, factor: float) -> dict[str, Any]:
     return _bitmap(mi, a[..., None], raw=True)
 
 
-def _opacity(mi, m: AssetMaterial) -> dict[str, Any] | float | None:
+def _alpha(m: AssetMaterial) -> np.ndarray | None:
+    """(H, W) float32 opacity (1 x 1 for a constant), None when opaque."""
     if m.alpha_mode not in ("MASK", "BLEND"):
         return None
     t, a = m.base_texture, float(m.base_color[3])
@@ -67,7 +68,12 @@ def _opacity(mi, m: AssetMaterial) -> dict[str, Any] | float | None:
         alpha = np.full((1, 1), a, dtype=np.float32)
     if m.alpha_mode == "MASK":
         alpha = (alpha >= m.alpha_cutoff).astype(np.float32)
-    if np.all(alpha >= 1.0):
+    return None if np.all(alpha >= 1.0) else alpha
+
+
+def _opacity(mi, m: AssetMaterial) -> dict[str, Any] | float | None:
+    alpha = _alpha(m)
+    if alpha is None:
         return None
     if alpha.size == 1:
         return float(alpha.ravel()[0])
@@ -95,10 +101,23 @@ def asset_bsdf(mi, m: AssetMaterial) -> dict[str, Any]:
 
 
 def emitter_dict(mi, m: AssetMaterial) -> dict[str, Any]:
-    """An area emitter of the material's emissive factor times its emissive texture (linear radiance)."""
+    """An area emitter: the emissive factor times the emissive texture (linear radiance), cut out
+    where the material's alpha is (a mask BSDF lets rays through, but they would still see the emission)."""
     factor = np.asarray(m.emissive, dtype=np.float64)
-    if m.emissive_texture is None or m.emissive_texture.pixels is None:
-        return {"type": "area", "radiance": {"type": "rgb", "value": factor.tolist()}}
-    lin = _channels(m.emissive_texture)
-    rgb = lin[..., :3] if lin.shape[2] >= 3 else np.repeat(lin[..., :1], 3, axis=2)
-    return {"type": "area", "radiance": _bitmap(mi, (rgb * factor).astype(np.float32), raw=True)}
+    alpha = _alpha(m)
+    if (m.emissive_texture is None or m.emissive_texture.pixels is None) and (alpha is None or alpha.size == 1):
+        k = 1.0 if alpha is None else float(alpha.ravel()[0])
+        return {"type": "area", "radiance": {"type": "rgb", "value": (factor * k).tolist()}}
+    if m.emissive_texture is not None and m.emissive_texture.pixels is not None:
+        lin = _channels(m.emissive_texture)
+        rgb = lin[..., :3] if lin.shape[2] >= 3 else np.repeat(lin[..., :1], 3, axis=2)
+    else:
+        rgb = np.ones((1, 1, 3), dtype=np.float32)
+    rgb = rgb * factor
+    if alpha is not None:
+        if alpha.shape != rgb.shape[:2]:  # put both on the larger grid (nearest), texture space is shared
+            h, w = max(alpha.shape[0], rgb.shape[0]), max(alpha.shape[1], rgb.shape[1])
+            pick = lambda a: a[(np.arange(h) * a.shape[0]) // h][:, (np.arange(w) * a.shape[1]) // w]  # noqa: E731
+            rgb, alpha = pick(rgb), pick(alpha)
+        rgb = rgb * alpha[..., None]
+    return {"type": "area", "radiance": _bitmap(mi, rgb.astype(np.float32), raw=True)}

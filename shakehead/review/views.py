@@ -35,6 +35,19 @@ def render_views(plan, size: int = VIEW_SIZE, spp: int = VIEW_SPP) -> list[Path]
     from ..output import frames as frames_io
     from ..render.renderer import Renderer
 
+    import json
+
+    from ..files import json_digest, write_text
+
+    paths = [view_path(plan.out_dir, name) for name, _, _ in VIEWS]
+    stamp = Path(plan.out_dir) / "review" / "views.json"
+    key = json_digest({"render_key": plan.key, "matrix": np.asarray(plan.track.matrix[0]).tolist(),
+                       "size": size, "spp": spp})
+    try:
+        if json.loads(stamp.read_text()).get("key") == key and all(p.is_file() for p in paths):
+            return paths  # made by these settings already (a resumed run)
+    except (OSError, ValueError):
+        pass
     r = plan.scene.render
     k = size / max(r.width, r.height)
     w, h = max(1, round(r.width * k)), max(1, round(r.height * k))
@@ -50,4 +63,5 @@ def render_views(plan, size: int = VIEW_SIZE, spp: int = VIEW_SPP) -> list[Path]
         path = view_path(plan.out_dir, name)
         frames_io.write_png(path, frames_io.to_srgb8(rgb))
         out.append(path)
+    write_text(stamp, json.dumps({"key": key}) + "\n")
     return out
