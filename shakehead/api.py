@@ -29,6 +29,7 @@ OPTION_KEYS = {
     "turntable": "animation.turntable", "turns": "animation.turns",
     "spp": "render.spp", "size": "render.size", "seed": "render.seed", "variant": "render.variant",
     "threads": "render.threads", "passes": "render.passes", "alpha": "render.alpha", "shutter": "render.shutter",
+    "mesh": "mesh.path", "up": "mesh.up", "front": "mesh.front", "clay": "material.source",
 }
 
 DEFAULT_SCENE = Path(__file__).resolve().parent.parent / "scenes" / "shakehead.toml"
@@ -41,7 +42,10 @@ def default_scene() -> Path:
 
 
 def option_overrides(**options: Any) -> dict[str, Any]:
-    """Scene keys ("section.key") for the given options; None (and a False turntable) means not given.
+    """Scene keys ("section.key") for the given options; None (and a False turntable or clay) means not given.
+
+    ``mesh`` is a path relative to the working folder (made absolute here); ``clay = True`` is
+    ``material.source = "scene"``.
 
     Raises
     ------
@@ -52,10 +56,14 @@ def option_overrides(**options: Any) -> dict[str, Any]:
     for name, value in options.items():
         if name not in OPTION_KEYS:
             raise UsageError(f"unknown option {name!r}; valid: {', '.join(OPTION_KEYS)}")
-        if value is None or (name in ("turntable", "alpha") and value is False):
+        if value is None or (name in ("turntable", "alpha", "clay") and value is False):
             continue
         if name == "passes" and isinstance(value, str):  # the command line's "depth,normal"
             value = [p.strip() for p in value.split(",") if p.strip()]
+        elif name == "mesh":
+            value = str(Path(value).expanduser().resolve())
+        elif name == "clay":
+            value = "scene"
         out[OPTION_KEYS[name]] = list(value) if name in ("size", "passes") else value
     return out
 
@@ -67,12 +75,13 @@ def load_scene(source: str | Path | Mapping[str, Any] | Scene | None = None,
     Parameters
     ----------
     source : path, mapping or Scene, optional
-        Default: the project's scenes/shakehead.toml.
+        Default: the project's scenes/shakehead.toml; with a ``mesh`` option and no source,
+        every default instead (the scene named after the mesh file, shown upright).
     overrides : mapping of "section.key" -> value, optional
         Any scene key, e.g. ``{"camera.fov": 25}``.
     **options
         The command-line options by name: frames, fps, loops, turntable, turns,
-        spp, size, seed, variant, threads.
+        spp, size, seed, variant, threads, mesh, up, front, clay.
 
     Raises
     ------
@@ -91,6 +100,8 @@ def load_scene(source: str | Path | Mapping[str, Any] | Scene | None = None,
         return parse_scene(raw, source=source.source, overrides=over)
     if isinstance(source, Mapping):
         return parse_scene(source, overrides=over)
+    if source is None and options.get("mesh") is not None:  # a bare mesh: not the head's scene file
+        return parse_scene({}, overrides=over)
     return load_file(Path(source) if source is not None else default_scene(), over)
 
 
@@ -125,7 +136,8 @@ def render_job(scene: Scene | str | Path | Mapping[str, Any] | None = None, *, o
                only: Sequence[int] | str | None = None, force: bool = False, video: bool = True,
                progress: bool = False, workers: int | None = None, scheduler: str | None = None,
                chunk: int = 8, retries: int = 2, shared_output: bool = False, golden_batches: int = 0,
-               log: Callable[[str], None] | None = None, started: float | None = None, **options: Any):
+               log: Callable[[str], None] | None = None, started: float | None = None, review: bool = True,
+               **options: Any):
     """Render a job: frames (EXR + PNG), transforms, plots, the MP4 and report.json.
 
     Parameters
@@ -144,6 +156,8 @@ def render_job(scene: Scene | str | Path | Mapping[str, Any] | None = None, *, o
         ``shared_output``: the workers write the frames into ``out`` themselves.
     golden_batches : int
         Render reference frames for the diff (mean and variance of this many renders; 0: off).
+    review : bool
+        Write review.html beside the frames (with six small orientation views of frame 0).
 
     Returns
     -------
@@ -173,7 +187,7 @@ def render_job(scene: Scene | str | Path | Mapping[str, Any] | None = None, *, o
     out_dir = Path(out) if out is not None else Path("out") / scene.name
     p = planning.plan(scene, out_dir, golden_batches=golden_batches)
     return loop.run(p, backend, video=video, progress=progress, frames=frames, force=force, log=log,
-                    started=started)
+                    started=started, review=review)
 
 
 def render_pose(scene: Scene | str | Path | Mapping[str, Any] | None = None, *, frame: int | None = None,

@@ -40,7 +40,7 @@ def test_python_m_shakehead_lists_the_commands():
     r = run_module("shakehead")
     assert r.returncode == 0, r.stderr
     listed = re.findall(r"^  (\w+)  ", r.stdout, re.M)
-    assert listed == ["render", "spline", "diff", "bench", "headmesh"], r.stdout
+    assert listed == ["render", "spline", "diff", "review", "bench", "headmesh"], r.stdout
 
 
 def test_subcommand_is_the_module_command():

@@ -32,7 +32,9 @@ def render_key(scene: Scene, mesh: NormalizedMesh, variant_name: str, golden_bat
     d = scene.to_dict()
     render = {k: d["render"][k] for k in ("size", "spp", "max_depth", "sampler")}
     render.update({k: d["render"][k] for k in ("passes", "alpha", "shutter") if d["render"][k]})  # when set
-    return json_digest({"camera": d["camera"], "lights": d["lights"], "material": d["material"], "render": render,
+    # material.source acts through the mesh digest (which holds the asset's materials only when they are used)
+    material = {k: v for k, v in d["material"].items() if k != "source"}
+    return json_digest({"camera": d["camera"], "lights": d["lights"], "material": material, "render": render,
                         "variant": variant_name, "mesh": mesh.digest, "golden_batches": golden_batches,
                         "version": __version__})
 
@@ -121,7 +123,9 @@ def plan(scene: Scene, out_dir: Path, make_output: bool = True, golden_batches: 
         On a bad mesh, an unusable variant or an output folder that cannot be made.
     """
     track = build_track(scene.name, scene.animation, scene.render.seed)
-    mesh = load_mesh(scene.mesh.path, scene.mesh.orientation, scene.animation.euler_order, scene.mesh.smooth)
+    m = scene.mesh
+    mesh = load_mesh(m.path, m.orientation, scene.animation.euler_order, m.smooth, m.up, m.front,
+                     materials=scene.material.source == "asset")
     choice = variant.choose(scene.render.variant)
     if make_output:
         ensure_dir(Path(out_dir) / "frames")

@@ -23,7 +23,7 @@ from ..motion.track import Track, frame_seeds, matrix_sampler
 from ..scene.camera import pinhole
 from ..scene.model import Scene
 from . import passes as geometry, shutter as blur, variant as variant_mod
-from .mitsuba_scene import AOV_PASSES, bsdf_dict, mitsuba_mesh, scene_dict
+from .mitsuba_scene import AOV_PASSES, object_shapes, scene_dict
 
 #: EXR channel names of each pass
 PASS_CHANNELS = {"depth": ("Z",), "normal": ("N.X", "N.Y", "N.Z"), "mask": ("mask",),
@@ -63,8 +63,11 @@ class Renderer:
         self.variant = choice.variant
         # Mitsuba's parallel, optimizing loader can order the shapes and emitters differently
         # from run to run, which changes which light a random number picks: load in dict order
-        self.mi_scene = mi.load_dict(scene_dict(mi, scene, mitsuba_mesh(mi, mesh, bsdf_dict(scene))),
-                                     parallel=False, optimize=False)
+        group, emitting = object_shapes(mi, mesh, scene)
+        self.mi_scene = mi.load_dict(scene_dict(mi, scene, group, emitting), parallel=False, optimize=False)
+        self._instanced = bool(group)
+        # emissive parts live outside the instance (Mitsuba instances no emitters): moved by hand each frame
+        self._emitting = [(name, mesh.parts[int(name.rsplit("_", 1)[1])]) for name in emitting]
         #: samples per pixel actually taken (some samplers round the scene's spp up)
         self.spp = int(self.mi_scene.sensors()[0].sampler().sample_count())
         self._params = mi.traverse(self.mi_scene)
@@ -89,8 +92,19 @@ class Renderer:
         return sum(1 for k in self._dr.kernel_history() if k.get("type") == jit and not k.get("cache_hit"))
 
     def set_pose(self, matrix: np.ndarray) -> None:
-        """Move the object to the (4, 4) row-major to-world ``matrix``."""
-        self._params["object.to_world"] = self.mi.Transform4f(np.asarray(matrix, dtype=np.float64).tolist())
+        """Move the object (the instance, and any emissive part by its vertices) to the (4, 4) row-major
+        to-world ``matrix``."""
+        matrix = np.asarray(matrix, dtype=np.float64)
+        if self._instanced:
+            self._params["object.to_world"] = self.mi.Transform4f(matrix.tolist())
+        for name, part in self._emitting:
+            v = part.vertices.astype(np.float64) @ matrix[:3, :3].T + matrix[:3, 3]
+            self._params[f"{name}.vertex_positions"] = type(self._params[f"{name}.vertex_positions"])(
+                v.astype(np.float32).ravel())
+            if part.normals is not None:
+                n = part.normals.astype(np.float64) @ matrix[:3, :3].T
+                self._params[f"{name}.vertex_normals"] = type(self._params[f"{name}.vertex_normals"])(
+                    n.astype(np.float32).ravel())
         self._params.update()
 
     def render(self, matrix: np.ndarray, seed: int, spp: int | None = None) -> np.ndarray:

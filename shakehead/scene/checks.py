@@ -13,6 +13,7 @@ from collections.abc import Mapping
 from typing import Any
 
 from ..errors import SceneError
+from .model import UP_AXES
 
 
 class Ctx:
@@ -97,3 +98,16 @@ def section_table(ctx: Ctx, raw: Mapping[str, Any], key: str) -> dict[str, Any]:
     if not isinstance(v, dict):
         raise ctx.fail(key, v, "must be a table ([" + key + "])")
     return v
+
+
+def axis(ctx: Ctx, key: str, v: Any, degrees: bool) -> str | float:
+    """auto or an axis (+x, -y, z = +z, any case), or with ``degrees`` a finite number (a yaw)."""
+    if degrees and finite(v):
+        return float(v)
+    if isinstance(v, str):
+        a = v.strip().lower()
+        a = a if a == "auto" or a[:1] in "+-" else "+" + a
+        if a in UP_AXES:
+            return a
+    what = "must be auto or an axis: " + ", ".join(UP_AXES[1:]) + (", or a yaw in degrees" if degrees else "")
+    raise ctx.fail(key, v, what)

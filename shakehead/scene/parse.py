@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import SceneError
-from .checks import Ctx, boolean, check_keys, choice, finite, integer, number, section_table, triple
+from .checks import Ctx, axis, boolean, check_keys, choice, finite, integer, is_number, number, section_table, triple
 from .model import (
     BOUNDARIES,
     DEFAULT_LIGHTS,
@@ -23,9 +23,11 @@ from .model import (
     EULER_ORDERS,
     INTERPOLATIONS,
     LIGHT_TYPES,
+    MATERIAL_SOURCES,
     MATERIALS,
     ORIGINAL_KEYFRAMES,
     PASSES,
+    RELATIVE_KEYFRAMES,
     ROTATIONS,
     SAMPLERS,
     VARIANTS,
@@ -47,7 +49,7 @@ _TOP = ("name", "mesh", "animation", "camera", "lights", "material", "render", "
 
 
 def _parse_mesh(ctx: Ctx, t: dict[str, Any], base: Path | None) -> MeshSettings:
-    check_keys(ctx, t, ("path", "orientation", "smooth"))
+    check_keys(ctx, t, ("path", "orientation", "smooth", "up", "front"))
     path = DEFAULT_MESH
     if "path" in t:
         if not isinstance(t["path"], str) or not t["path"]:
@@ -57,7 +59,9 @@ def _parse_mesh(ctx: Ctx, t: dict[str, Any], base: Path | None) -> MeshSettings:
             path = base / path
     orient = triple(ctx, "orientation", t.get("orientation", [0.0, 0.0, 0.0]))
     return MeshSettings(path=path, orientation=frozen_array(orient, (3,)),
-                        smooth=boolean(ctx, "smooth", t.get("smooth", True)))
+                        smooth=boolean(ctx, "smooth", t.get("smooth", True)),
+                        up=axis(ctx, "up", t.get("up", "auto"), degrees=False),
+                        front=axis(ctx, "front", t.get("front", "auto"), degrees=True))
 
 
 def _parse_keyframes(ctx: Ctx, v: Any, fps: float, fpk: int, default_interp: str):
@@ -84,7 +88,7 @@ def _parse_keyframes(ctx: Ctx, v: Any, fps: float, fpk: int, default_interp: str
         eulers.append(e)
         times.append(t)
         interps.append(choice(ctx, f"{name}.interpolation", table.get("interpolation", default_interp),
-                              INTERPOLATIONS))
+                               INTERPOLATIONS))
     key_times = None
     if any(t is not None for t in times):
         key_times = []
@@ -98,14 +102,16 @@ def _parse_keyframes(ctx: Ctx, v: Any, fps: float, fpk: int, default_interp: str
     return frozen_array(eulers, (len(eulers), 3)), key_times, tuple(interps)
 
 
-def _parse_animation(ctx: Ctx, t: dict[str, Any]) -> Animation:
+def _parse_animation(ctx: Ctx, t: dict[str, Any], relative: bool = False) -> Animation:
+    """``relative``: default to :data:`RELATIVE_KEYFRAMES` (frame 0 upright) instead of the original's."""
     check_keys(ctx, t, ("keyframes", "frames_per_key", "loop", "loops", "boundary", "euler_order", "fps",
-                        "end_slopes", "rotation", "interpolation", "ease", "turntable", "turns"))
+                         "end_slopes", "rotation", "interpolation", "ease", "turntable", "turns"))
     fps = number(ctx, "fps", t.get("fps", 30), lo=0.0, hi=1000.0, lo_open=True)
     fpk = integer(ctx, "frames_per_key", t.get("frames_per_key", 50), lo=1, hi=10**6)
     default_interp = choice(ctx, "interpolation", t.get("interpolation", "cubic"), INTERPOLATIONS)
     keys, key_times, interps = _parse_keyframes(
-        ctx, t.get("keyframes", [list(k) for k in ORIGINAL_KEYFRAMES]), fps, fpk, default_interp)
+        ctx, t.get("keyframes", [list(k) for k in (RELATIVE_KEYFRAMES if relative else ORIGINAL_KEYFRAMES)]),
+        fps, fpk, default_interp)
     loop = boolean(ctx, "loop", t.get("loop", True))
     boundary = choice(ctx, "boundary", t.get("boundary", "periodic" if loop else "natural"), BOUNDARIES)
     if boundary == "periodic" and not loop and not (keys[0] == keys[-1]).all():
@@ -162,9 +168,10 @@ def _parse_light(ctx: Ctx, t: Any) -> Light:
 
 
 def _parse_material(ctx: Ctx, t: dict[str, Any]) -> Material:
-    check_keys(ctx, t, ("type", "color", "roughness"))
+    check_keys(ctx, t, ("type", "color", "roughness", "source"))
     d = Material()
     return Material(
+        source=choice(ctx, "source", t.get("source", d.source), MATERIAL_SOURCES),
         type=choice(ctx, "type", t.get("type", d.type), MATERIALS),
         color=triple(ctx, "color", t.get("color", list(d.color)), lo=0.0),
         roughness=number(ctx, "roughness", t.get("roughness", d.roughness), lo=0.001, hi=1.0),
@@ -237,10 +244,17 @@ def parse_scene(raw: Mapping[str, Any], source: Path | None = None,
     fname = str(source) if source is not None else "<scene>"
     top = Ctx(fname, "")
     check_keys(top, raw, _TOP)
-    name = raw.get("name", source.stem if source is not None else "scene")
+    mesh_raw = section_table(top, raw, "mesh")
+    stem = Path(mesh_raw["path"]).stem if isinstance(mesh_raw.get("path"), str) else ""
+    name = raw.get("name", source.stem if source is not None else (stem if stem and stem[0] != "." else "scene"))
     if not isinstance(name, str) or not name or any(c in name for c in "/\\\0") or name.startswith("."):
         raise top.fail("name", name, "must be a non-empty string usable as a file name")
-    animation = _parse_animation(Ctx(fname, "animation"), section_table(top, raw, "animation"))
+    # a mesh of one's own with no keys and no orientation: the default motion starts from the mesh upright
+    anim_raw = section_table(top, raw, "animation")
+    orient = mesh_raw.get("orientation", [0.0, 0.0, 0.0])
+    turned = not (isinstance(orient, list) and all(is_number(x) and x == 0 for x in orient))
+    relative = "path" in mesh_raw and not turned and "keyframes" not in anim_raw
+    animation = _parse_animation(Ctx(fname, "animation"), anim_raw, relative)
     lights_raw = raw.get("lights", [dict(x) for x in DEFAULT_LIGHTS])
     if not isinstance(lights_raw, list):
         raise top.fail("lights", lights_raw, "must be an array of tables ([[lights]])")
@@ -248,7 +262,7 @@ def parse_scene(raw: Mapping[str, Any], source: Path | None = None,
     return Scene(
         name=name,
         source=source,
-        mesh=_parse_mesh(Ctx(fname, "mesh"), section_table(top, raw, "mesh"), base),
+        mesh=_parse_mesh(Ctx(fname, "mesh"), mesh_raw, base),
         animation=animation,
         camera=_parse_camera(Ctx(fname, "camera"), section_table(top, raw, "camera")),
         lights=tuple(_parse_light(Ctx(fname, f"lights[{i}]"), t) for i, t in enumerate(lights_raw)),
