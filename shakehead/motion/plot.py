@@ -54,6 +54,10 @@ def plot_motion(track: Track, path: Path) -> None:
     axes[0].set_ylabel("speed (rad/s)")
     axes[1].plot(track.time, track.angular_acceleration, lw=1.5, color="tab:orange")
     axes[1].set_ylabel("accel. (rad/s²)")
+    for ax, v in ((axes[0], track.angular_speed), (axes[1], track.angular_acceleration)):
+        top = float(np.max(v))
+        if np.ptp(v) <= 1e-6 * max(1.0, top):  # constant (a turntable): from 0, no 1e-11 offset axis
+            ax.set_ylim(0.0, 1.2 * top + 1e-3)
     if track.gimbal_distance is not None:
         axes[2].plot(track.time, np.degrees(track.gimbal_distance), lw=1.5, color="tab:green")
         axes[2].set_ylabel("to gimbal lock (°)")
