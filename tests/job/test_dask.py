@@ -144,3 +144,23 @@ def test_workers_without_a_shared_disk(tiny_scene, tmp_path, isolated_cluster):
                    "--scheduler", address, "--shared-output", "--retries", "0")
     assert r.returncode == 1
     assert all(f"frame {i} failed" in r.stderr for i in range(8)), r.stderr
+
+
+def test_textured_asset_reaches_workers_without_a_shared_disk(tmp_path, isolated_cluster):
+    """The worker gets the asset's textures with the mesh (it cannot read the .obj, .mtl or .png)."""
+    from assets import textured_plane_obj
+
+    address, _ = isolated_cluster
+    mesh = textured_plane_obj(tmp_path / "asset")
+    common = ["--mesh", str(mesh), "--turntable", "--frames", "4", "--size", "24x24", "--spp", "4",
+              "--no-progress", "--no-video"]
+    r = run_module("shakehead.render", *common, "--out", str(tmp_path / "remote"), "--scheduler", address)
+    assert r.returncode == 0, r.stderr
+    r = run_module("shakehead.render", *common, "--out", str(tmp_path / "local"))
+    assert r.returncode == 0, r.stderr
+    for i in range(4):
+        a, _ = frames.read_exr(tmp_path / "remote" / "frames" / f"{i:04d}.exr")
+        b, _ = frames.read_exr(tmp_path / "local" / "frames" / f"{i:04d}.exr")
+        np.testing.assert_array_equal(a, b)
+        if i == 0:  # facing the camera: the texture's colours, not one flat material
+            assert np.ptp(a[..., 0]) > 0.1 and np.ptp(a[..., 2]) > 0.1
