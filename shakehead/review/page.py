@@ -21,6 +21,7 @@ import numpy as np
 
 from ..errors import UsageError
 from ..files import write_text
+from .previews import previews
 from .views import VIEWS, view_path
 
 SHEET = 12  # contact sheet frames (a turntable: 12 angles, 30 degrees apart)
@@ -235,7 +236,15 @@ def build_page(out_dir: str | Path) -> str:
                          "</figcaption></figure>")
         else:
             parts.append(f"<p class='note'>{esc(label)}: not rendered</p>")
-    parts.append("</div><h2>Motion</h2>")
+    parts.append("</div>")
+    shown = have[0] if have else None
+    passes = previews(on_disk[shown].with_suffix(".exr")) if shown is not None else []
+    if passes:
+        parts.append(f"<h2>Passes: frame {shown}</h2><div class='grid' id='passes'>")
+        parts += [f"<figure><img src='{uri}' alt='{esc(label)}'><figcaption>{esc(label)}</figcaption></figure>"
+                  for label, uri in passes]
+        parts.append("</div>")
+    parts.append("<h2>Motion</h2>")
     for plot in ("euler.png", "motion.png"):
         if (out_dir / plot).is_file():
             parts.append(f"<p><img class='plot' src='{_data_uri(out_dir / plot)}' alt='{plot}'></p>")

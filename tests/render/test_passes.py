@@ -200,3 +200,45 @@ def test_readme_camera_example(tmp_path, tiny_scene):
     w2c = np.array(doc["camera"]["world_to_camera"])
     m = np.array(doc["frames"][3]["matrix"])
     np.testing.assert_allclose(env["R_cam"], w2c[:3, :3] @ m[:3, :3], atol=1e-12)
+
+
+def _gradient_globe(path):
+    """A sphere with a smooth colour texture (spherical UVs): a surface attribute that moves with it."""
+    from trimesh.visual import TextureVisuals
+    from trimesh.visual.material import PBRMaterial
+
+    s = trimesh.creation.uv_sphere(radius=1.0, count=[48, 48])
+    v = s.vertices / np.linalg.norm(s.vertices, axis=1, keepdims=True)
+    uv = np.stack([(np.arctan2(v[:, 0], v[:, 2]) / (2 * np.pi)) % 1.0, np.arccos(np.clip(v[:, 1], -1, 1)) / np.pi], 1)
+    y, x = np.mgrid[0:64, 0:128] / np.array([64.0, 128.0])[:, None, None]
+    img = np.stack([0.5 + 0.5 * np.sin(2 * np.pi * 3 * x), y, 0.5 + 0.5 * np.cos(2 * np.pi * 2 * x)], -1)
+    from PIL import Image
+
+    tex = Image.fromarray((img * 255).astype(np.uint8))
+    s.visual = TextureVisuals(uv=uv, material=PBRMaterial(baseColorTexture=tex, metallicFactor=0.0))
+    s.export(path)
+    return path
+
+
+def test_flow_against_warping_the_albedo_pass(tmp_path):
+    """Frame t+1's albedo, sampled where the forward flow sends frame t's pixels, is frame t's albedo."""
+    globe = _gradient_globe(tmp_path / "globe.glb")
+    _, p, r = _renderer(tmp_path, globe, size=[96, 96], spp=16, passes="albedo,mask,flow", turntable=True,
+                        frames=36)
+    res = {x.index: x for x in r.render_frames(p.track, [0, 1, 2])}
+    for i in (0, 1):
+        a, b = res[i], res[i + 1]
+        alb_a = np.stack([a.passes[c] for c in ("albedo.R", "albedo.G", "albedo.B")], -1)
+        alb_b = np.stack([b.passes[c] for c in ("albedo.R", "albedo.G", "albedo.B")], -1)
+        fu, fv = a.passes["flow.u"], a.passes["flow.v"]
+        h, w = fu.shape
+        j, k = np.mgrid[0:h, 0:w]
+        ok = np.isfinite(fu) & (a.passes["mask"] == 1)
+        x = np.clip(np.round(k + np.nan_to_num(fu)).astype(int), 0, w - 1)
+        y = np.clip(np.round(j + np.nan_to_num(fv)).astype(int), 0, h - 1)
+        ok &= b.passes["mask"][y, x] == 1
+        warped = np.abs(alb_b[y, x] - alb_a)[ok].mean()
+        still = np.abs(alb_b - alb_a)[ok].mean()  # no flow at all: the colours have moved on
+        assert ok.sum() > 2000 and np.nanmax(np.hypot(fu, fv)) > 2.0
+        print(f"frame {i}: albedo error warped by the flow {warped:.4f}, unwarped {still:.4f}")
+        assert warped < 0.35 * still, (warped, still)
