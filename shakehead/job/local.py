@@ -16,14 +16,20 @@ class LocalBackend:
 
     def __init__(self) -> None:
         self._renderer = None
+        self._update = None  # the renderer's instance-update Decision (fast or standard path, why)
 
     def describe(self) -> dict:
-        return {}
+        if self._renderer is not None:
+            self._update = self._renderer.instance_update
+        return {"instance_update": self._update.to_json()} if self._update else {}
 
     def start(self, plan: Plan, todo: Sequence[int], log: Callable[[str], None]) -> None:
         from ..render.renderer import Renderer
 
         self._renderer = Renderer(plan.scene, plan.mesh, plan.choice)
+        self._update = self._renderer.instance_update
+        if self._update.path != "fast":
+            log(f"shakehead: standard instance update ({self._update.reason})")
 
     def frames(self, plan: Plan, todo: Sequence[int]) -> Iterator[tuple[FrameRecord, object]]:
         """(record, FrameResult) per frame of ``todo``, in order."""
@@ -32,4 +38,6 @@ class LocalBackend:
                               kernels_compiled=result.kernels_compiled, spp=result.spp), result
 
     def close(self) -> None:
+        if self._renderer is not None:
+            self._update = self._renderer.instance_update  # the fast path may have given up mid-run
         self._renderer = None

@@ -4,7 +4,10 @@ With :mod:`.mitsuba_scene` and :mod:`.export` the only place that touches
 Mitsuba. The scene is built once; a frame changes only the instance's
 transform (``mi.traverse`` + ``update()``) and the JIT
 compiles the render kernel once per run (the transform and the seed reach the
-kernel as opaque values, not literals). A box reconstruction filter keeps
+kernel as opaque values, not literals). On the llvm variants a move normally
+takes the fast path of :mod:`.fastpath` (only Embree's top-level scene is
+recommitted), after a start-up self-check; :attr:`Renderer.instance_update`
+says which path runs and why. A box reconstruction filter keeps
 every sample inside its own pixel, which makes the film's accumulation order
 fixed, and the scene is loaded in dict order, which fixes the emitters' order: the
 same seed gives bit-identical frames on one machine and variant.
@@ -13,14 +16,16 @@ same seed gives bit-identical frames on one machine and variant.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Iterable, Iterator
 
 import numpy as np
 
+from ..errors import RenderError
 from ..mesh.load import NormalizedMesh
 from ..motion.track import Track, frame_seeds
 from ..scene.model import Scene
+from . import fastpath
 from . import variant as variant_mod
 from .mitsuba_scene import bsdf_dict, mitsuba_mesh, scene_dict
 
@@ -46,9 +51,15 @@ class Renderer:
     mesh : NormalizedMesh
     choice : variant.Choice
         From :func:`shakehead.variant.choose`; activated here.
+    instance_update : str, optional
+        ``auto`` (default: env ``SHAKEHEAD_INSTANCE_UPDATE``, else auto), ``fast`` or ``standard``.
     """
 
-    def __init__(self, scene: Scene, mesh: NormalizedMesh, choice: variant_mod.Choice):
+    #: the self-check's scene: the job's, tiny, with at most this many of the mesh's faces
+    CHECK_SIZE, CHECK_SPP, CHECK_FACES = 16, 4, 20480
+
+    def __init__(self, scene: Scene, mesh: NormalizedMesh, choice: variant_mod.Choice,
+                 instance_update: str | None = None):
         self.mi = mi = variant_mod.activate(choice, scene.render.threads)
         self.variant = choice.variant
         # Mitsuba's parallel, optimizing loader can order the shapes and emitters differently
@@ -56,12 +67,42 @@ class Renderer:
         self.mi_scene = mi.load_dict(scene_dict(mi, scene, mitsuba_mesh(mi, mesh, bsdf_dict(scene))), parallel=False, optimize=False)
         #: samples per pixel actually taken (some samplers round the scene's spp up)
         self.spp = int(self.mi_scene.sensors()[0].sampler().sample_count())
-        self._params = mi.traverse(self.mi_scene)
+        self._params = mi.traverse(self.mi_scene)  # the standard update; nothing else changes per frame
         import drjit as dr
 
         self._dr = dr
+        try:
+            self._fast, self.instance_update = fastpath.choose(
+                mi, self.mi_scene, lambda: self._tiny_scene(scene, mesh), instance_update)
+        except ValueError as err:
+            raise RenderError(str(err)) from None
+        self._unverified = self._fast is not None
         dr.set_flag(dr.JitFlag.KernelHistory, True)
-        dr.kernel_history()  # drop what the scene build launched
+        dr.kernel_history()  # drop what the scene build and the self-check launched
+
+    def _tiny_scene(self, scene: Scene, mesh: NormalizedMesh):
+        """The job's scene at 16x16, 4 spp, with every k-th face of the mesh (self-check)."""
+        mi, step = self.mi, max(1, -(-len(mesh.faces) // self.CHECK_FACES))
+        r = replace(scene.render, width=self.CHECK_SIZE, height=self.CHECK_SIZE, spp=self.CHECK_SPP)
+        small = replace(mesh, faces=np.ascontiguousarray(mesh.faces[::step]))
+        d = scene_dict(mi, replace(scene, render=r), mitsuba_mesh(mi, small, bsdf_dict(scene)))
+        return mi.load_dict(d, parallel=False, optimize=False)
+
+    def set_pose(self, matrix: np.ndarray) -> None:
+        """Put the object under the (4, 4) row-major ``matrix`` (fast or standard update)."""
+        if self._fast is not None:
+            self._fast(matrix)
+            if self._unverified:  # the job's own scene: Embree must hold Mitsuba's matrix now
+                self._unverified = False
+                try:
+                    self._fast.verify()
+                    return
+                except fastpath.FastUpdateUnavailable as err:
+                    self._fast, self.instance_update = None, fastpath.Decision("standard", str(err))
+            else:
+                return
+        self._params["object.to_world"] = self.mi.Transform4f(np.asarray(matrix, dtype=np.float64).tolist())
+        self._params.update()
 
     def _compiled(self) -> int:
         """JIT kernels compiled (not found in Dr.Jit's cache) since the last call; drains the history."""
@@ -70,10 +111,8 @@ class Renderer:
 
     def render(self, matrix: np.ndarray, seed: int) -> np.ndarray:
         """Render the object under the (4, 4) row-major ``matrix``: (H, W, 3) float32 linear RGB."""
-        mi = self.mi
-        self._params["object.to_world"] = mi.Transform4f(np.asarray(matrix, dtype=np.float64).tolist())
-        self._params.update()
-        img = mi.render(self.mi_scene, seed=int(seed))
+        self.set_pose(matrix)
+        img = self.mi.render(self.mi_scene, seed=int(seed))
         return np.array(img, dtype=np.float32)
 
     def render_golden(self, matrix: np.ndarray, seed: int, batches: int) -> tuple[np.ndarray, np.ndarray]:

@@ -1,0 +1,156 @@
+"""The fast instance update: bit-identical to the standard update, or not used at all."""
+
+import json
+
+import numpy as np
+import pytest
+
+from conftest import ROOT, run_module
+from shakehead.output import frames
+
+DIRECTIONAL = """
+[[lights]]
+type = "directional"
+direction = [-0.3, -1.0, -0.5]
+radiance = [2.0, 2.0, 2.0]
+[[lights]]
+type = "constant"
+radiance = [0.1, 0.1, 0.1]
+"""
+
+
+def _setup(path=None, size=(32, 24)):
+    from shakehead.mesh.load import load_mesh
+    from shakehead.motion.track import build_track
+    from shakehead.render import variant
+    from shakehead.scene import load_scene
+
+    scene = load_scene(path or ROOT / "scenes" / "shakehead.toml", {"render.size": list(size), "render.spp": 4})
+    track = build_track(scene.name, scene.animation, 0)
+    mesh = load_mesh(scene.mesh.path, scene.mesh.orientation, scene.animation.euler_order)
+    choice = variant.choose("auto")
+    if not choice.variant.startswith("llvm_"):
+        pytest.skip(f"the fast path needs an llvm variant, not {choice.variant}")
+    return scene, track, mesh, choice
+
+
+def _renders(renderer, track, poses):
+    return [renderer.render(track.matrix[i], int(track.seed[i])) for i in poses]
+
+
+def test_fast_path_is_bit_identical_to_the_standard_path():
+    from shakehead.render.renderer import Renderer
+
+    scene, track, mesh, choice = _setup()
+    fast, std = Renderer(scene, mesh, choice, "auto"), Renderer(scene, mesh, choice, "standard")
+    assert fast.instance_update.path == "fast" and "self-check passed" in fast.instance_update.reason
+    assert std.instance_update.path == "standard"
+    poses = (0, 13, 50, 77, 120, 199, 0)
+    for i, a, b in zip(poses, _renders(fast, track, poses), _renders(std, track, poses)):
+        assert np.array_equal(a, b), f"frame {i}"
+    again = Renderer(scene, mesh, choice, "auto")  # reruns: bit-identical too
+    for a, b in zip(_renders(fast, track, poses), _renders(again, track, poses)):
+        assert np.array_equal(a, b)
+
+
+def test_directional_light_and_moving_bounds_match_the_standard_path(tiny_scene):
+    """No area lights: the mesh alone sets the scene bounds, which change with every pose."""
+    from shakehead.render.renderer import Renderer
+
+    scene, track, mesh, choice = _setup(tiny_scene(extra=DIRECTIONAL))
+    assert [light.type for light in scene.lights][-2:] == ["directional", "constant"]
+    fast, std = Renderer(scene, mesh, choice, "auto"), Renderer(scene, mesh, choice, "standard")
+    assert fast.instance_update.path == "fast", fast.instance_update.reason
+    boxes = set()
+    for i in list(range(len(track))) + [0]:
+        a, b = _renders(fast, track, [i])[0], _renders(std, track, [i])[0]
+        assert np.array_equal(a, b), f"frame {i}"
+        true = fast._fast.true_bbox()
+        assert fast._fast._told == fast._fast._box(true)  # the environment has the true bounds
+        assert fast._fast._box(true) == fast._fast._box(std.mi_scene.bbox())
+        boxes.add(fast._fast._box(true))
+    assert len(boxes) >= 3  # the bounds did move
+
+
+def test_no_kernel_compiled_after_frame_zero_on_the_fast_path():
+    from shakehead.render.fastpath import _rotation
+    from shakehead.render.renderer import Renderer
+
+    scene, track, mesh, choice = _setup(size=(16, 16))
+    r = Renderer(scene, mesh, choice, "auto")
+    assert r.instance_update.path == "fast"
+    r.render(track.matrix[0], 1)
+    r._compiled()
+    rng = np.random.default_rng()  # poses never seen: Dr.Jit's kernel cache cannot hide a literal
+    for _ in range(4):
+        r.render(_rotation(rng.normal(size=3), rng.uniform(0.0, 3.0)), int(rng.integers(1 << 30)))
+    assert r._compiled() == 0
+
+
+def test_unchecked_version_and_other_variants_fall_back(monkeypatch):
+    from shakehead.errors import RenderError
+    from shakehead.render import fastpath, variant
+    from shakehead.render.renderer import Renderer
+
+    scene, _, mesh, choice = _setup(size=(8, 8))
+    monkeypatch.setattr(fastpath, "CHECKED_VERSIONS", ("0.0.1",))
+    r = Renderer(scene, mesh, choice)
+    assert r.instance_update.path == "standard" and "not one the fast path was checked on" in r.instance_update.reason
+    assert Renderer(scene, mesh, choice, "fast").instance_update.path == "fast"  # the self-check decides
+    monkeypatch.setenv(fastpath.MODE_ENV, "standard")
+    assert Renderer(scene, mesh, choice).instance_update.reason == "SHAKEHEAD_INSTANCE_UPDATE=standard"
+    monkeypatch.setenv(fastpath.MODE_ENV, "quick")
+    with pytest.raises(RenderError, match="SHAKEHEAD_INSTANCE_UPDATE"):
+        Renderer(scene, mesh, choice)
+    monkeypatch.delenv(fastpath.MODE_ENV)
+    scalar = Renderer(scene, mesh, variant.Choice("scalar_rgb", "test"))
+    assert scalar.instance_update.path == "standard"
+    assert scalar.instance_update.reason == "scalar_rgb has no Embree handle reachable from Python"
+    assert scalar.render(np.eye(4), 1).shape == (8, 8, 3)
+
+
+@pytest.fixture(scope="module")
+def jobs(tmp_path_factory):
+    """The tiny default-head job three times: fast path, standard path forced, self-check failing."""
+    from conftest import TINY
+
+    base = tmp_path_factory.mktemp("fastpath")
+    scene = base / "tiny.toml"
+    scene.write_text(TINY.format(name="tiny", mesh=(ROOT / "scenes" / "head.ply").as_posix(), fpk=2, w=24, h=16))
+    out = {}
+    for name, env in (("fast", {}), ("standard", {"SHAKEHEAD_INSTANCE_UPDATE": "standard"}),
+                      ("mismatch", {"SHAKEHEAD_FAULT_FASTPATH": "mismatch"})):
+        with pytest.MonkeyPatch.context() as mp:  # run_module passes this process's environment on
+            for k, v in env.items():
+                mp.setenv(k, v)
+            r = run_module("shakehead.render", str(scene), "--out", str(base / name), "--no-progress", "--no-video")
+        assert r.returncode == 0, r.stderr
+        out[name] = (base / name, r, json.loads((base / name / "report.json").read_text()))
+    return out
+
+
+def test_job_frames_are_the_same_on_both_paths_and_report_says_which(jobs):
+    (fast, rf, rep_f), (std, rs, rep_s) = jobs["fast"], jobs["standard"]
+    if not rep_f["variant"].startswith("llvm_"):
+        pytest.skip("the fast path needs an llvm variant")
+    assert rep_f["instance_update"]["path"] == "fast" and "instance update" not in rf.stderr
+    assert rep_s["instance_update"] == {"path": "standard", "reason": "SHAKEHEAD_INSTANCE_UPDATE=standard"}
+    assert rep_f["kernels_compiled_after_first_frame"] == 0
+    for i in range(8):  # frame 0 included: the self-check leaves the job's scene as it found it
+        a, _ = frames.read_exr(fast / "frames" / f"{i:04d}.exr")
+        b, _ = frames.read_exr(std / "frames" / f"{i:04d}.exr")
+        assert np.array_equal(a, b), f"frame {i}"
+
+
+def test_a_failing_self_check_falls_back_with_one_line(jobs):
+    (fast, _, rep_f), (bad, r, rep) = jobs["fast"], jobs["mismatch"]
+    if not rep_f["variant"].startswith("llvm_"):
+        pytest.skip("the fast path needs an llvm variant")
+    lines = [s for s in r.stderr.splitlines() if "instance update" in s]
+    assert len(lines) == 1 and lines[0].startswith("shakehead: standard instance update (self-check failed")
+    assert rep["instance_update"]["path"] == "standard" and "self-check failed" in rep["instance_update"]["reason"]
+    assert rep["frame_count"] == 8 and not rep["failed_frames"]
+    for i in range(8):
+        a, _ = frames.read_exr(fast / "frames" / f"{i:04d}.exr")
+        b, _ = frames.read_exr(bad / "frames" / f"{i:04d}.exr")
+        assert np.array_equal(a, b), f"frame {i}"
