@@ -23,40 +23,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import embree
+from .embree import COL_MAJOR, FastUpdateUnavailable
+
 CHECKED_VERSIONS = ("3.9.1",)  # mitsuba.__version__ values the fast path was validated on
 MODE_ENV = "SHAKEHEAD_INSTANCE_UPDATE"  # auto (default) | fast (any version, self-check kept) | standard
 FAULT_ENV = "SHAKEHEAD_FAULT_FASTPATH"  # testing hook: "mismatch" makes the self-check's fast move miss Embree
 MODES = ("auto", "fast", "standard")
-
-_COL_MAJOR = 0x9244  # RTC_FORMAT_FLOAT4X4_COLUMN_MAJOR
-_UINT64 = 10  # Dr.Jit VarType.UInt64
-# Embree 3 inside the wheel is built with RTC_NAMESPACE=mitsuba: C ABI, C++-mangled names
-_E = "_ZN7mitsuba"
-_EMBREE = {
-    "get_geometry": (f"{_E}14rtcGetGeometryEPNS_10RTCSceneTyEj", "p", ["p", "u"]),
-    "set_transform": (f"{_E}23rtcSetGeometryTransformEPNS_13RTCGeometryTyEjNS_9RTCFormatEPKv", None, ["p", "u", "i", "p"]),
-    "get_transform": (f"{_E}23rtcGetGeometryTransformEPNS_13RTCGeometryTyEfNS_9RTCFormatEPv", None, ["p", "f", "i", "p"]),
-    "commit_geometry": (f"{_E}17rtcCommitGeometryEPNS_13RTCGeometryTyE", None, ["p"]),
-    "commit_scene": (f"{_E}14rtcCommitSceneEPNS_10RTCSceneTyE", None, ["p"]),
-    "scene_device": (f"{_E}17rtcGetSceneDeviceEPNS_10RTCSceneTyE", "p", ["p"]),
-    "device_error": (f"{_E}17rtcGetDeviceErrorEPNS_11RTCDeviceTyE", "i", ["p"]),
-    "release_device": (f"{_E}16rtcReleaseDeviceEPNS_11RTCDeviceTyE", None, ["p"]),
-}
-_JIT = {
-    "var_data": ("_Z12jit_var_datajPPv", "u", ["u", "pp"]),
-    "var_type": ("_Z12jit_var_typej", "i", ["u"]),
-    "var_size": ("_Z12jit_var_sizej", "z", ["u"]),
-    "dec_ref": ("_Z20jit_var_dec_ref_implj", None, ["u"]),
-}
-# the entry points EmbreeAccel stores next to the RTCScene (which one: the LLVM vector width)
-_RAY = "PNS_10RTCSceneTyEPNS_19RTCIntersectContextEP"
-_INTERSECT = [f"{_E}13rtcIntersect1E{_RAY}NS_9RTCRayHitE"] + [
-    f"{_E}{13 + (n > 9)}rtcIntersect{n}EPKi{_RAY}NS_{9 + len(str(n))}RTCRayHit{n}E" for n in (4, 8, 16)]
-_OCCLUDED = [f"{_E}12rtcOccluded1E{_RAY}NS_6RTCRayE"] + [
-    f"{_E}{12 + (n > 9)}rtcOccluded{n}EPKi{_RAY}NS_{6 + len(str(n))}RTCRay{n}E" for n in (4, 8, 16)]
-_MI32 = (f"{_E}14rtcIntersect32EPKi{_RAY}j", f"{_E}13rtcOccluded32EPKi{_RAY}j")  # in libmitsuba.so
-_CT = {"p": ctypes.c_void_p, "u": ctypes.c_uint32, "i": ctypes.c_int, "f": ctypes.c_float,
-       "z": ctypes.c_size_t, "pp": ctypes.POINTER(ctypes.c_void_p), None: None}
 
 
 def _rotation(axis, angle: float) -> np.ndarray:
@@ -72,10 +45,6 @@ def _rotation(axis, angle: float) -> np.ndarray:
 _POSES = (_rotation((0.0, 1.0, 0.0), 0.5), _rotation((1.0, 2.0, 0.5), 1.7))
 
 
-class FastUpdateUnavailable(RuntimeError):
-    """The fast path cannot be used here (the message says why): use the standard update."""
-
-
 @dataclass(frozen=True)
 class Decision:
     """Which instance update a renderer runs, and why."""
@@ -85,30 +54,6 @@ class Decision:
 
     def to_json(self) -> dict:
         return {"path": self.path, "reason": self.reason}
-
-
-def _lib(path):
-    if not os.path.exists(path):
-        raise FastUpdateUnavailable(f"library not found: {path}")
-    try:  # the copy the variant already loaded
-        return ctypes.CDLL(path, mode=getattr(os, "RTLD_NOLOAD", 0) | os.RTLD_GLOBAL)
-    except OSError:
-        return ctypes.CDLL(path)
-
-
-def _bind(lib, table):
-    out = {}
-    for key, (name, res, args) in table.items():
-        f = getattr(lib, name, None)
-        if f is None:
-            raise FastUpdateUnavailable(f"{os.path.basename(lib._name)} does not export {name}")
-        f.restype, f.argtypes = _CT[res], [_CT[a] for a in args]
-        out[key] = f
-    return out
-
-
-def _addresses(lib, names):
-    return {ctypes.cast(getattr(lib, n), ctypes.c_void_p).value for n in names if hasattr(lib, n)}
 
 
 class FastInstanceUpdater:
@@ -133,29 +78,7 @@ class FastInstanceUpdater:
             raise FastUpdateUnavailable(f"the scene has no single top-level instance {key!r}")
         self.geom_id = ids.index(key)  # EmbreeAccel attaches the top-level shapes in order
         self._instance = shapes[self.geom_id]
-        mdir = os.path.dirname(mi.__file__)
-        emb = _lib(os.path.join(mdir, "libembree3.so"))
-        self._rtc = _bind(emb, _EMBREE)
-        jit = _bind(_lib(os.path.join(os.path.dirname(dr.__file__), "libdrjit-core.so")), _JIT)
-        # Scene's traversal starts with EmbreeAccel's (accel, intersect, occlude) handles: UInt64
-        # of size 1 mapped onto the pointers. Prove it by the entry points before dereferencing.
-        with dr.scoped_set_flag(dr.JitFlag.EnableObjectTraversal, True):
-            idx = [i & 0xFFFFFFFF for i in dr.detail.collect_indices(scene)][:3]
-        ptrs = []
-        for j in idx:
-            if j == 0 or jit["var_type"](j) != _UINT64 or jit["var_size"](j) != 1:
-                raise FastUpdateUnavailable("the scene's first JIT variables are not EmbreeAccel's handles")
-            p = ctypes.c_void_p()
-            k = jit["var_data"](j, ctypes.byref(p))  # a new reference
-            jit["dec_ref"](k)
-            if k != j or not p.value:
-                raise FastUpdateUnavailable("an Embree handle is not a mapped array")
-            ptrs.append(p.value)
-        libmi = _lib(os.path.join(mdir, "libmitsuba.so"))
-        if len(ptrs) != 3 or ptrs[1] not in _addresses(emb, _INTERSECT) | _addresses(libmi, _MI32[:1]) \
-                or ptrs[2] not in _addresses(emb, _OCCLUDED) | _addresses(libmi, _MI32[1:]):
-            raise FastUpdateUnavailable("the scene's acceleration structure is not the expected EmbreeAccel")
-        self._top = ptrs[0]
+        self._rtc, self._top = embree.bind(mi, dr, scene)
         device = self._rtc["scene_device"](self._top)  # retains the device: keep a borrowed pointer
         if not device:
             raise FastUpdateUnavailable("rtcGetSceneDevice returned NULL")
@@ -192,7 +115,7 @@ class FastInstanceUpdater:
 
     def embree_transform(self) -> np.ndarray:
         """The instance geometry's transform as Embree holds it, 4x4 row-major."""
-        self._rtc["get_transform"](self._geometry(), 0.0, _COL_MAJOR, self._buf)
+        self._rtc["get_transform"](self._geometry(), 0.0, COL_MAJOR, self._buf)
         self._check("rtcGetGeometryTransform")
         return np.frombuffer(self._buf, dtype=np.float32).reshape(4, 4).T.copy()
 
@@ -248,7 +171,7 @@ class FastInstanceUpdater:
             ctypes.memmove(self._buf, np.ascontiguousarray(m.T).ctypes.data, 64)
             dr.sync_thread()
             geom = self._geometry()
-            self._rtc["set_transform"](geom, 0, _COL_MAJOR, self._buf)
+            self._rtc["set_transform"](geom, 0, COL_MAJOR, self._buf)
             self._rtc["commit_geometry"](geom)
             self._rtc["commit_scene"](self._top)  # top level only: the group's BVH is untouched
             self._check("rtcCommitScene")
@@ -313,7 +236,7 @@ def choose(mi, scene, make_tiny, mode: str | None = None):
     try:
         seconds = self_check(mi, make_tiny())
         upd = FastInstanceUpdater(mi, scene)
-    except Exception as err:  # any surprise: the standard path is always correct
+    except Exception as err:  # noqa: BLE001 -- any surprise: the standard path is always correct
         reason = str(err) if isinstance(err, FastUpdateUnavailable) else f"{type(err).__name__}: {err}"
         return None, Decision("standard", reason)
     return upd, Decision("fast", f"self-check passed in {1000 * seconds:.0f} ms")

@@ -130,7 +130,7 @@ def jobs(tmp_path_factory):
 
 
 def test_job_frames_are_the_same_on_both_paths_and_report_says_which(jobs):
-    (fast, rf, rep_f), (std, rs, rep_s) = jobs["fast"], jobs["standard"]
+    (fast, rf, rep_f), (std, _, rep_s) = jobs["fast"], jobs["standard"]
     if not rep_f["variant"].startswith("llvm_"):
         pytest.skip("the fast path needs an llvm variant")
     assert rep_f["instance_update"]["path"] == "fast" and "instance update" not in rf.stderr
