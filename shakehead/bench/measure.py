@@ -8,16 +8,21 @@ max_depth, lights, sampler, variant and threads:
   nothing written (each frame's pose is set before its timer starts, so that
   the poses' own costs are the same in all three runs);
 - naive: the scene rebuilt with ``mi.load_dict`` every frame;
-- shakehead: the real loop (transform update, render, EXR + PNG, video).
+- shakehead: the real loop (transform update, render, EXR + PNG, video), with
+  the instance update the renderer picks (the fast path where it passes its
+  self-check); shakehead-std: the same loop with the standard update forced;
+- update: the transform update alone, standard (Mitsuba rebuilds the
+  acceleration structure) and fast (Embree's top-level scene recommitted).
 
 Per-frame figures are medians over frames 1..N-1 of every round (frame 0
 compiles the kernel and is reported on its own); the rounds interleave the
-three runs so that the machine's drift falls on all of them alike. Start-up and peak memory are measured in
+runs so that the machine's drift falls on all of them alike. Start-up and peak memory are measured in
 child processes running ``python -m shakehead.render``.
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import subprocess
@@ -58,8 +63,41 @@ def child_report(args: list[str], out: Path) -> tuple[dict[str, Any], int]:
     return json.loads((out / "report.json").read_text()), usage.ru_maxrss
 
 
+@contextlib.contextmanager
+def instance_update(mode: str):
+    """The renderers built inside use the ``mode`` instance update (auto, fast, standard)."""
+    from ..render.fastpath import MODE_ENV
+
+    old = os.environ.get(MODE_ENV)
+    os.environ[MODE_ENV] = mode
+    try:
+        yield
+    finally:
+        if old is None:
+            os.environ.pop(MODE_ENV, None)
+        else:
+            os.environ[MODE_ENV] = old
+
+
+def update_costs(renderer, matrices) -> dict[str, float | None]:
+    """Median milliseconds of one transform update, standard and fast (None: no fast path here)."""
+    mi, fast = renderer.mi, renderer._fast
+    std_ms, fast_ms = [], []
+    for k, m in enumerate(matrices):
+        t0 = time.perf_counter()
+        renderer._params["object.to_world"] = mi.Transform4f(m.tolist())
+        renderer._params.update()
+        std_ms.append(1000 * (time.perf_counter() - t0))
+        if fast is not None:
+            t0 = time.perf_counter()
+            fast(matrices[(k + 1) % len(matrices)])  # a move too
+            fast_ms.append(1000 * (time.perf_counter() - t0))
+    return {"standard": round(float(np.median(std_ms)), 4),
+            "fast": round(float(np.median(fast_ms)), 4) if fast_ms else None}
+
+
 def bench_mesh(label: str, mesh_path: Path, scene, frames: int, rounds: int, workdir: Path) -> dict[str, Any]:
-    """limit / naive / shakehead for one mesh, in this process, ``rounds`` times interleaved."""
+    """limit / naive / shakehead (both updates) for one mesh, in this process, ``rounds`` times interleaved."""
     from ..files import ensure_dir
     from ..job import loop
     from ..job.plan import Plan
@@ -77,8 +115,10 @@ def bench_mesh(label: str, mesh_path: Path, scene, frames: int, rounds: int, wor
     track = build_track(scene.name, scene.animation, scene.render.seed)
     frames = len(track)
     choice = variant.choose(scene.render.variant)
-    renderer = Renderer(scene, mesh, choice)
+    with instance_update("auto"):
+        renderer = Renderer(scene, mesh, choice)
     mi = renderer.mi
+    costs = update_costs(renderer, track.matrix)
 
     ply = export_mitsuba(scene, mesh, track.matrix[0], int(track.seed[0]), workdir / f"{label}.xml", mi)
     shape = {"type": "ply", "filename": str(ply), "face_normals": mesh.normals is None, "bsdf": bsdf_dict(scene)}
@@ -87,8 +127,7 @@ def bench_mesh(label: str, mesh_path: Path, scene, frames: int, rounds: int, wor
         out = []
         for i in range(frames):
             # the frame's pose, set untimed: a pose's cost (pixels covered) is not the loop's
-            renderer._params["object.to_world"] = mi.Transform4f(track.matrix[i].tolist())
-            renderer._params.update()
+            renderer.set_pose(track.matrix[i])
             t0 = time.perf_counter()
             np.array(mi.render(renderer.mi_scene, seed=int(track.seed[i])))
             out.append(time.perf_counter() - t0)
@@ -104,32 +143,40 @@ def bench_mesh(label: str, mesh_path: Path, scene, frames: int, rounds: int, wor
             out.append(time.perf_counter() - t0)
         return out
 
-    def run_shakehead(k: int) -> tuple[list[float], dict[str, Any]]:  # the real loop, files and video
-        p = Plan(scene, track, mesh, choice, ensure_dir(workdir / f"{label}-{k}" / "frames").parent)
-        rep = loop.run(p, video=True, progress=False, log=lambda s: None).to_json()
+    def run_shakehead(k: int, mode: str) -> tuple[list[float], dict[str, Any]]:  # the real loop, files, video
+        p = Plan(scene, track, mesh, choice, ensure_dir(workdir / f"{label}-{mode}-{k}" / "frames").parent)
+        with instance_update(mode):
+            rep = loop.run(p, video=True, progress=False, log=lambda s: None).to_json()
         walls = [f["wall_seconds"] for f in rep["frames"]]
         walls[-1] += rep["loop_seconds"] - sum(walls)  # the encoder's flush belongs to the loop too
         return walls, rep
 
-    # rounds interleave the three runs so that the machine's drift falls on all of them alike
-    limit, naive, walls, render_only, compiled, write_cpu = [], [], [], [], 0, 0.0
+    # rounds interleave the runs so that the machine's drift falls on all of them alike
+    limit, naive, render_only, compiled, write_cpu = [], [], [], 0, 0.0
+    walls: dict[str, list[float]] = {"auto": [], "standard": []}
     for k in range(rounds):
-        lim = run_limit()
-        w, rep = run_shakehead(k)
-        nai = run_naive()
         first = k == 0
+        lim = run_limit()
         limit += lim if first else lim[1:]
+        for mode in ("auto", "standard"):
+            w, rep = run_shakehead(k, mode)
+            walls[mode] += w if first else w[1:]
+            compiled += rep["kernels_compiled_after_first_frame"]
+            if mode == "auto":
+                path = rep.get("instance_update", {"path": "standard", "reason": "not reported"})
+                render_only += [f["render_seconds"] for f in rep["frames"]][0 if first else 1:]
+                write_cpu += rep["write_cpu_seconds"] / len(w) / rounds
+        nai = run_naive()
         naive += nai if first else nai[1:]
-        walls += w if first else w[1:]
-        render_only += [f["render_seconds"] for f in rep["frames"]][0 if first else 1:]
-        compiled += rep["kernels_compiled_after_first_frame"]
-        write_cpu += rep["write_cpu_seconds"] / len(w) / rounds
     out = {"mesh": label, "faces": len(mesh.faces), "variant": choice.variant, "spp": renderer.spp,
-           "limit": _stats(limit), "naive": _stats(naive), "shakehead": _stats(walls),
-           "shakehead_render_only": _stats(render_only), "write_cpu_seconds_per_frame": round(write_cpu, 5),
-           "rounds": rounds, "kernels_compiled_after_first_frame": compiled}
+           "limit": _stats(limit), "naive": _stats(naive), "shakehead": _stats(walls["auto"]),
+           "shakehead_standard": _stats(walls["standard"]), "instance_update": path,
+           "update_ms": costs, "shakehead_render_only": _stats(render_only),
+           "write_cpu_seconds_per_frame": round(write_cpu, 5), "rounds": rounds,
+           "kernels_compiled_after_first_frame": compiled}
     out["shakehead_over_limit"] = round(out["shakehead"]["median"] / out["limit"]["median"], 4)
     out["shakehead_over_limit_total"] = round(out["shakehead"]["total"] / out["limit"]["total"], 4)
+    out["shakehead_standard_over_limit"] = round(out["shakehead_standard"]["median"] / out["limit"]["median"], 4)
     out["naive_over_shakehead"] = round(out["naive"]["median"] / out["shakehead"]["median"], 4)
     return out
 
@@ -151,18 +198,25 @@ def bench_dask(args, work: Path) -> dict[str, Any] | None:
 
 
 def format_table(results: list[dict[str, Any]], extra: dict[str, Any]) -> str:
-    rows = [f"{'mesh':<7}{'faces':>9}  {'run':<10}{'median s':>10}{'p10..p90 s':>18}{'frame 0 s':>11}"]
+    rows = [f"{'mesh':<7}{'faces':>9}  {'run':<14}{'median s':>10}{'p10..p90 s':>18}{'frame 0 s':>11}"]
     for r in results:
-        for run in ("limit", "naive", "shakehead"):
+        for run, name in (("limit", "limit"), ("naive", "naive"), ("shakehead", "shakehead"),
+                          ("shakehead_standard", "shakehead-std")):
             s = r[run]
-            rows.append(f"{r['mesh']:<7}{r['faces']:>9}  {run:<10}{s['median']:>10.4f}"
+            rows.append(f"{r['mesh']:<7}{r['faces']:>9}  {name:<14}{s['median']:>10.4f}"
                         f"{s['p10']:>9.4f}..{s['p90']:<7.4f}{s['first']:>11.3f}")
     rows.append("")
     for r in results:
+        u, fast = r["update_ms"], r["update_ms"]["fast"]
         rows.append(f"{r['mesh']}: shakehead/limit {r['shakehead_over_limit']:.3f} (totals "
-                    f"{r['shakehead_over_limit_total']:.3f}), naive/shakehead {r['naive_over_shakehead']:.2f}, "
+                    f"{r['shakehead_over_limit_total']:.3f}; {r['instance_update']['path']} instance update), "
+                    f"shakehead-std/limit {r['shakehead_standard_over_limit']:.3f}, "
+                    f"naive/shakehead {r['naive_over_shakehead']:.2f}, "
                     f"kernels compiled after frame 0: {r['kernels_compiled_after_first_frame']}, "
                     f"writer CPU {1000 * r['write_cpu_seconds_per_frame']:.1f} ms/frame")
+        rows.append(f"{r['mesh']}: instance update {u['standard']:.2f} ms standard, "
+                    + (f"{fast:.2f} ms fast" if fast is not None else "no fast path")
+                    + f" ({r['instance_update']['reason']})")
     if "startup_seconds" in extra:
         rows.append(f"start-up before frame 0 (default scene, fresh process): {extra['startup_seconds']:.2f} s")
     if extra.get("dask"):

@@ -59,10 +59,14 @@ class Decision:
 class FastInstanceUpdater:
     """``upd(matrix)`` sets the instance's to_world (4x4 row-major) and recommits only the top scene.
 
-    Raises :class:`FastUpdateUnavailable` when the layout is not the validated one. Bounds: the
-    environment emitter gets the true scene bounds whenever they change, as ``Scene::
-    parameters_changed`` does (directional lights and sensors keep their load-time bounds, as
-    on the standard path); ``scene.bbox()`` itself stays stale: use :meth:`true_bbox`.
+    Raises :class:`FastUpdateUnavailable` when the layout is not the validated one. Scene
+    bounds: the environment emitter (constant, envmap) is given the true bounds whenever they
+    change, through a one-triangle proxy scene with exactly those bounds; directional lights
+    and sensors keep their load-time bounds, as on the standard path, which also tells only
+    the environment (``Scene::parameters_changed``, with the bounds from before its rebuild:
+    one update late). ``scene.bbox()`` itself stays stale here: use :meth:`true_bbox`.
+    Anything else that changes per frame must go through its own ``mi.traverse(object)``: an
+    update of ``mi.traverse(scene)`` rebuilds everything (correct, as slow as the standard path).
     """
 
     def __init__(self, mi, scene, key: str = "object"):
