@@ -92,15 +92,15 @@ class Renderer:
         """Put the object under the (4, 4) row-major ``matrix`` (fast or standard update)."""
         if self._fast is not None:
             self._fast(matrix)
-            if self._unverified:  # the job's own scene: Embree must hold Mitsuba's matrix now
-                self._unverified = False
-                try:
-                    self._fast.verify()
-                    return
-                except fastpath.FastUpdateUnavailable as err:
-                    self._fast, self.instance_update = None, fastpath.Decision("standard", str(err))
-            else:
+            if not self._unverified:
                 return
+            self._unverified = False
+            try:  # the first move of the job's own scene: Embree must now hold Mitsuba's matrix
+                self._fast.verify()
+                return
+            except fastpath.FastUpdateUnavailable as err:  # the standard update below repairs it
+                self._fast = None
+                self.instance_update = fastpath.Decision("standard", f"after the first move: {err}")
         self._params["object.to_world"] = self.mi.Transform4f(np.asarray(matrix, dtype=np.float64).tolist())
         self._params.update()
 
