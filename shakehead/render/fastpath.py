@@ -232,6 +232,8 @@ def choose(mi, scene, make_tiny, mode: str | None = None):
     if mode == "standard":
         return None, Decision("standard", f"{MODE_ENV}=standard")
     variant = mi.variant() or ""
+    if variant.startswith("cuda_"):
+        return None, Decision("standard", f"{variant} traces with OptiX, not Embree")
     if not variant.startswith("llvm_"):
         return None, Decision("standard", f"{variant} has no Embree handle reachable from Python")
     if mode == "auto" and mi.__version__ not in CHECKED_VERSIONS:
