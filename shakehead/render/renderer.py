@@ -4,7 +4,10 @@ With :mod:`.mitsuba_scene` and :mod:`.export` the only place that touches
 Mitsuba. The scene is built once; a frame changes only the instance's
 transform (``mi.traverse`` + ``update()``) and the JIT
 compiles the render kernel once per run (the transform and the seed reach the
-kernel as opaque values, not literals). A box reconstruction filter keeps
+kernel as opaque values, not literals). On the llvm variants a move normally
+takes the fast path of :mod:`.fastpath` (only Embree's top-level scene is
+recommitted), after a start-up self-check; :attr:`Renderer.instance_update`
+says which path runs and why. A box reconstruction filter keeps
 every sample inside its own pixel, which makes the film's accumulation order
 fixed, and the scene is loaded in dict order, which fixes the emitters' order: the
 same seed gives bit-identical frames on one machine and variant.
@@ -14,15 +17,16 @@ from __future__ import annotations
 
 import time
 from collections.abc import Iterable, Iterator
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from ..errors import RenderError
 from ..mesh.load import NormalizedMesh
 from ..motion.track import Track, frame_seeds, matrix_sampler
 from ..scene.camera import pinhole
 from ..scene.model import Scene
-from . import passes as geometry, shutter as blur, variant as variant_mod
+from . import fastpath, passes as geometry, shutter as blur, variant as variant_mod
 from .mitsuba_scene import AOV_PASSES, object_shapes, scene_dict
 
 #: EXR channel names of each pass
@@ -56,9 +60,15 @@ class Renderer:
     mesh : NormalizedMesh
     choice : variant.Choice
         From :func:`shakehead.variant.choose`; activated here.
+    instance_update : str, optional
+        ``auto`` (default: env ``SHAKEHEAD_INSTANCE_UPDATE``, else auto), ``fast`` or ``standard``.
     """
 
-    def __init__(self, scene: Scene, mesh: NormalizedMesh, choice: variant_mod.Choice):
+    #: the self-check's scene: the job's, tiny, with at most this many of the mesh's faces
+    CHECK_SIZE, CHECK_SPP, CHECK_FACES = 16, 4, 20480
+
+    def __init__(self, scene: Scene, mesh: NormalizedMesh, choice: variant_mod.Choice,
+                 instance_update: str | None = None):
         self.mi = mi = variant_mod.activate(choice, scene.render.threads)
         self.variant = choice.variant
         # Mitsuba's parallel, optimizing loader can order the shapes and emitters differently
@@ -70,10 +80,22 @@ class Renderer:
         self._emitting = [(name, mesh.parts[int(name.rsplit("_", 1)[1])]) for name in emitting]
         #: samples per pixel actually taken (some samplers round the scene's spp up)
         self.spp = int(self.mi_scene.sensors()[0].sampler().sample_count())
-        self._params = mi.traverse(self.mi_scene)
+        self._params = mi.traverse(self.mi_scene)  # the standard update; nothing else changes per frame
         import drjit as dr
 
         self._dr = dr
+        if self._emitting:  # emissive parts move by their vertices: a full rebuild every frame anyway
+            self._fast, self.instance_update = None, fastpath.Decision(
+                "standard", "emissive parts of the asset move by their vertices (a full rebuild each frame)")
+        elif not self._instanced:
+            self._fast, self.instance_update = None, fastpath.Decision("standard", "no instance to move")
+        else:
+            try:
+                self._fast, self.instance_update = fastpath.choose(
+                    mi, self.mi_scene, lambda: self._tiny_scene(scene, mesh), instance_update)
+            except ValueError as err:
+                raise RenderError(str(err)) from None
+        self._unverified = self._fast is not None
         r = scene.render
         self.scene = scene
         self.camera = pinhole(scene)
@@ -84,7 +106,18 @@ class Renderer:
                                 for c in range(3))
         self._blur: tuple[str, int, object] | None = None  # (track hash, poses per frame, pose sampler)
         dr.set_flag(dr.JitFlag.KernelHistory, True)
-        dr.kernel_history()  # drop what the scene build launched
+        dr.kernel_history()  # drop what the scene build and the self-check launched
+
+    def _tiny_scene(self, scene: Scene, mesh: NormalizedMesh):
+        """The job's scene at 16x16, 4 spp, no passes, with every k-th face of the mesh in the scene's
+        material (the self-check is about geometry)."""
+        mi, step = self.mi, max(1, -(-len(mesh.faces) // self.CHECK_FACES))
+        r = replace(scene.render, width=self.CHECK_SIZE, height=self.CHECK_SIZE, spp=self.CHECK_SPP, passes=(),
+                    alpha=False)
+        small = replace(mesh, faces=np.ascontiguousarray(mesh.faces[::step]), parts=())
+        group, emitting = object_shapes(mi, small, scene)
+        return mi.load_dict(scene_dict(mi, replace(scene, render=r), group, emitting), parallel=False,
+                            optimize=False)
 
     def _compiled(self) -> int:
         """JIT kernels compiled (not found in Dr.Jit's cache) since the last call; drains the history."""
@@ -95,6 +128,17 @@ class Renderer:
         """Move the object (the instance, and any emissive part by its vertices) to the (4, 4) row-major
         to-world ``matrix``."""
         matrix = np.asarray(matrix, dtype=np.float64)
+        if self._fast is not None:
+            self._fast(matrix)
+            if not self._unverified:
+                return
+            self._unverified = False
+            try:  # the first move of the job's own scene: Embree must now hold Mitsuba's matrix
+                self._fast.verify()
+                return
+            except fastpath.FastUpdateUnavailable as err:  # the standard update below repairs it
+                self._fast = None
+                self.instance_update = fastpath.Decision("standard", f"after the first move: {err}")
         if self._instanced:
             self._params["object.to_world"] = self.mi.Transform4f(matrix.tolist())
         for name, part in self._emitting:

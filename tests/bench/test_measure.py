@@ -55,9 +55,11 @@ def test_memory_record_takes_each_runs_frames_from_its_report():
 
 def _fake_result(label):
     s = {"first": 1.0, "median": 0.1, "p10": 0.09, "p90": 0.11, "total": 1.0}
-    return {"mesh": label, "faces": 5120, "limit": s, "naive": s, "shakehead": s, "shakehead_over_limit": 1.0,
-            "shakehead_over_limit_total": 1.0, "naive_over_shakehead": 1.0, "kernels_compiled_after_first_frame": 0,
-            "write_cpu_seconds_per_frame": 0.001}
+    return {"mesh": label, "faces": 5120, "limit": s, "naive": s, "shakehead": s, "shakehead_standard": s,
+            "shakehead_over_limit": 1.0, "shakehead_over_limit_total": 1.0, "shakehead_standard_over_limit": 1.0,
+            "naive_over_shakehead": 1.0, "kernels_compiled_after_first_frame": 0,
+            "write_cpu_seconds_per_frame": 0.001, "update_ms": {"standard": 1.0, "fast": 0.5},
+            "instance_update": {"path": "fast", "reason": "self-check passed in 100 ms"}}
 
 
 def test_bench_writes_the_memory_runs_real_frame_counts(tmp_path, monkeypatch, capsys):
