@@ -27,7 +27,8 @@ OPTION_KEYS = {
     "frames": "animation.frames_per_key", "fps": "animation.fps", "loops": "animation.loops",
     "turntable": "animation.turntable", "turns": "animation.turns",
     "spp": "render.spp", "size": "render.size", "seed": "render.seed", "variant": "render.variant",
-    "threads": "render.threads",
+    "threads": "render.threads", "sampler": "render.sampler", "integrator": "render.integrator",
+    "denoise": "render.denoise", "denoise_quality": "render.denoise_quality",
 }
 
 DEFAULT_SCENE = Path(__file__).resolve().parent.parent / "scenes" / "shakehead.toml"
@@ -69,7 +70,7 @@ def load_scene(source: str | Path | Mapping[str, Any] | Scene | None = None,
         Any scene key, e.g. ``{"camera.fov": 25}``.
     **options
         The command-line options by name: frames, fps, loops, turntable, turns,
-        spp, size, seed, variant, threads.
+        spp, size, seed, variant, threads, sampler, integrator, denoise, denoise_quality.
 
     Raises
     ------

@@ -23,6 +23,7 @@ from typing import Callable, Iterator, Protocol, Sequence
 from ..errors import RenderError
 from ..motion.io import write_track
 from ..output import frames as frames_io
+from ..render.samples import spp_note
 from .plan import Plan, clean_partials, select_frames
 from .report import FailedFrame, FrameRecord, RunReport, Timing, collect_frames
 from .writer import FrameWriter
@@ -95,6 +96,9 @@ def run(p: Plan, backend: Backend | None = None, video: bool = True, progress: b
     backend = backend or LocalBackend()
     scene, track = p.scene, p.track
     log(f"shakehead: variant {p.choice.variant} ({p.choice.reason})")
+    note = spp_note(scene.render.sampler, scene.render.spp)
+    if note:
+        log(note)
     clean_partials(p.out_dir)
     todo, done = select_frames(p, frames, force)
     if done:

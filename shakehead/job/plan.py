@@ -30,7 +30,8 @@ def render_key(scene: Scene, mesh: NormalizedMesh, variant_name: str, golden_bat
     """sha256 (hex) of everything but the motion that decides a frame's pixels."""
     d = scene.to_dict()
     return json_digest({"camera": d["camera"], "lights": d["lights"], "material": d["material"],
-                        "render": {k: d["render"][k] for k in ("size", "spp", "max_depth", "sampler")},
+                        "render": {k: d["render"][k] for k in ("size", "spp", "max_depth", "sampler", "integrator", "denoise",
+                                                            "denoise_quality")},
                         "variant": variant_name, "mesh": mesh.digest, "golden_batches": golden_batches,
                         "version": __version__})
 
@@ -89,7 +90,7 @@ class Plan:
         """
         stem = self.stem(result.index)
         frames_io.write_exr(stem.with_suffix(".exr"), result.rgb, self.attrs(result.index, result.spp),
-                            result.variance)
+                            result.variance, result.raw)
         srgb8 = frames_io.to_srgb8(result.rgb)
         frames_io.write_png(stem.with_suffix(".png"), srgb8)
         return srgb8

@@ -51,15 +51,17 @@ def _attribute(spec, name: str, value: Any) -> None:
 
 
 VARIANCE_CHANNELS = ("variance.R", "variance.G", "variance.B")
+RAW_CHANNELS = ("raw.R", "raw.G", "raw.B")  # a denoised frame's render before denoising
 
 
-def _write(path: Path, fmt: str, pixels: np.ndarray, attrs: Mapping[str, Any], compression: str) -> None:
+def _write(path: Path, fmt: str, pixels: np.ndarray, attrs: Mapping[str, Any], compression: str,
+           channels: tuple[str, ...] = ()) -> None:
     import OpenImageIO as oiio
 
     h, w, c = pixels.shape
     spec = oiio.ImageSpec(w, h, c, oiio.FLOAT if pixels.dtype == np.float32 else oiio.UINT8)
-    if c == 6:
-        spec.channelnames = ("R", "G", "B") + VARIANCE_CHANNELS
+    if c > 3:
+        spec.channelnames = ("R", "G", "B") + channels
     spec.attribute("compression", compression)
     spec.attribute("png:compressionLevel", 1)  # 4x faster than zlib's default for 10% more bytes
     spec.attribute("Software", "shakehead")
@@ -76,14 +78,21 @@ def _write(path: Path, fmt: str, pixels: np.ndarray, attrs: Mapping[str, Any], c
             raise RenderError(f"{path}: cannot write {fmt} (disk full?): {out.geterror()}")
 
 
-def write_exr(path: Path, rgb: np.ndarray, attrs: Mapping[str, Any], variance: np.ndarray | None = None) -> None:
+def write_exr(path: Path, rgb: np.ndarray, attrs: Mapping[str, Any], variance: np.ndarray | None = None,
+              raw: np.ndarray | None = None) -> None:
     """(H, W, 3) float32 linear RGB -> lossless (zip) float EXR with ``shakehead:`` attributes.
 
     A golden frame also stores its (H, W, 3) per-pixel ``variance`` as channels
-    variance.R, variance.G, variance.B.
+    variance.R, variance.G, variance.B; a denoised frame its (H, W, 3) ``raw``
+    render (before denoising) as raw.R, raw.G, raw.B, after any variance.
     """
-    pixels = rgb if variance is None else np.concatenate([rgb, variance], axis=2)
-    _write(path, "exr", pixels.astype(np.float32, copy=False), attrs, "zip")
+    parts, names = [rgb], ()
+    if variance is not None:
+        parts, names = parts + [variance], names + VARIANCE_CHANNELS
+    if raw is not None:
+        parts, names = parts + [raw], names + RAW_CHANNELS
+    pixels = np.concatenate(parts, axis=2) if len(parts) > 1 else rgb
+    _write(path, "exr", pixels.astype(np.float32, copy=False), attrs, "zip", names)
 
 
 def write_png(path: Path, srgb8: np.ndarray) -> None:
@@ -125,6 +134,26 @@ def read_png(path: Path) -> np.ndarray:
     if px is None or buf.has_error:
         raise OSError(f"{path}: cannot read: {buf.geterror()}")
     return np.asarray(px)[..., :3]
+
+
+def read_raw(path: Path) -> np.ndarray | None:
+    """A denoised frame's (H, W, 3) float32 raw render (channels raw.R, raw.G, raw.B), or None if it has none.
+
+    Raises
+    ------
+    OSError
+        If the file cannot be read as an image.
+    """
+    import OpenImageIO as oiio
+
+    buf = oiio.ImageBuf(str(path))
+    if buf.has_error:
+        raise OSError(f"{path}: cannot read: {buf.geterror()}")
+    names = list(buf.spec().channelnames)
+    if not all(c in names for c in RAW_CHANNELS):
+        return None
+    idx = [names.index(c) for c in RAW_CHANNELS]
+    return np.asarray(buf.get_pixels(oiio.FLOAT), dtype=np.float32)[..., idx]
 
 
 def read_exr(path: Path, variance: bool = False):

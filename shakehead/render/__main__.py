@@ -13,7 +13,7 @@ import sys  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 from .. import api, cli  # noqa: E402
-from ..scene.model import VARIANTS  # noqa: E402
+from ..scene.model import DENOISE_QUALITIES, DENOISERS, INTEGRATORS, SAMPLERS, VARIANTS  # noqa: E402
 
 
 def build_parser() -> cli.ArgumentParser:
@@ -28,6 +28,11 @@ def build_parser() -> cli.ArgumentParser:
     p.add_argument("--seed", type=cli.nonnegative_int, metavar="N", help="scene seed (render.seed)")
     p.add_argument("--variant", choices=VARIANTS, help="Mitsuba variant (render.variant, default auto)")
     p.add_argument("--threads", type=cli.nonnegative_int, metavar="N", help="render threads, 0 = all cores (render.threads)")
+    p.add_argument("--sampler", choices=SAMPLERS, help="Mitsuba sampler (render.sampler)")
+    p.add_argument("--integrator", choices=INTEGRATORS,
+                   help="lights: every light sampled at each vertex (default); path: Mitsuba's (render.integrator)")
+    p.add_argument("--denoise", choices=DENOISERS, help="denoiser (render.denoise)")
+    p.add_argument("--denoise-quality", choices=DENOISE_QUALITIES, help="OIDN preset (render.denoise_quality)")
     p.add_argument("--no-video", action="store_true", help="do not encode the MP4")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--only", metavar="FRAMES", help="render just these frames, e.g. 0-99,150,200-210")
@@ -53,7 +58,8 @@ def build_parser() -> cli.ArgumentParser:
     return p
 
 
-RENDER_OPTIONS = (*cli.MOTION_OPTIONS, "spp", "size", "seed", "variant", "threads")
+RENDER_OPTIONS = (*cli.MOTION_OPTIONS, "spp", "size", "seed", "variant", "threads", "sampler", "integrator",
+                  "denoise", "denoise_quality")
 
 
 def _main(argv: list[str] | None) -> int:

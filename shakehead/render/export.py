@@ -4,6 +4,13 @@ The file is what :class:`shakehead.render.renderer.Renderer` renders, written so
 Mitsuba alone can render and compare it: ``mi.render(mi.load_file(PATH),
 seed=SEED)`` with the frame's seed (noted in the XML); loaded with
 ``parallel=False, optimize=False`` it is shakehead's frame to float rounding.
+
+shakehead's ``lights`` integrator is a Python plugin that Mitsuba alone does
+not know: the XML names Mitsuba's ``path`` instead (same ``max_depth``), whose
+picture converges to the same image (``lights`` is unbiased) with more noise
+at the same spp. ``shakehead.render.integrator.register(mi)`` before
+``mi.load_file`` and ``type="lights"`` in the XML give shakehead's frame
+exactly. A denoiser is never part of the XML (the raw render is).
 """
 
 from __future__ import annotations
@@ -21,7 +28,7 @@ from .mitsuba_scene import bsdf_dict, scene_dict
 
 # plugin type -> XML tag
 _TAGS = {
-    "path": "integrator", "perspective": "sensor", "hdrfilm": "film", "box": "rfilter",
+    "path": "integrator", "lights": "integrator", "perspective": "sensor", "hdrfilm": "film", "box": "rfilter",
     "ldsampler": "sampler", "independent": "sampler", "stratified": "sampler",
     "multijitter": "sampler", "orthogonal": "sampler",
     "shapegroup": "shape", "instance": "shape", "ply": "shape", "rectangle": "shape",
@@ -109,5 +116,12 @@ def export_mitsuba(scene: Scene, mesh: NormalizedMesh, matrix: np.ndarray, seed:
     note = (f"shakehead scene '{scene.name}', frame 0. mi.render(mi.load_file(PATH, parallel=False, "
             f"optimize=False), seed={int(seed)}) matches shakehead's frame 0 (the loader's defaults may "
             f"order the lights differently: the same picture, other noise)")
+    if d["integrator"]["type"] == "lights":
+        d["integrator"]["type"] = "path"
+        note += (". shakehead renders this with its 'lights' integrator (every light sampled at each vertex), "
+                 "a Python plugin: Mitsuba's 'path' here converges to the same picture with more noise; "
+                 "shakehead.render.integrator.register(mi) and type='lights' give shakehead's frame exactly")
+    if scene.render.denoise != "none":
+        note += f". shakehead also denoises its frames ({scene.render.denoise}); this file renders the raw frame"
     write_text(path, to_xml(d, mi, note))
     return ply

@@ -87,7 +87,7 @@ def scene_dict(mi, scene: Scene, mesh_shape) -> dict[str, Any]:
     eye = [dist * math.cos(el) * math.sin(az), dist * math.sin(el), dist * math.cos(el) * math.cos(az)]
     d: dict[str, Any] = {
         "type": "scene",
-        "integrator": {"type": "path", "max_depth": r.max_depth},
+        "integrator": {"type": r.integrator, "max_depth": r.max_depth},
         "sensor": {
             "type": "perspective", "fov": c.fov, "fov_axis": "smaller",
             "near_clip": max(dist - 1.5 * c.margin, 1e-3), "far_clip": dist + 100.0,

@@ -157,4 +157,7 @@ def activate(choice: Choice, threads: int = 0):
         mi.set_variant(choice.variant)
     except (ImportError, AttributeError, RuntimeError) as err:
         raise RenderError(f"variant {choice.variant} failed to start: {err}") from err
+    from . import mitsuba_log
+
+    mitsuba_log.install(mi)
     return mi

@@ -33,6 +33,9 @@ VARIANTS = ("auto", "scalar_rgb", "llvm_ad_rgb", "cuda_ad_rgb")
 MATERIALS = ("diffuse", "plastic", "roughplastic", "principled")
 LIGHT_TYPES = ("area", "point", "constant", "directional")
 SAMPLERS = ("ldsampler", "independent", "stratified", "multijitter", "orthogonal")
+INTEGRATORS = ("lights", "path")  # lights: every emitter sampled at each vertex; path: Mitsuba's, one picked
+DENOISERS = ("none", "oidn")
+DENOISE_QUALITIES = ("fast", "balanced", "high")
 __all__ = ["EULER_ORDERS", "ORIGINAL_KEYFRAMES", "Scene", "Animation", "MeshSettings", "Camera", "Light",
            "Material", "RenderSettings", "VideoSettings"]
 
@@ -185,6 +188,9 @@ class RenderSettings:
     sampler: str = "ldsampler"  # Mitsuba sampler plugin; low-discrepancy converges fastest here
     variant: str = "auto"
     threads: int = 0  # 0 = all cores
+    integrator: str = "lights"
+    denoise: str = "none"
+    denoise_quality: str = "fast"  # OIDN's quality preset
 
 
 @dataclass(frozen=True)

@@ -15,9 +15,10 @@ from pathlib import Path
 from typing import Any, Mapping
 
 from ..errors import SceneError
-from .model import (BOUNDARIES, DEFAULT_LIGHTS, DEFAULT_MESH, EASES, EULER_ORDERS, INTERPOLATIONS, LIGHT_TYPES,
-                    MATERIALS, ORIGINAL_KEYFRAMES, ROTATIONS, SAMPLERS, VARIANTS, Animation, Camera, Light,
-                    Material, MeshSettings, RenderSettings, Scene, VideoSettings, frozen_array)
+from .model import (BOUNDARIES, DEFAULT_LIGHTS, DEFAULT_MESH, DENOISE_QUALITIES, DENOISERS, EASES, EULER_ORDERS,
+                    INTEGRATORS, INTERPOLATIONS, LIGHT_TYPES, MATERIALS, ORIGINAL_KEYFRAMES, ROTATIONS, SAMPLERS,
+                    VARIANTS, Animation, Camera, Light, Material, MeshSettings, RenderSettings, Scene, VideoSettings,
+                    frozen_array)
 
 # --------------------------------------------------------------------------
 # validation helpers: each takes the context string "file: [section] key"
@@ -236,7 +237,8 @@ def _parse_material(ctx: _Ctx, t: dict[str, Any]) -> Material:
 
 
 def _parse_render(ctx: _Ctx, t: dict[str, Any]) -> RenderSettings:
-    _check_keys(ctx, t, ("size", "spp", "seed", "max_depth", "sampler", "variant", "threads"))
+    _check_keys(ctx, t, ("size", "spp", "seed", "max_depth", "sampler", "variant", "threads", "integrator",
+                        "denoise", "denoise_quality"))
     d = RenderSettings()
     size = t.get("size", [d.width, d.height])
     if not (isinstance(size, list) and len(size) == 2
@@ -253,6 +255,10 @@ def _parse_render(ctx: _Ctx, t: dict[str, Any]) -> RenderSettings:
         sampler=_choice(ctx, "sampler", t.get("sampler", d.sampler), SAMPLERS),
         variant=_choice(ctx, "variant", t.get("variant", d.variant), VARIANTS),
         threads=_integer(ctx, "threads", t.get("threads", d.threads), lo=0, hi=1024),
+        integrator=_choice(ctx, "integrator", t.get("integrator", d.integrator), INTEGRATORS),
+        denoise=_choice(ctx, "denoise", t.get("denoise", d.denoise), DENOISERS),
+        denoise_quality=_choice(ctx, "denoise_quality", t.get("denoise_quality", d.denoise_quality),
+                                DENOISE_QUALITIES),
     )
 
 

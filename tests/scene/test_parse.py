@@ -54,6 +54,9 @@ def test_overrides_replace_file_values():
     ({"render": {"spp": 0}}, r"\[render\] spp = 0: must be an integer >= 1"),
     ({"render": {"size": [0, 10]}}, r"\[render\] size = \[0, 10\]"),
     ({"render": {"variant": "gpu"}}, r"variant = 'gpu'"),
+    ({"render": {"integrator": "pth"}}, r"integrator = 'pth': must be one of lights, path; did you mean 'path'\?"),
+    ({"render": {"denoise": "optix"}}, r"denoise = 'optix': must be one of none, oidn"),
+    ({"render": {"denoise_quality": "hgh"}}, r"denoise_quality = 'hgh': must be one of fast, balanced, high"),
     ({"lights": [{"type": "spot"}]}, r"\[lights\[0\]\] type = 'spot'"),
     ({"animation": {"fps": -1}}, r"fps = -1"),
 ])
@@ -76,3 +79,10 @@ def test_mesh_path_relative_to_scene_file(tmp_path):
     p.parent.mkdir()
     p.write_text('[mesh]\npath = "m.obj"\n')
     assert load_scene(p).mesh.path == p.parent.resolve() / "m.obj"
+
+
+def test_render_quality_keys_default_and_round_trip():
+    s = parse_scene({})
+    assert (s.render.integrator, s.render.denoise, s.render.denoise_quality) == ("lights", "none", "fast")
+    old = parse_scene({"render": {"integrator": "path", "denoise": "oidn", "denoise_quality": "high"}})
+    assert parse_scene(old.to_dict()).render == old.render

@@ -1,0 +1,69 @@
+"""``render.denoise = "oidn"``: Intel Open Image Denoise on the CPU (PyPI ``pyoidn``).
+
+OIDN's ``RT`` filter takes the linear HDR colour and two auxiliary images,
+the albedo and the shading normals. They come from a separate, cheap
+``aov`` pass (``AUX_SPP`` samples per pixel, about a tenth of a 16-spp
+frame's cost), which denoises as well as carrying them in the main pass
+(that doubles the main render). The aux pass takes its own seed, derived
+from the frame's, so reruns stay bit-identical.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import RenderError
+
+AUX_SPP = 4
+_AUX_SEED_SALT = 0x9E3779B9  # the aux pass's seed: the frame's, xor this (never the main pass's stream)
+
+
+def available() -> bool:
+    try:
+        import pyoidn  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+class Denoiser:
+    """Denoise frames of one Mitsuba scene: ``Denoiser(mi, quality)(mi_scene, rgb, seed)``.
+
+    Parameters
+    ----------
+    mi : module
+        mitsuba, with the scene's variant set.
+    quality : str
+        OIDN's preset: ``fast``, ``balanced`` or ``high``.
+
+    Raises
+    ------
+    RenderError
+        If pyoidn is not installed.
+    """
+
+    def __init__(self, mi, quality: str):
+        try:
+            import pyoidn
+        except ImportError as err:
+            raise RenderError("render.denoise = \"oidn\" needs Intel Open Image Denoise: "
+                              "pip install pyoidn (or pip install 'shakehead[denoise]')") from err
+        self._oidn = pyoidn
+        self.mi = mi
+        self.quality = quality
+        self._aov = mi.load_dict({"type": "aov", "aovs": "albedo:albedo,nn:sh_normal"})
+
+    def aux(self, mi_scene, seed: int) -> tuple[np.ndarray, np.ndarray]:
+        """(albedo, normal): two (H, W, 3) float32 images from the aux pass."""
+        seed = (int(seed) ^ _AUX_SEED_SALT) & 0xFFFFFFFF
+        img = np.array(self.mi.render(mi_scene, integrator=self._aov, spp=AUX_SPP, seed=seed), dtype=np.float32)
+        albedo = np.ascontiguousarray(np.clip(img[..., 0:3], 0.0, 1.0))
+        normal = np.ascontiguousarray(np.clip(img[..., 3:6], -1.0, 1.0))
+        return albedo, normal
+
+    def __call__(self, mi_scene, rgb: np.ndarray, seed: int) -> np.ndarray:
+        """The denoised (H, W, 3) float32 linear RGB of the raw render ``rgb`` of ``mi_scene``."""
+        albedo, normal = self.aux(mi_scene, seed)
+        color = np.ascontiguousarray(np.maximum(np.nan_to_num(rgb, nan=0.0, posinf=0.0), 0.0), dtype=np.float32)
+        out = self._oidn.denoise(color, albedo=albedo, normal=normal, hdr=True, quality=self.quality)
+        return np.asarray(out, dtype=np.float32)

@@ -1,0 +1,126 @@
+"""``lights``: a path tracer that samples every light at each shading vertex.
+
+Mitsuba's ``path`` integrator picks one emitter per vertex uniformly
+(``Scene::sample_emitter``); with a key/fill/rim rig most of its noise is
+that one choice. ``lights`` instead draws one direction from every emitter
+at every vertex (next-event estimation over all K emitters, K shadow rays)
+and combines each with BSDF sampling by the power heuristic. For a
+BSDF-sampled ray that hits emitter j, the light strategy it competes with
+is emitter j's own direct pdf, with no 1/K selection factor, since every
+emitter is sampled. Otherwise it follows ``path`` exactly: the same
+``max_depth`` (a vertex at depth d samples lights only if d + 1 <
+``max_depth``), the same Russian roulette from ``rr_depth``, delta BSDF
+lobes take no light samples. Unbiased: it converges to ``path``'s picture.
+
+The loop is a Dr.Jit symbolic loop over the path's vertices, with the
+emitters unrolled inside it (the emitter list is fixed when the scene
+loads): one kernel per render, the same for every frame of a job.
+"""
+
+from __future__ import annotations
+
+NAME = "lights"
+_REGISTERED: set[str] = set()
+mi = dr = None  # set by register(): importing Mitsuba here would come before the variant's LLVM is chosen
+
+
+def _mis(a, b):
+    """Power-heuristic weight of strategy a against b (0 where undefined)."""
+    a2, b2 = dr.square(a), dr.square(b)
+    w = a2 / (a2 + b2)
+    return dr.select(dr.isfinite(w), w, 0.0)
+
+
+def _sample(self, scene, sampler, ray, medium=None, active=True):
+    """One path per lane: (radiance, valid, no AOVs). Wrapped in ``dr.syntax`` by :func:`register`."""
+    ctx = mi.BSDFContext()
+    emitters = list(scene.emitters())
+    ray = mi.Ray3f(ray)
+    depth = mi.UInt32(0)
+    L = mi.Spectrum(0.0)
+    beta = mi.Spectrum(1.0)
+    eta = mi.Float(1.0)
+    active = mi.Bool(active)
+    prev_si = dr.zeros(mi.SurfaceInteraction3f)
+    prev_pdf = mi.Float(1.0)
+    prev_delta = mi.Bool(True)
+
+    while dr.hint(active, max_iterations=self.max_depth, label="shakehead lights"):
+        si = scene.ray_intersect(ray, ray_flags=mi.RayFlags.All, coherent=depth == 0)
+
+        # emission reached by BSDF sampling (or the camera ray), MIS against that emitter's own pdf
+        ds = mi.DirectionSample3f(scene, si=si, ref=prev_si)
+        em_pdf = ds.emitter.pdf_direction(prev_si, ds, active & ~prev_delta)
+        w_bsdf = dr.select(prev_delta, 1.0, _mis(prev_pdf, em_pdf))
+        L = L + beta * w_bsdf * ds.emitter.eval(si, active)
+
+        active_next = (depth + 1 < self.max_depth) & si.is_valid()
+        bsdf = si.bsdf(ray)
+
+        # next-event estimation: one sample from every emitter (unrolled: the list is fixed at load)
+        smooth = active_next & mi.has_flag(bsdf.flags(), mi.BSDFFlags.Smooth)
+        for emitter in emitters:
+            d_s, em_w = emitter.sample_direction(si, sampler.next_2d(smooth), smooth)
+            bsdf_val, bsdf_pdf = bsdf.eval_pdf(ctx, si, si.to_local(d_s.d), smooth)
+            contrib = beta * dr.select(d_s.delta, 1.0, _mis(d_s.pdf, bsdf_pdf)) * bsdf_val * em_w
+            # a shadow ray only where the sample carries light (not behind the surface, not off the light)
+            vis = smooth & (d_s.pdf != 0.0) & (dr.max(contrib) > 0.0)
+            vis &= ~scene.ray_test(si.spawn_ray_to(d_s.p), vis)
+            L = dr.select(vis, L + contrib, L)
+
+        # BSDF sampling: the path's next direction
+        bs, bsdf_w = bsdf.sample(ctx, si, sampler.next_1d(active_next), sampler.next_2d(active_next), active_next)
+        beta *= bsdf_w
+        eta *= bs.eta
+        prev_si = dr.detach(si, True)
+        prev_pdf = bs.pdf
+        prev_delta = mi.has_flag(bs.sampled_type, mi.BSDFFlags.Delta)
+        ray = si.spawn_ray(si.to_world(bs.wo))
+
+        # Russian roulette, as in ``path``
+        q = dr.minimum(dr.max(beta) * dr.square(eta), 0.95)
+        rr = active_next & (depth + 1 >= self.rr_depth)
+        survive = sampler.next_1d(rr) < q
+        beta = dr.select(rr, beta * dr.rcp(q), beta)
+        active_next &= ~rr | survive
+        active_next &= dr.max(beta) != 0.0
+        depth += 1
+        active = active_next
+    return L, mi.Bool(True), []
+
+
+def register(mitsuba) -> None:
+    """Register ``lights`` as a Mitsuba integrator plugin for the active variant (idempotent)."""
+    global mi, dr
+    if mitsuba.variant() in _REGISTERED:
+        return
+    import drjit
+
+    mi, dr = mitsuba, drjit
+    traced = dr.syntax(_sample)
+
+    class AllLights(mi.SamplingIntegrator):
+        def __init__(self, props):
+            super().__init__(props)
+            depth = int(props.get("max_depth", 4))
+            self.max_depth = depth if depth >= 0 else 2**31 - 1
+            self.rr_depth = int(props.get("rr_depth", 5))
+
+        def aov_names(self):
+            return []
+
+        def to_string(self):
+            return f"AllLights[max_depth={self.max_depth}, rr_depth={self.rr_depth}]"
+
+        def sample(self, scene, sampler, ray, medium=None, active=True):
+            return traced(self, scene, sampler, ray, medium, active)
+
+    mi.register_integrator(NAME, lambda props: AllLights(props))
+    _REGISTERED.add(mi.variant())
+
+
+def warm_up(mi, mi_scene) -> None:
+    """Trace and run one 1-spp render, discarded: the first trace of a Python integrator orders the
+    kernel's constants differently from every later one (a second compile at frame 1); after this one,
+    frame 0 compiles the kernel that every later frame finds in the cache."""
+    mi.render(mi_scene, spp=1, seed=0)

@@ -1,0 +1,59 @@
+"""The ``lights`` integrator: unbiased (it converges to Mitsuba's ``path``), bit-identical, one compile."""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from conftest import ROOT
+
+
+@pytest.fixture(scope="module")
+def setup():
+    from shakehead.mesh.load import load_mesh
+    from shakehead.motion.track import build_track
+    from shakehead.render import variant
+    from shakehead.scene.parse import load_scene
+
+    scene = load_scene(ROOT / "scenes" / "shakehead.toml", {"render.size": [24, 18], "render.max_depth": 3,
+                                                           "render.sampler": "independent"})
+    mesh = load_mesh(scene.mesh.path, scene.mesh.orientation, scene.animation.euler_order, scene.mesh.smooth)
+    track = build_track(scene.name, scene.animation, 0)
+    return scene, mesh, track, variant.choose("auto")
+
+
+def _renderer(setup, **render):
+    from shakehead.render.renderer import Renderer
+
+    scene, mesh, _, choice = setup
+    return Renderer(replace(scene, render=replace(scene.render, **render)), mesh, choice)
+
+
+def test_lights_converges_to_path(setup):
+    """Per pixel and over the image, the two means agree within their Monte Carlo error."""
+    _, _, track, _ = setup
+    batches = 16
+    m = track.matrix[7]
+    mean_l, var_l = _renderer(setup, integrator="lights", spp=256).render_golden(m, 11, batches)
+    mean_p, var_p = _renderer(setup, integrator="path", spp=512).render_golden(m, 12, batches)
+    sigma2 = (var_l + var_p) / batches  # variance of the difference of the two means
+    z = (mean_l - mean_p) / np.sqrt(np.maximum(sigma2, 1e-12))
+    covered = sigma2 > 1e-10
+    assert np.mean(np.abs(z[covered]) > 4.0) < 0.005
+    # the whole image: the sum of the differences against its own standard error
+    z_all = np.sum(mean_l - mean_p) / np.sqrt(np.sum(sigma2))
+    assert abs(z_all) < 4.0, z_all
+    # and lights is the less noisy of the two, per sample
+    assert np.mean(var_l[covered]) * 256 < np.mean(var_p[covered]) * 512
+
+
+def test_lights_reruns_bit_identical_one_compile(setup):
+    _, _, track, _ = setup
+    r = _renderer(setup, integrator="lights", spp=4, sampler="ldsampler")
+    results = list(r.render_frames(track, [0, 5, 0, 5]))
+    assert np.array_equal(results[0].rgb, results[2].rgb) and np.array_equal(results[1].rgb, results[3].rgb)
+    assert not np.array_equal(results[0].rgb, results[1].rgb)
+    assert [x.kernels_compiled for x in results[1:]] == [0, 0, 0]
+    again = _renderer(setup, integrator="lights", spp=4, sampler="ldsampler").render(track.matrix[5],
+                                                                                   int(track.seed[5]))
+    assert np.array_equal(again, results[1].rgb)
