@@ -27,6 +27,13 @@ def build_parser() -> cli.ArgumentParser:
     p.add_argument("--no-memory", action="store_true", help="skip the start-up and peak-memory runs")
     p.add_argument("--no-dask", action="store_true", help="skip the Dask scheduling-overhead run")
     p.add_argument("--json", type=Path, metavar="FILE", help="also write the results as JSON")
+    p.add_argument("--quality", action="store_true",
+                   help="equal-quality figures instead: error, FLIP and flicker against a converged reference, "
+                        "seconds per frame, speed-up at equal error, for the old default and every new option")
+    p.add_argument("--reference-spp", type=cli.positive_int, default=4096, metavar="N",
+                   help="--quality: samples per pixel of the reference (default 4096)")
+    p.add_argument("--threads", type=cli.nonnegative_int, default=0, metavar="N",
+                   help="--quality: render threads, 0 = all cores")
     return p
 
 
@@ -35,6 +42,8 @@ def _main(argv: list[str] | None) -> int:
     from ..scene.parse import load_scene
 
     args = build_parser().parse_args(argv)
+    if args.quality:
+        return _quality(args)
     labels = [m for m in args.meshes.split(",") if m]
     if not labels or any(m not in ("small", "large") for m in labels):
         raise cli.UsageError(f"--meshes must be small, large or small,large, got {args.meshes!r}")
@@ -68,6 +77,23 @@ def _main(argv: list[str] | None) -> int:
 
         ensure_dir(args.json.parent)
         write_text(args.json, json.dumps({"settings": settings, "results": results, **extra}, indent=1) + "\n")
+    return 0
+
+
+def _quality(args) -> int:
+    from ..scene.parse import load_scene
+    from .quality import bench_quality, format_quality
+
+    over = {"render.size": args.size, "render.variant": args.variant, "render.threads": args.threads}
+    scene = load_scene(ROOT / "scenes" / "shakehead.toml", over)
+    res = bench_quality(scene, rounds=args.rounds, ref_spp=args.reference_spp, log=lambda s: print(s, flush=True))
+    print(f"shakehead.bench --quality: {res['settings']}")
+    print(format_quality(res))
+    if args.json:
+        from ..files import ensure_dir, write_text
+
+        ensure_dir(args.json.parent)
+        write_text(args.json, json.dumps(res, indent=1) + "\n")
     return 0
 
 

@@ -31,10 +31,18 @@ def _mis(a, b):
     return dr.select(dr.isfinite(w), w, 0.0)
 
 
+def _constant_environment(emitter) -> bool:
+    flags = emitter.flags()
+    return mi.has_flag(flags, mi.EmitterFlags.Infinite) and not mi.has_flag(flags, mi.EmitterFlags.SpatiallyVarying)
+
+
 def _sample(self, scene, sampler, ray, medium=None, active=True):
     """One path per lane: (radiance, valid, no AOVs). Wrapped in ``dr.syntax`` by :func:`register`."""
     ctx = mi.BSDFContext()
-    emitters = list(scene.emitters())
+    # a constant environment is found by BSDF sampling alone: cosine-weighted BSDF samples beat its uniform
+    # sphere samples, and it saves a shadow ray per vertex (weight 1 for those hits: nothing competes)
+    emitters = [e for e in scene.emitters() if not _constant_environment(e)]
+    env_by_bsdf_only = any(_constant_environment(e) for e in scene.emitters())
     ray = mi.Ray3f(ray)
     depth = mi.UInt32(0)
     L = mi.Spectrum(0.0)
@@ -52,6 +60,8 @@ def _sample(self, scene, sampler, ray, medium=None, active=True):
         ds = mi.DirectionSample3f(scene, si=si, ref=prev_si)
         em_pdf = ds.emitter.pdf_direction(prev_si, ds, active & ~prev_delta)
         w_bsdf = dr.select(prev_delta, 1.0, _mis(prev_pdf, em_pdf))
+        if env_by_bsdf_only:
+            w_bsdf = dr.select(si.is_valid(), w_bsdf, 1.0)
         L = L + beta * w_bsdf * ds.emitter.eval(si, active)
 
         active_next = (depth + 1 < self.max_depth) & si.is_valid()

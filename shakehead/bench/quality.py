@@ -1,0 +1,221 @@
+"""Equal-quality figures (``python -m shakehead.bench --quality``): error per second, not samples per second.
+
+One scene and pose (the default scene's frame 0), every option rendered in
+this process:
+
+- reference: the converged picture, the mean of ``ref_spp`` samples per pixel
+  of the ``lights`` integrator with the independent sampler (unbiased, so the
+  same picture ``path`` converges to), rendered in batches of 256 spp;
+  cached under the system's temporary folder by its settings;
+- per option: the wall time of a frame (render, aux pass and denoising, as the
+  render loop does them; median over the rounds, which interleave the options
+  so that the machine's drift falls on all of them alike), and against the
+  reference relRMSE (sqrt of the mean of (x - ref)^2 / (ref^2 + 0.01) over
+  pixels and channels) and NVIDIA FLIP (OpenImageIO, HDR, at 30 and 67
+  pixels per degree), each averaged over the rounds (each round another seed);
+- flicker: a short, slow turn (``FLICKER_FRAMES`` frames, 0.5 degrees a frame,
+  each frame its own seed as in a job): the relative RMS of each interior
+  frame's second difference in time, x_t - (x_{t-1} + x_{t+1}) / 2, scaled by
+  sqrt(2/3) so that white noise reads as its per-frame relRMSE. The picture's
+  own change is linear in so small a step and drops out; what remains is
+  noise that moves from frame to frame;
+- speed-up at equal error: for each family (one integrator and denoiser, spp
+  varied), the seconds at which it reaches the old default's error,
+  interpolated in log-log between its two nearest spp (extrapolated past the
+  ends, and marked so), against the old default's seconds.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import tempfile
+import time
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+FLICKER_FRAMES = 6
+FLICKER_STEP_DEG = 0.5
+
+
+@dataclass(frozen=True)
+class Option:
+    label: str
+    integrator: str
+    sampler: str
+    spp: int
+    denoise: str = "none"
+    quality: str = "fast"
+
+    @property
+    def family(self) -> str:
+        den = "" if self.denoise == "none" else f" + {self.denoise} {self.quality}"
+        return f"{self.integrator} {self.sampler}{den}"
+
+
+OLD_DEFAULT = Option("old default: path 64", "path", "ldsampler", 64)
+NEW_DEFAULT = Option("new default: lights 16", "lights", "ldsampler", 16)
+
+
+def default_options() -> list[Option]:
+    opts = [Option("path 16", "path", "ldsampler", 16), OLD_DEFAULT, Option("path 256", "path", "ldsampler", 256)]
+    opts += [Option("lights 4", "lights", "ldsampler", 4), NEW_DEFAULT, Option("lights 64", "lights", "ldsampler", 64)]
+    opts += [Option(f"lights {n} oidn fast", "lights", "ldsampler", n, "oidn", "fast") for n in (4, 16)]
+    opts += [Option(f"lights {n} oidn high", "lights", "ldsampler", n, "oidn", "high") for n in (4, 16)]
+    opts += [Option(f"path {n} oidn fast", "path", "ldsampler", n, "oidn", "fast") for n in (16, 64)]
+    return opts
+
+
+def relrmse(x: np.ndarray, ref: np.ndarray) -> float:
+    """sqrt(mean((x - ref)^2 / (ref^2 + 0.01))) over pixels and channels."""
+    x, ref = np.asarray(x, np.float64), np.asarray(ref, np.float64)
+    return float(np.sqrt(np.mean((x - ref) ** 2 / (ref * ref + 1e-2))))
+
+
+def flip(x: np.ndarray, ref: np.ndarray, ppd: float) -> float:
+    """Mean HDR FLIP error of ``x`` against ``ref`` at ``ppd`` pixels per degree (OpenImageIO)."""
+    import OpenImageIO as oiio
+
+    a = oiio.ImageBuf(np.ascontiguousarray(ref, dtype=np.float32))
+    b = oiio.ImageBuf(np.ascontiguousarray(x, dtype=np.float32))
+    return float(oiio.ImageBufAlgo.FLIP_diff(a, b, ppd=float(ppd)).get_pixels(oiio.FLOAT)[..., 0].mean())
+
+
+def flicker(frames: list[np.ndarray], ref: np.ndarray) -> float:
+    """Relative RMS of the interior frames' second differences in time, scaled to per-frame noise."""
+    f = np.asarray(frames, np.float64)
+    d2 = f[1:-1] - 0.5 * (f[:-2] + f[2:])
+    return float(np.sqrt(np.mean(d2 ** 2 / (np.asarray(ref, np.float64) ** 2 + 1e-2)) * 2.0 / 3.0))
+
+
+def at_error(points: list[tuple[float, float]], target: float) -> tuple[float, bool]:
+    """Seconds at which (seconds, error) points reach ``target`` error, log-log; (seconds, extrapolated)."""
+    pts = sorted(points)
+    if len(pts) == 1:  # error ~ 1/sqrt(time) for plain Monte Carlo
+        s, e = pts[0]
+        return s * (e / target) ** 2, True
+    le = [math.log(e) for _, e in pts]
+    ls = [math.log(s) for s, _ in pts]
+    k = 0
+    while k < len(pts) - 2 and not (min(le[k], le[k + 1]) <= math.log(target) <= max(le[k], le[k + 1])):
+        k += 1
+    inside = min(le[k], le[k + 1]) <= math.log(target) <= max(le[k], le[k + 1])
+    if le[k + 1] == le[k]:
+        return float(np.exp(ls[k])), not inside
+    t = (math.log(target) - le[k]) / (le[k + 1] - le[k])
+    return float(math.exp(ls[k] + t * (ls[k + 1] - ls[k]))), not inside
+
+
+def _turn(matrix: np.ndarray, deg: float) -> np.ndarray:
+    a = math.radians(deg)
+    r = np.eye(4)
+    r[0, 0], r[0, 2], r[2, 0], r[2, 2] = math.cos(a), math.sin(a), -math.sin(a), math.cos(a)
+    return r @ matrix
+
+
+def _reference(scene, mesh, choice, matrix, seed: int, ref_spp: int, log) -> tuple[np.ndarray, bool]:
+    from ..motion.track import frame_seeds
+    from ..render.renderer import Renderer
+
+    batch = min(256, ref_spp)
+    rs = replace(scene.render, integrator="lights", sampler="independent", spp=batch, denoise="none")
+    key = hashlib.sha256(json.dumps({"scene": replace(scene, render=rs).to_dict(), "mesh": mesh.digest, "variant": choice.variant,
+                                     "matrix": np.asarray(matrix).tolist(), "seed": seed, "spp": ref_spp},
+                                    sort_keys=True, default=str).encode()).hexdigest()[:16]
+    cache = Path(tempfile.gettempdir()) / f"shakehead-quality-reference-{key}.npy"
+    if cache.is_file():
+        return np.load(cache), True
+    r = Renderer(replace(scene, render=rs), mesh, choice)
+    n = max(1, ref_spp // batch)
+    total = np.zeros((scene.render.height, scene.render.width, 3))
+    t0 = time.perf_counter()
+    for k, s in enumerate(frame_seeds(seed + 1, np.arange(n))):
+        total += r.render(matrix, int(s))
+        if k == 0:
+            log(f"shakehead.bench: reference {n * batch} spp, about {n * (time.perf_counter() - t0):.0f} s")
+    ref = (total / n).astype(np.float32)
+    np.save(cache, ref)
+    return ref, False
+
+
+def bench_quality(scene, rounds: int = 3, ref_spp: int = 4096, options: list[Option] | None = None,
+                  log=print) -> dict[str, Any]:
+    """Every option's seconds per frame, error and flicker against a converged reference (see module doc)."""
+    from ..mesh.load import load_mesh
+    from ..motion.track import build_track, frame_seeds
+    from ..render import variant
+    from ..render.renderer import Renderer
+
+    options = options or default_options()
+    mesh = load_mesh(scene.mesh.path, scene.mesh.orientation, scene.animation.euler_order, scene.mesh.smooth)
+    track = build_track(scene.name, scene.animation, scene.render.seed)
+    choice = variant.choose(scene.render.variant)
+    matrix = track.matrix[0]
+    ref, cached = _reference(scene, mesh, choice, matrix, int(track.seed[0]), ref_spp, log)
+    renderers = {}
+    for o in options:
+        rs = replace(scene.render, integrator=o.integrator, sampler=o.sampler, spp=o.spp, denoise=o.denoise,
+                     denoise_quality=o.quality)
+        renderers[o] = r = Renderer(replace(scene, render=rs), mesh, choice)
+        r.render(matrix, 1)  # compile, untimed
+    seeds = frame_seeds(scene.render.seed + 7, np.arange(rounds))
+    acc: dict[Option, dict[str, list[float]]] = {o: {"s": [], "rel": [], "f30": [], "f67": []} for o in options}
+    for k in range(rounds):
+        for o in options if k % 2 == 0 else options[::-1]:
+            t0 = time.perf_counter()
+            img = renderers[o].render(matrix, int(seeds[k]))
+            acc[o]["s"].append(time.perf_counter() - t0)
+            acc[o]["rel"].append(relrmse(img, ref))
+            acc[o]["f30"].append(flip(img, ref, 30))
+            acc[o]["f67"].append(flip(img, ref, 67))
+    turn = [_turn(matrix, FLICKER_STEP_DEG * t) for t in range(FLICKER_FRAMES)]
+    turn_seeds = frame_seeds(scene.render.seed, np.arange(FLICKER_FRAMES))
+    rows = []
+    for o in options:
+        r = renderers[o]
+        frames = [r.render(m, int(s)) for m, s in zip(turn, turn_seeds)]
+        a = acc[o]
+        rows.append({"label": o.label, "family": o.family, "integrator": o.integrator, "sampler": o.sampler,
+                     "spp_asked": o.spp, "spp": r.spp, "denoise": o.denoise, "quality": o.quality,
+                     "seconds": round(float(np.median(a["s"])), 4), "relrmse": round(float(np.mean(a["rel"])), 5),
+                     "flip30": round(float(np.mean(a["f30"])), 5), "flip67": round(float(np.mean(a["f67"])), 5),
+                     "flicker": round(flicker(frames, ref), 5)})
+    base = next(x for x in rows if x["label"] == OLD_DEFAULT.label)
+    speedups = []
+    for fam in dict.fromkeys(x["family"] for x in rows):
+        pts = [x for x in rows if x["family"] == fam]
+        entry = {"family": fam}
+        for m in ("relrmse", "flip30", "flip67"):
+            sec, extra = at_error([(x["seconds"], x[m]) for x in pts], base[m])
+            entry[m] = {"seconds": round(sec, 4), "speedup": round(base["seconds"] / sec, 3), "extrapolated": extra}
+        speedups.append(entry)
+    return {"settings": {"size": [scene.render.width, scene.render.height], "max_depth": scene.render.max_depth,
+                         "threads": scene.render.threads, "variant": choice.variant, "rounds": rounds,
+                         "reference_spp": ref_spp, "reference_cached": cached, "lights": len(scene.lights),
+                         "flicker_frames": FLICKER_FRAMES, "flicker_step_deg": FLICKER_STEP_DEG},
+            "rows": rows, "speedup_at_equal_error": speedups}
+
+
+def format_quality(res: dict[str, Any]) -> str:
+    lines = [f"{'option':<24}{'spp':>5}{'s/frame':>9}{'relRMSE':>9}{'FLIP30':>8}{'FLIP67':>8}{'flicker':>9}"]
+    for x in res["rows"]:
+        lines.append(f"{x['label']:<24}{x['spp']:>5}{x['seconds']:>9.3f}{x['relrmse']:>9.4f}{x['flip30']:>8.4f}"
+                     f"{x['flip67']:>8.4f}{x['flicker']:>9.4f}")
+    lines += ["", f"speed-up at the old default's error ({OLD_DEFAULT.family}, {OLD_DEFAULT.spp} spp), log-log "
+                  "interpolated (* = extrapolated):"]
+    for e in res["speedup_at_equal_error"]:
+        parts = [f"{m} {e[m]['speedup']:.2f}x{'*' if e[m]['extrapolated'] else ''}"
+                 for m in ("relrmse", "flip30", "flip67")]
+        lines.append(f"  {e['family']:<34}" + ", ".join(parts))
+    rows = {x["label"]: x for x in res["rows"]}
+    old, new = rows.get(OLD_DEFAULT.label), rows.get(NEW_DEFAULT.label)
+    if old and new:
+        lines.append(f"new default against the old: {new['seconds'] / old['seconds']:.3f} of its time per frame; "
+                     f"relRMSE {new['relrmse'] / old['relrmse']:.3f}, FLIP30 {new['flip30'] / old['flip30']:.3f}, "
+                     f"FLIP67 {new['flip67'] / old['flip67']:.3f}, flicker {new['flicker'] / old['flicker']:.3f} "
+                     f"of the old's")
+    return "\n".join(lines)

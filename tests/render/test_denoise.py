@@ -1,0 +1,45 @@
+"""render.denoise = "oidn": denoised frames, the raw render kept in the EXR, the diff reading RGB as before."""
+
+import numpy as np
+import pytest
+
+from conftest import run_module
+from shakehead.output import frames
+
+pytest.importorskip("pyoidn")
+
+
+def test_denoised_frames_keep_the_raw_render(tiny_scene, tmp_path):
+    scene = tiny_scene(fpk=1, w=40, h=30)
+    out = tmp_path / "dn"
+    r = run_module("shakehead.render", str(scene), "--denoise", "oidn", "--frames", "1", "--no-video",
+                   "--no-progress", "--out", str(out))
+    assert r.returncode == 0, r.stderr
+    exr = out / "frames" / "0000.exr"
+    rgb, attrs = frames.read_exr(exr)
+    raw = frames.read_raw(exr)
+    assert rgb.shape == raw.shape == (30, 40, 3) and np.all(np.isfinite(rgb))
+    assert not np.array_equal(rgb, raw)
+    # the raw channels are the un-denoised frame, bit for bit
+    plain = tmp_path / "plain"
+    r = run_module("shakehead.render", str(scene), "--frames", "1", "--no-video", "--no-progress", "--out", str(plain))
+    assert r.returncode == 0, r.stderr
+    ref, _ = frames.read_exr(plain / "frames" / "0000.exr")
+    assert np.array_equal(raw, ref) and frames.read_raw(plain / "frames" / "0000.exr") is None
+    # denoising keeps the picture: the mean within a few percent
+    assert abs(rgb.mean() / raw.mean() - 1) < 0.05
+    # the diff reads the RGB channels of both as before
+    d = run_module("shakehead.diff", str(plain), str(out))
+    assert "Traceback" not in d.stderr
+
+
+def test_denoised_reruns_are_bit_identical(tiny_scene, tmp_path):
+    scene = tiny_scene(fpk=1, w=24, h=18)
+    pics = []
+    for k in range(2):
+        out = tmp_path / f"r{k}"
+        r = run_module("shakehead.render", str(scene), "--denoise", "oidn", "--frames", "1", "--no-video",
+                       "--no-progress", "--only", "0-1", "--out", str(out))
+        assert r.returncode == 0, r.stderr
+        pics.append([frames.read_exr(out / "frames" / f"000{i}.exr")[0] for i in (0, 1)])
+    assert all(np.array_equal(a, b) for a, b in zip(*pics))
