@@ -182,7 +182,7 @@ class Material:
 class RenderSettings:
     width: int = 320
     height: int = 320
-    spp: int = 64
+    spp: int = 16  # with integrator "lights", less noise than "path" at 64 (python -m shakehead.bench --quality)
     seed: int = 0
     max_depth: int = 4
     sampler: str = "ldsampler"  # Mitsuba sampler plugin; low-discrepancy converges fastest here
