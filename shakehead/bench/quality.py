@@ -8,8 +8,10 @@ this process:
   same picture ``path`` converges to), rendered in batches of 256 spp;
   cached under the system's temporary folder by its settings;
 - per option: the wall time of a frame (render, aux pass and denoising, as the
-  render loop does them; median over the rounds, which interleave the options
-  so that the machine's drift falls on all of them alike), and against the
+  render loop does them) as the median over the rounds of its ratio to the old
+  default's time in the same round, times the old default's median (the rounds
+  interleave the options, so the machine's drift falls on all of them alike),
+  the same for the process's CPU time (steadier on a shared machine), and against the
   reference relRMSE (sqrt of the mean of (x - ref)^2 / (ref^2 + 0.01) over
   pixels and channels) and NVIDIA FLIP (OpenImageIO, HDR, at 30 and 67
   pixels per degree), each averaged over the rounds (each round another seed);
@@ -58,15 +60,17 @@ class Option:
 
 
 OLD_DEFAULT = Option("old default: path 64", "path", "ldsampler", 64)
-NEW_DEFAULT = Option("new default: lights 16", "lights", "ldsampler", 16)
+NEW_DEFAULT = Option("new default: lights 16", "lights", "multijitter", 16)
 
 
 def default_options() -> list[Option]:
-    opts = [Option("path 16", "path", "ldsampler", 16), OLD_DEFAULT, Option("path 256", "path", "ldsampler", 256)]
-    opts += [Option("lights 4", "lights", "ldsampler", 4), NEW_DEFAULT, Option("lights 64", "lights", "ldsampler", 64)]
-    opts += [Option(f"lights {n} oidn fast", "lights", "ldsampler", n, "oidn", "fast") for n in (4, 16)]
-    opts += [Option(f"lights {n} oidn high", "lights", "ldsampler", n, "oidn", "high") for n in (4, 16)]
-    opts += [Option(f"path {n} oidn fast", "path", "ldsampler", n, "oidn", "fast") for n in (16, 64)]
+    mj = "multijitter"
+    opts = [Option("path 16", "path", "ldsampler", 16), OLD_DEFAULT, Option("path 256", "path", "ldsampler", 256),
+            Option("path 64 multijitter", "path", mj, 64)]
+    opts += [Option(f"lights {n} ldsampler", "lights", "ldsampler", n) for n in (4, 16, 64)]
+    opts += [Option("lights 4", "lights", mj, 4), NEW_DEFAULT, Option("lights 64", "lights", mj, 64)]
+    opts += [Option(f"lights {n} oidn {q}", "lights", mj, n, "oidn", q) for q in ("fast", "high") for n in (4, 16)]
+    opts += [Option("path 16 oidn fast", "path", "ldsampler", 16, "oidn", "fast")]
     return opts
 
 
@@ -163,25 +167,34 @@ def bench_quality(scene, rounds: int = 3, ref_spp: int = 4096, options: list[Opt
         renderers[o] = r = Renderer(replace(scene, render=rs), mesh, choice)
         r.render(matrix, 1)  # compile, untimed
     seeds = frame_seeds(scene.render.seed + 7, np.arange(rounds))
-    acc: dict[Option, dict[str, list[float]]] = {o: {"s": [], "rel": [], "f30": [], "f67": []} for o in options}
+    acc: dict[Option, dict[str, list[float]]] = {o: {"s": [], "cpu": [], "rel": [], "f30": [], "f67": []}
+                                                 for o in options}
     for k in range(rounds):
         for o in options if k % 2 == 0 else options[::-1]:
-            t0 = time.perf_counter()
+            c0, t0 = time.process_time(), time.perf_counter()
             img = renderers[o].render(matrix, int(seeds[k]))
             acc[o]["s"].append(time.perf_counter() - t0)
+            acc[o]["cpu"].append(time.process_time() - c0)
             acc[o]["rel"].append(relrmse(img, ref))
             acc[o]["f30"].append(flip(img, ref, 30))
             acc[o]["f67"].append(flip(img, ref, 67))
     turn = [_turn(matrix, FLICKER_STEP_DEG * t) for t in range(FLICKER_FRAMES)]
     turn_seeds = frame_seeds(scene.render.seed, np.arange(FLICKER_FRAMES))
     rows = []
+    base_s, base_cpu = np.asarray(acc[OLD_DEFAULT]["s"]), np.asarray(acc[OLD_DEFAULT]["cpu"])
     for o in options:
         r = renderers[o]
         frames = [r.render(m, int(s)) for m, s in zip(turn, turn_seeds)]
         a = acc[o]
+        # a shared machine's load drifts: each option's time is the median of its per-round ratio to the
+        # old default (rendered in the same round), times the old default's median
+        ratio = float(np.median(np.asarray(a["s"]) / base_s))
+        cpu_ratio = float(np.median(np.asarray(a["cpu"]) / base_cpu))
         rows.append({"label": o.label, "family": o.family, "integrator": o.integrator, "sampler": o.sampler,
                      "spp_asked": o.spp, "spp": r.spp, "denoise": o.denoise, "quality": o.quality,
-                     "seconds": round(float(np.median(a["s"])), 4), "relrmse": round(float(np.mean(a["rel"])), 5),
+                     "seconds": round(ratio * float(np.median(base_s)), 4), "time_ratio": round(ratio, 4),
+                     "cpu_seconds": round(cpu_ratio * float(np.median(base_cpu)), 4),
+                     "cpu_ratio": round(cpu_ratio, 4), "relrmse": round(float(np.mean(a["rel"])), 5),
                      "flip30": round(float(np.mean(a["f30"])), 5), "flip67": round(float(np.mean(a["f67"])), 5),
                      "flicker": round(flicker(frames, ref), 5)})
     base = next(x for x in rows if x["label"] == OLD_DEFAULT.label)
@@ -191,7 +204,9 @@ def bench_quality(scene, rounds: int = 3, ref_spp: int = 4096, options: list[Opt
         entry = {"family": fam}
         for m in ("relrmse", "flip30", "flip67"):
             sec, extra = at_error([(x["seconds"], x[m]) for x in pts], base[m])
-            entry[m] = {"seconds": round(sec, 4), "speedup": round(base["seconds"] / sec, 3), "extrapolated": extra}
+            cpu, _ = at_error([(x["cpu_seconds"], x[m]) for x in pts], base[m])
+            entry[m] = {"seconds": round(sec, 4), "speedup": round(base["seconds"] / sec, 3),
+                        "cpu_speedup": round(base["cpu_seconds"] / cpu, 3), "extrapolated": extra}
         speedups.append(entry)
     return {"settings": {"size": [scene.render.width, scene.render.height], "max_depth": scene.render.max_depth,
                          "threads": scene.render.threads, "variant": choice.variant, "rounds": rounds,
@@ -201,20 +216,22 @@ def bench_quality(scene, rounds: int = 3, ref_spp: int = 4096, options: list[Opt
 
 
 def format_quality(res: dict[str, Any]) -> str:
-    lines = [f"{'option':<24}{'spp':>5}{'s/frame':>9}{'relRMSE':>9}{'FLIP30':>8}{'FLIP67':>8}{'flicker':>9}"]
+    lines = [f"{'option':<24}{'spp':>5}{'s/frame':>9}{'CPU s':>7}{'relRMSE':>9}{'FLIP30':>8}{'FLIP67':>8}"
+             f"{'flicker':>9}"]
     for x in res["rows"]:
-        lines.append(f"{x['label']:<24}{x['spp']:>5}{x['seconds']:>9.3f}{x['relrmse']:>9.4f}{x['flip30']:>8.4f}"
-                     f"{x['flip67']:>8.4f}{x['flicker']:>9.4f}")
+        lines.append(f"{x['label']:<24}{x['spp']:>5}{x['seconds']:>9.3f}{x['cpu_seconds']:>7.3f}{x['relrmse']:>9.4f}"
+                     f"{x['flip30']:>8.4f}{x['flip67']:>8.4f}{x['flicker']:>9.4f}")
     lines += ["", f"speed-up at the old default's error ({OLD_DEFAULT.family}, {OLD_DEFAULT.spp} spp), log-log "
                   "interpolated (* = extrapolated):"]
     for e in res["speedup_at_equal_error"]:
-        parts = [f"{m} {e[m]['speedup']:.2f}x{'*' if e[m]['extrapolated'] else ''}"
+        parts = [f"{m} {e[m]['speedup']:.2f}x{'*' if e[m]['extrapolated'] else ''} (CPU {e[m]['cpu_speedup']:.2f}x)"
                  for m in ("relrmse", "flip30", "flip67")]
-        lines.append(f"  {e['family']:<34}" + ", ".join(parts))
+        lines.append(f"  {e['family']:<30}" + ", ".join(parts))
     rows = {x["label"]: x for x in res["rows"]}
     old, new = rows.get(OLD_DEFAULT.label), rows.get(NEW_DEFAULT.label)
     if old and new:
-        lines.append(f"new default against the old: {new['seconds'] / old['seconds']:.3f} of its time per frame; "
+        lines.append(f"new default against the old: {new['seconds'] / old['seconds']:.3f} of its time per frame "
+                     f"(CPU {new['cpu_seconds'] / old['cpu_seconds']:.3f}); "
                      f"relRMSE {new['relrmse'] / old['relrmse']:.3f}, FLIP30 {new['flip30'] / old['flip30']:.3f}, "
                      f"FLIP67 {new['flip67'] / old['flip67']:.3f}, flicker {new['flicker'] / old['flicker']:.3f} "
                      f"of the old's")

@@ -185,7 +185,7 @@ class RenderSettings:
     spp: int = 16  # with integrator "lights", less noise than "path" at 64 (python -m shakehead.bench --quality)
     seed: int = 0
     max_depth: int = 4
-    sampler: str = "ldsampler"  # Mitsuba sampler plugin; low-discrepancy converges fastest here
+    sampler: str = "multijitter"  # Mitsuba sampler plugin; with lights, the least error per second here
     variant: str = "auto"
     threads: int = 0  # 0 = all cores
     integrator: str = "lights"

@@ -47,13 +47,13 @@ def test_lights_converges_to_path(setup):
     assert np.mean(var_l[covered]) * 256 < np.mean(var_p[covered]) * 512
 
 
-def test_lights_reruns_bit_identical_one_compile(setup):
+@pytest.mark.parametrize("sampler", ["multijitter", "ldsampler"])
+def test_lights_reruns_bit_identical_one_compile(setup, sampler):
     _, _, track, _ = setup
-    r = _renderer(setup, integrator="lights", spp=4, sampler="ldsampler")
+    r = _renderer(setup, integrator="lights", spp=4, sampler=sampler)
     results = list(r.render_frames(track, [0, 5, 0, 5]))
     assert np.array_equal(results[0].rgb, results[2].rgb) and np.array_equal(results[1].rgb, results[3].rgb)
     assert not np.array_equal(results[0].rgb, results[1].rgb)
     assert [x.kernels_compiled for x in results[1:]] == [0, 0, 0]
-    again = _renderer(setup, integrator="lights", spp=4, sampler="ldsampler").render(track.matrix[5],
-                                                                                   int(track.seed[5]))
+    again = _renderer(setup, integrator="lights", spp=4, sampler=sampler).render(track.matrix[5], int(track.seed[5]))
     assert np.array_equal(again, results[1].rgb)

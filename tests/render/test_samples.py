@@ -25,8 +25,8 @@ def test_note():
 
 
 def test_rounding_said_once_and_no_raw_mitsuba_line(tiny_scene, tmp_path):
-    r = run_module("shakehead.render", str(tiny_scene(fpk=1)), "--spp", "32", "--frames", "1", "--no-video",
-                   "--no-progress", "--out", str(tmp_path / "out"))
+    r = run_module("shakehead.render", str(tiny_scene(fpk=1)), "--spp", "32", "--sampler", "ldsampler", "--frames",
+                   "1", "--no-video", "--no-progress", "--out", str(tmp_path / "out"))
     assert r.returncode == 0, r.stderr
     assert r.stderr.count("ldsampler takes 64 samples per pixel for spp 32") == 1
     for line in (r.stdout + r.stderr).splitlines():
