@@ -8,10 +8,10 @@ this process:
   same picture ``path`` converges to), rendered in batches of 256 spp;
   cached under the system's temporary folder by its settings;
 - per option: the wall time of a frame (render, aux pass and denoising, as the
-  render loop does them) as the median over the rounds of its ratio to the old
-  default's time in the same round, times the old default's median (the rounds
-  interleave the options, so the machine's drift falls on all of them alike),
-  the same for the process's CPU time (steadier on a shared machine), and against the
+  render loop does them), the fastest of the rounds (the rounds interleave the
+  options; other load on a shared machine only ever adds time), with the
+  median, the median of its per-round ratio to the old default and the
+  process's CPU time beside it; and against the
   reference relRMSE (sqrt of the mean of (x - ref)^2 / (ref^2 + 0.01) over
   pixels and channels) and NVIDIA FLIP (OpenImageIO, HDR, at 30 and 67
   pixels per degree), each averaged over the rounds (each round another seed);
@@ -29,6 +29,7 @@ this process:
 
 from __future__ import annotations
 
+import gc
 import hashlib
 import json
 import math
@@ -160,41 +161,45 @@ def bench_quality(scene, rounds: int = 3, ref_spp: int = 4096, options: list[Opt
     choice = variant.choose(scene.render.variant)
     matrix = track.matrix[0]
     ref, cached = _reference(scene, mesh, choice, matrix, int(track.seed[0]), ref_spp, log)
-    renderers = {}
-    for o in options:
-        rs = replace(scene.render, integrator=o.integrator, sampler=o.sampler, spp=o.spp, denoise=o.denoise,
-                     denoise_quality=o.quality)
-        renderers[o] = r = Renderer(replace(scene, render=rs), mesh, choice)
-        r.render(matrix, 1)  # compile, untimed
+    turn = [_turn(matrix, FLICKER_STEP_DEG * t) for t in range(FLICKER_FRAMES)]
+    turn_seeds = frame_seeds(scene.render.seed, np.arange(FLICKER_FRAMES))
     seeds = frame_seeds(scene.render.seed + 7, np.arange(rounds))
     acc: dict[Option, dict[str, list[float]]] = {o: {"s": [], "cpu": [], "rel": [], "f30": [], "f67": []}
                                                  for o in options}
+    spp: dict[Option, int] = {}
+    turns: dict[Option, list[np.ndarray]] = {}
     for k in range(rounds):
         for o in options if k % 2 == 0 else options[::-1]:
+            # one Mitsuba scene alive at a time, as in a job: with many loaded, each render pays for all
+            rs = replace(scene.render, integrator=o.integrator, sampler=o.sampler, spp=o.spp, denoise=o.denoise,
+                         denoise_quality=o.quality)
+            r = Renderer(replace(scene, render=rs), mesh, choice)
+            spp[o] = r.spp
+            r.render(matrix, 1)  # untimed: the first render after a load (a compile in round 0)
             c0, t0 = time.process_time(), time.perf_counter()
-            img = renderers[o].render(matrix, int(seeds[k]))
+            img = r.render(matrix, int(seeds[k]))
             acc[o]["s"].append(time.perf_counter() - t0)
             acc[o]["cpu"].append(time.process_time() - c0)
             acc[o]["rel"].append(relrmse(img, ref))
             acc[o]["f30"].append(flip(img, ref, 30))
             acc[o]["f67"].append(flip(img, ref, 67))
-    turn = [_turn(matrix, FLICKER_STEP_DEG * t) for t in range(FLICKER_FRAMES)]
-    turn_seeds = frame_seeds(scene.render.seed, np.arange(FLICKER_FRAMES))
+            if k == 0:
+                turns[o] = [r.render(m, int(s)) for m, s in zip(turn, turn_seeds)]
+            del r
+            gc.collect()
     rows = []
-    base_s, base_cpu = np.asarray(acc[OLD_DEFAULT]["s"]), np.asarray(acc[OLD_DEFAULT]["cpu"])
+    base_s = np.asarray(acc[OLD_DEFAULT]["s"])
     for o in options:
-        r = renderers[o]
-        frames = [r.render(m, int(s)) for m, s in zip(turn, turn_seeds)]
+        frames = turns[o]
         a = acc[o]
-        # a shared machine's load drifts: each option's time is the median of its per-round ratio to the
-        # old default (rendered in the same round), times the old default's median
+        # other load on a shared machine only ever adds time: a frame's seconds are the fastest round's;
+        # the median of the per-round ratios to the old default (same round) is kept as a check
         ratio = float(np.median(np.asarray(a["s"]) / base_s))
-        cpu_ratio = float(np.median(np.asarray(a["cpu"]) / base_cpu))
         rows.append({"label": o.label, "family": o.family, "integrator": o.integrator, "sampler": o.sampler,
-                     "spp_asked": o.spp, "spp": r.spp, "denoise": o.denoise, "quality": o.quality,
-                     "seconds": round(ratio * float(np.median(base_s)), 4), "time_ratio": round(ratio, 4),
-                     "cpu_seconds": round(cpu_ratio * float(np.median(base_cpu)), 4),
-                     "cpu_ratio": round(cpu_ratio, 4), "relrmse": round(float(np.mean(a["rel"])), 5),
+                     "spp_asked": o.spp, "spp": spp[o], "denoise": o.denoise, "quality": o.quality,
+                     "seconds": round(float(np.min(a["s"])), 4), "median_seconds": round(float(np.median(a["s"])), 4),
+                     "median_ratio": round(ratio, 4), "cpu_seconds": round(float(np.min(a["cpu"])), 4),
+                     "relrmse": round(float(np.mean(a["rel"])), 5),
                      "flip30": round(float(np.mean(a["f30"])), 5), "flip67": round(float(np.mean(a["f67"])), 5),
                      "flicker": round(flicker(frames, ref), 5)})
     base = next(x for x in rows if x["label"] == OLD_DEFAULT.label)
@@ -216,22 +221,23 @@ def bench_quality(scene, rounds: int = 3, ref_spp: int = 4096, options: list[Opt
 
 
 def format_quality(res: dict[str, Any]) -> str:
-    lines = [f"{'option':<24}{'spp':>5}{'s/frame':>9}{'CPU s':>7}{'relRMSE':>9}{'FLIP30':>8}{'FLIP67':>8}"
-             f"{'flicker':>9}"]
+    lines = [f"{'option':<24}{'spp':>5}{'s/frame':>9}{'median':>8}{'CPU s':>7}{'relRMSE':>9}{'FLIP30':>8}"
+             f"{'FLIP67':>8}{'flicker':>9}"]
     for x in res["rows"]:
-        lines.append(f"{x['label']:<24}{x['spp']:>5}{x['seconds']:>9.3f}{x['cpu_seconds']:>7.3f}{x['relrmse']:>9.4f}"
-                     f"{x['flip30']:>8.4f}{x['flip67']:>8.4f}{x['flicker']:>9.4f}")
+        lines.append(f"{x['label']:<24}{x['spp']:>5}{x['seconds']:>9.3f}{x['median_seconds']:>8.3f}"
+                     f"{x['cpu_seconds']:>7.3f}{x['relrmse']:>9.4f}{x['flip30']:>8.4f}{x['flip67']:>8.4f}"
+                     f"{x['flicker']:>9.4f}")
     lines += ["", f"speed-up at the old default's error ({OLD_DEFAULT.family}, {OLD_DEFAULT.spp} spp), log-log "
                   "interpolated (* = extrapolated):"]
     for e in res["speedup_at_equal_error"]:
         parts = [f"{m} {e[m]['speedup']:.2f}x{'*' if e[m]['extrapolated'] else ''} (CPU {e[m]['cpu_speedup']:.2f}x)"
                  for m in ("relrmse", "flip30", "flip67")]
-        lines.append(f"  {e['family']:<30}" + ", ".join(parts))
+        lines.append(f"  {e['family']:<32}" + ", ".join(parts))
     rows = {x["label"]: x for x in res["rows"]}
     old, new = rows.get(OLD_DEFAULT.label), rows.get(NEW_DEFAULT.label)
     if old and new:
         lines.append(f"new default against the old: {new['seconds'] / old['seconds']:.3f} of its time per frame "
-                     f"(CPU {new['cpu_seconds'] / old['cpu_seconds']:.3f}); "
+                     f"(median of the rounds' ratios {new['median_ratio']:.3f}, CPU {new['cpu_seconds'] / old['cpu_seconds']:.3f}); "
                      f"relRMSE {new['relrmse'] / old['relrmse']:.3f}, FLIP30 {new['flip30'] / old['flip30']:.3f}, "
                      f"FLIP67 {new['flip67'] / old['flip67']:.3f}, flicker {new['flicker'] / old['flicker']:.3f} "
                      f"of the old's")
