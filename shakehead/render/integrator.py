@@ -32,8 +32,9 @@ def _mis(a, b):
 
 
 def _constant_environment(emitter) -> bool:
+    """A constant environment: infinite, not a delta (a directional light is infinite too), not textured."""
     flags = emitter.flags()
-    return mi.has_flag(flags, mi.EmitterFlags.Infinite) and not mi.has_flag(flags, mi.EmitterFlags.SpatiallyVarying)
+    return emitter.is_environment() and not mi.has_flag(flags, mi.EmitterFlags.SpatiallyVarying)
 
 
 def _sample(self, scene, sampler, ray, medium=None, active=True):

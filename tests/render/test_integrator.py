@@ -57,3 +57,28 @@ def test_lights_reruns_bit_identical_one_compile(setup, sampler):
     assert [x.kernels_compiled for x in results[1:]] == [0, 0, 0]
     again = _renderer(setup, integrator="lights", spp=4, sampler=sampler).render(track.matrix[5], int(track.seed[5]))
     assert np.array_equal(again, results[1].rgb)
+
+
+def test_lights_converges_to_path_with_delta_lights():
+    """Point and directional lights (delta: no MIS) and a constant environment, on a diffuse head."""
+    from shakehead.mesh.load import load_mesh
+    from shakehead.motion.track import build_track
+    from shakehead.render import variant
+    from shakehead.render.renderer import Renderer
+    from shakehead.scene.parse import parse_scene
+
+    raw = {"lights": [{"type": "point", "position": [2, 2, 4], "radiance": 20},
+                      {"type": "directional", "direction": [-1, -0.3, -1], "radiance": 1.5},
+                      {"type": "constant", "radiance": 0.1}],
+           "material": {"type": "diffuse"}, "render": {"size": [24, 18], "sampler": "independent", "max_depth": 3}}
+    scene = parse_scene(raw)
+    mesh = load_mesh(scene.mesh.path, scene.mesh.orientation, scene.animation.euler_order, scene.mesh.smooth)
+    track = build_track(scene.name, scene.animation, 0)
+    choice = variant.choose("auto")
+    means = []
+    for integ, seed in (("lights", 5), ("path", 6)):
+        r = Renderer(replace(scene, render=replace(scene.render, integrator=integ, spp=256)), mesh, choice)
+        means.append(r.render_golden(track.matrix[3], seed, 8))
+    (ml, vl), (mp, vp) = means
+    z_all = np.sum(ml - mp) / np.sqrt(np.sum((vl + vp) / 8))
+    assert abs(z_all) < 4.0, z_all
