@@ -30,6 +30,8 @@ OPTION_KEYS = {
     "spp": "render.spp", "size": "render.size", "seed": "render.seed", "variant": "render.variant",
     "threads": "render.threads", "passes": "render.passes", "alpha": "render.alpha", "shutter": "render.shutter",
     "mesh": "mesh.path", "up": "mesh.up", "front": "mesh.front", "clay": "material.source",
+    "sampler": "render.sampler", "integrator": "render.integrator",
+    "denoise": "render.denoise", "denoise_quality": "render.denoise_quality",
 }
 
 DEFAULT_SCENE = Path(__file__).resolve().parent.parent / "scenes" / "shakehead.toml"
@@ -81,7 +83,8 @@ def load_scene(source: str | Path | Mapping[str, Any] | Scene | None = None,
         Any scene key, e.g. ``{"camera.fov": 25}``.
     **options
         The command-line options by name: frames, fps, loops, turntable, turns,
-        spp, size, seed, variant, threads, mesh, up, front, clay.
+        spp, size, seed, variant, threads, passes, alpha, shutter, mesh, up, front, clay, sampler,
+        integrator, denoise, denoise_quality.
 
     Raises
     ------

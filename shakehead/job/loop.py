@@ -23,6 +23,7 @@ from typing import Protocol
 
 from ..errors import RenderError, ShakeheadError
 from ..motion.io import write_track
+from ..render.samples import spp_note
 from ..scene.camera import pinhole
 from .plan import Plan, clean_partials, select_frames
 from .report import FailedFrame, FrameRecord, RunReport, Timing, collect_frames
@@ -102,6 +103,9 @@ def run(p: Plan, backend: Backend | None = None, video: bool = True, progress: b
         log(f"shakehead: mesh {p.mesh.source.name}: {p.mesh.upright.describe()}")
     for warning in p.mesh.warnings:
         log(f"shakehead: warning: {warning}")
+    note = spp_note(scene.render.sampler, scene.render.spp)
+    if note:
+        log(note)
     clean_partials(p.out_dir)
     todo, done = select_frames(p, frames, force)
     if done:

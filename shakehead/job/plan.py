@@ -32,6 +32,10 @@ def render_key(scene: Scene, mesh: NormalizedMesh, variant_name: str, golden_bat
     d = scene.to_dict()
     render = {k: d["render"][k] for k in ("size", "spp", "max_depth", "sampler")}
     render.update({k: d["render"][k] for k in ("passes", "alpha", "shutter") if d["render"][k]})  # when set
+    if d["render"]["integrator"] != "path":  # the keys that make the old pictures keep their old records
+        render["integrator"] = d["render"]["integrator"]
+    if d["render"]["denoise"] != "none":
+        render.update(denoise=d["render"]["denoise"], denoise_quality=d["render"]["denoise_quality"])
     # material.source acts through the mesh digest (which holds the asset's materials only when they are used)
     material = {k: v for k, v in d["material"].items() if k != "source"}
     return json_digest({"camera": d["camera"], "lights": d["lights"], "material": material, "render": render,
@@ -104,8 +108,10 @@ class Plan:
         attrs = self.attrs(result.index, result.spp)
         if result.shutter is not None:
             attrs["shutter"] = list(result.shutter)
-        frames_io.write_exr(stem.with_suffix(".exr"), result.rgb, attrs, result.variance, result.alpha,
-                            result.passes)
+        extra = dict(result.passes)
+        if result.raw is not None:  # the render before denoising
+            extra.update(zip(frames_io.RAW_CHANNELS, np.moveaxis(result.raw, 2, 0), strict=True))
+        frames_io.write_exr(stem.with_suffix(".exr"), result.rgb, attrs, result.variance, result.alpha, extra)
         if result.alpha is None:
             srgb8 = frames_io.to_srgb8(result.rgb)
             frames_io.write_png(stem.with_suffix(".png"), srgb8)

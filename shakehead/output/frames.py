@@ -52,6 +52,7 @@ def _attribute(spec, name: str, value: Any) -> None:
 
 
 VARIANCE_CHANNELS = ("variance.R", "variance.G", "variance.B")
+RAW_CHANNELS = ("raw.R", "raw.G", "raw.B")  # a denoised frame's render before denoising
 
 
 def _write(path: Path, fmt: str, pixels: np.ndarray, attrs: Mapping[str, Any], compression: str,
@@ -180,6 +181,20 @@ def read_channels(path: Path) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
         inp.close()
     pixels = np.asarray(pixels, dtype=np.float32).reshape(spec.height, spec.width, spec.nchannels)
     return {name: pixels[..., k] for k, name in enumerate(spec.channelnames)}, attrs
+
+
+def read_raw(path: Path) -> np.ndarray | None:
+    """A denoised frame's (H, W, 3) float32 raw render (channels raw.R, raw.G, raw.B), or None if it has none.
+
+    Raises
+    ------
+    OSError
+        If the file cannot be read as an image.
+    """
+    channels, _ = read_channels(path)
+    if not all(c in channels for c in RAW_CHANNELS):
+        return None
+    return np.stack([channels[c] for c in RAW_CHANNELS], axis=2)
 
 
 def read_exr(path: Path, variance: bool = False):

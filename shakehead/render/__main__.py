@@ -13,7 +13,7 @@ import sys  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 from .. import api, cli  # noqa: E402
-from ..scene.model import VARIANTS  # noqa: E402
+from ..scene.model import DENOISE_QUALITIES, DENOISERS, INTEGRATORS, SAMPLERS, VARIANTS  # noqa: E402
 
 
 def build_parser() -> cli.ArgumentParser:
@@ -43,6 +43,11 @@ def build_parser() -> cli.ArgumentParser:
     p.add_argument("--shutter", type=cli.fraction, metavar="S",
                    help="motion blur: shutter open for this fraction of a frame, 0..1; 0.5 = 180 degrees "
                         "(render.shutter)")
+    p.add_argument("--sampler", choices=SAMPLERS, help="Mitsuba sampler (render.sampler)")
+    p.add_argument("--integrator", choices=INTEGRATORS,
+                   help="lights: every light sampled at each vertex (default); path: Mitsuba's (render.integrator)")
+    p.add_argument("--denoise", choices=DENOISERS, help="denoiser (render.denoise)")
+    p.add_argument("--denoise-quality", choices=DENOISE_QUALITIES, help="OIDN preset (render.denoise_quality)")
     p.add_argument("--no-video", action="store_true", help="do not encode the MP4")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--only", metavar="FRAMES", help="render just these frames, e.g. 0-99,150,200-210")
@@ -69,7 +74,7 @@ def build_parser() -> cli.ArgumentParser:
 
 
 RENDER_OPTIONS = (*cli.MOTION_OPTIONS, "spp", "size", "seed", "variant", "threads", "passes", "alpha", "shutter",
-                  "mesh", "up", "front", "clay")
+                  "mesh", "up", "front", "clay", "sampler", "integrator", "denoise", "denoise_quality")
 
 
 def _main(argv: list[str] | None) -> int:

@@ -122,7 +122,10 @@ def scene_dict(mi, scene: Scene, mesh_shape, emitting: dict[str, Any] | None = N
     shapes = mesh_shape if isinstance(mesh_shape, dict) and "type" not in mesh_shape else {"mesh": mesh_shape}
     c, r = scene.camera, scene.render
     near, far = clip_range(scene)
-    integrator: dict[str, Any] = {"type": "path", "max_depth": r.max_depth}
+    kind = r.integrator
+    if kind == "lights" and (mi.variant() or "").startswith("scalar"):
+        kind = "path"  # a Python integrator runs per sample in Python there: Mitsuba's own, same picture
+    integrator: dict[str, Any] = {"type": kind, "max_depth": r.max_depth}
     if r.alpha:  # the backdrop seen directly is left out: premultiplied colour over a transparent background
         integrator["hide_emitters"] = True
     aovs = aov_spec(r.passes)

@@ -26,7 +26,7 @@ from ..mesh.load import NormalizedMesh
 from ..motion.track import Track, frame_seeds, matrix_sampler
 from ..scene.camera import pinhole
 from ..scene.model import Scene
-from . import fastpath, passes as geometry, shutter as blur, variant as variant_mod
+from . import fastpath, integrator, passes as geometry, shutter as blur, variant as variant_mod
 from .mitsuba_scene import AOV_PASSES, object_shapes, scene_dict
 
 #: EXR channel names of each pass
@@ -49,6 +49,7 @@ class FrameResult:
     passes: dict[str, np.ndarray] = field(default_factory=dict)  # EXR channel name -> (H, W) float32
     shutter: tuple[float, float] | None = None  # motion blur: the (open, close) times in seconds
     background: tuple[float, float, float] = (0.0, 0.0, 0.0)  # what shows through where alpha < 1
+    raw: np.ndarray | None = None  # denoised frames: (H, W, 3) the render before denoising
 
 
 class Renderer:
@@ -71,6 +72,8 @@ class Renderer:
                  instance_update: str | None = None):
         self.mi = mi = variant_mod.activate(choice, scene.render.threads)
         self.variant = choice.variant
+        if scene.render.integrator == integrator.NAME:
+            integrator.register(mi)
         # Mitsuba's parallel, optimizing loader can order the shapes and emitters differently
         # from run to run, which changes which light a random number picks: load in dict order
         group, emitting = object_shapes(mi, mesh, scene)
@@ -81,6 +84,8 @@ class Renderer:
         #: samples per pixel actually taken (some samplers round the scene's spp up)
         self.spp = int(self.mi_scene.sensors()[0].sampler().sample_count())
         self._params = mi.traverse(self.mi_scene)  # the standard update; nothing else changes per frame
+        if scene.render.integrator == integrator.NAME and not self.variant.startswith("scalar"):
+            integrator.warm_up(mi, self.mi_scene)
         import drjit as dr
 
         self._dr = dr
@@ -106,6 +111,11 @@ class Renderer:
                                 for c in range(3))
         self._blur: tuple[str, int, object] | None = None  # (track hash, poses per frame, pose sampler)
         dr.set_flag(dr.JitFlag.KernelHistory, True)
+        self._denoiser = None
+        if scene.render.denoise == "oidn":
+            from .denoise import Denoiser
+
+            self._denoiser = Denoiser(mi, scene.render.denoise_quality)
         dr.kernel_history()  # drop what the scene build and the self-check launched
 
     def _tiny_scene(self, scene: Scene, mesh: NormalizedMesh):
@@ -155,8 +165,8 @@ class Renderer:
         """Render the object under the (4, 4) row-major ``matrix``: (H, W, C) float32 linear RGB,
         then alpha (``render.alpha``) and the AOV passes' channels (``render.passes``)."""
         self.set_pose(matrix)
-        img = self.mi.render(self.mi_scene, seed=int(seed)) if spp is None else \
-            self.mi.render(self.mi_scene, seed=int(seed), spp=int(spp))
+        # spp given every time: the denoiser's aux pass renders the same sensor at its own spp
+        img = self.mi.render(self.mi_scene, seed=int(seed), spp=int(self.spp if spp is None else spp))
         return np.array(img, dtype=np.float32)
 
     def _poses(self, track: Track) -> tuple[int, object]:
@@ -235,16 +245,19 @@ class Renderer:
         shutter = self.scene.render.shutter
         for i in frames:
             t0 = time.perf_counter()
-            var = None
+            var = raw = None
             if golden_batches > 1:
                 stack, var = self.render_golden(track.matrix[i], int(track.seed[i]), golden_batches)
             else:
                 stack = self._beauty(track, int(i), int(track.seed[i]))
             rgb, alpha, passes = self._split(stack)
+            raw = None
+            if self._denoiser is not None:  # the picture denoised, the render kept beside it
+                rgb, raw = self._denoiser(self.mi_scene, rgb, int(track.seed[i])), rgb
             if self._geometry is not None:
                 passes.update(self._geometry_passes(track, int(i)))
             passes = {c: passes[c] for name in self.scene.render.passes for c in PASS_CHANNELS[name]}
             seconds = time.perf_counter() - t0
             yield FrameResult(int(i), rgb, seconds, self.spp, self._compiled(), var, alpha, passes,
                               blur.interval(int(i), track.animation.fps, shutter) if shutter > 0 else None,
-                              self.background)
+                              self.background, raw)

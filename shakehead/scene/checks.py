@@ -9,7 +9,9 @@ from __future__ import annotations
 
 import difflib
 import math
+import tomllib
 from collections.abc import Mapping
+from pathlib import Path
 from typing import Any
 
 from ..errors import SceneError
@@ -73,6 +75,14 @@ def choice(ctx: Ctx, key: str, v: Any, choices: tuple[str, ...]) -> str:
     return v
 
 
+def subset(ctx: Ctx, key: str, v: Any, choices: tuple[str, ...]) -> tuple[str, ...]:
+    """A list of some of ``choices``: each checked, returned once each in the order of ``choices``."""
+    if not isinstance(v, list):
+        raise ctx.fail(key, v, f"must be a list of {', '.join(choices)}")
+    given = {choice(ctx, f"{key}[{k}]", name, choices) for k, name in enumerate(v)}
+    return tuple(name for name in choices if name in given)
+
+
 def triple(ctx: Ctx, key: str, v: Any, lo: float | None = None) -> tuple[float, float, float]:
     """Three finite numbers; a single number is broadcast (for colours)."""
     if is_number(v) and lo is not None:
@@ -111,3 +121,27 @@ def axis(ctx: Ctx, key: str, v: Any, degrees: bool) -> str | float:
             return a
     what = "must be auto or an axis: " + ", ".join(UP_AXES[1:]) + (", or a yaw in degrees" if degrees else "")
     raise ctx.fail(key, v, what)
+
+
+def set_dotted(raw: dict[str, Any], dotted: str, value: Any) -> None:
+    """Set ``raw[section][key]`` for "section.key" (an override); a non-table section is left for its own error."""
+    section, key = dotted.split(".")
+    table = raw.setdefault(section, {})
+    if isinstance(table, dict):
+        table[key] = value
+
+
+def read_toml(path: Path) -> dict[str, Any]:
+    """The TOML document in ``path``; a SceneError naming the file if it is missing, unreadable or not TOML."""
+    try:
+        text = path.read_bytes().decode("utf-8")
+    except FileNotFoundError as err:
+        raise SceneError(f"{path}: scene file not found") from err
+    except IsADirectoryError as err:
+        raise SceneError(f"{path}: is a folder, not a scene file (.toml)") from err
+    except (OSError, UnicodeDecodeError) as err:
+        raise SceneError(f"{path}: cannot read scene file: {err}") from err
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        raise SceneError(f"{path}: TOML syntax error: {err}") from err

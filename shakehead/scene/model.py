@@ -41,6 +41,9 @@ LIGHT_TYPES = ("area", "point", "constant", "directional")
 #: extra per-frame channels (see README "Passes"), in their canonical order
 PASSES = ("depth", "normal", "mask", "flow", "albedo", "uv")
 SAMPLERS = ("ldsampler", "independent", "stratified", "multijitter", "orthogonal")
+INTEGRATORS = ("lights", "path")  # lights: every emitter sampled at each vertex; path: Mitsuba's, one picked
+DENOISERS = ("none", "oidn")
+DENOISE_QUALITIES = ("fast", "balanced", "high")
 __all__ = ["EULER_ORDERS", "ORIGINAL_KEYFRAMES", "RELATIVE_KEYFRAMES", "Scene", "Animation", "MeshSettings", "Camera",
            "Light",
            "Material", "RenderSettings", "VideoSettings"]
@@ -204,15 +207,18 @@ class Material:
 class RenderSettings:
     width: int = 320
     height: int = 320
-    spp: int = 64
+    spp: int = 16  # with integrator "lights", less noise than "path" at 64 (python -m shakehead.bench --quality)
     seed: int = 0
     max_depth: int = 4
-    sampler: str = "ldsampler"  # Mitsuba sampler plugin; low-discrepancy converges fastest here
+    sampler: str = "multijitter"  # Mitsuba sampler plugin; with lights, the least error per second here
     variant: str = "auto"
     threads: int = 0  # 0 = all cores
     passes: tuple[str, ...] = ()  # extra channels: depth, normal, mask, flow, albedo, uv
     alpha: bool = False  # transparent background: RGBA frames
     shutter: float = 0.0  # motion blur: the shutter's open time as a fraction of a frame interval
+    integrator: str = "lights"
+    denoise: str = "none"
+    denoise_quality: str = "fast"  # OIDN's quality preset
 
 
 @dataclass(frozen=True)

@@ -8,19 +8,35 @@ Pure Python and numpy: nothing here imports Mitsuba.
 
 from __future__ import annotations
 
-import tomllib
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from ..errors import SceneError
-from .checks import Ctx, axis, boolean, check_keys, choice, finite, integer, is_number, number, section_table, triple
+from .checks import (
+    Ctx,
+    axis,
+    boolean,
+    check_keys,
+    choice,
+    finite,
+    integer,
+    is_number,
+    number,
+    read_toml,
+    section_table,
+    set_dotted,
+    subset,
+    triple,
+)
 from .model import (
     BOUNDARIES,
     DEFAULT_LIGHTS,
     DEFAULT_MESH,
+    DENOISE_QUALITIES,
+    DENOISERS,
     EASES,
     EULER_ORDERS,
+    INTEGRATORS,
     INTERPOLATIONS,
     LIGHT_TYPES,
     MATERIAL_SOURCES,
@@ -180,12 +196,8 @@ def _parse_material(ctx: Ctx, t: dict[str, Any]) -> Material:
 
 def _parse_render(ctx: Ctx, t: dict[str, Any]) -> RenderSettings:
     check_keys(ctx, t, ("size", "spp", "seed", "max_depth", "sampler", "variant", "threads", "passes", "alpha",
-                        "shutter"))
+                        "shutter", "integrator", "denoise", "denoise_quality"))
     d = RenderSettings()
-    passes = t.get("passes", [])
-    if not isinstance(passes, list):
-        raise ctx.fail("passes", passes, f"must be a list of {', '.join(PASSES)}")
-    passes = {choice(ctx, f"passes[{k}]", name, PASSES) for k, name in enumerate(passes)}
     size = t.get("size", [d.width, d.height])
     if not (isinstance(size, list) and len(size) == 2
             and all(isinstance(s, int) and not isinstance(s, bool) and 1 <= s <= 16384 for s in size)):
@@ -201,9 +213,13 @@ def _parse_render(ctx: Ctx, t: dict[str, Any]) -> RenderSettings:
         sampler=choice(ctx, "sampler", t.get("sampler", d.sampler), SAMPLERS),
         variant=choice(ctx, "variant", t.get("variant", d.variant), VARIANTS),
         threads=integer(ctx, "threads", t.get("threads", d.threads), lo=0, hi=1024),
-        passes=tuple(name for name in PASSES if name in passes),  # canonical order, each once
+        passes=subset(ctx, "passes", t.get("passes", []), PASSES),
         alpha=boolean(ctx, "alpha", t.get("alpha", d.alpha)),
         shutter=number(ctx, "shutter", t.get("shutter", d.shutter), lo=0.0, hi=1.0),
+        integrator=choice(ctx, "integrator", t.get("integrator", d.integrator), INTEGRATORS),
+        denoise=choice(ctx, "denoise", t.get("denoise", d.denoise), DENOISERS),
+        denoise_quality=choice(ctx, "denoise_quality", t.get("denoise_quality", d.denoise_quality),
+                               DENOISE_QUALITIES),
     )
 
 
@@ -211,13 +227,6 @@ def _parse_video(ctx: Ctx, t: dict[str, Any]) -> VideoSettings:
     check_keys(ctx, t, ("enabled", "crf"))
     return VideoSettings(enabled=boolean(ctx, "enabled", t.get("enabled", True)),
                          crf=integer(ctx, "crf", t.get("crf", 18), lo=0, hi=51))
-
-
-def _set_dotted(raw: dict[str, Any], dotted: str, value: Any) -> None:
-    section, key = dotted.split(".")
-    table = raw.setdefault(section, {})
-    if isinstance(table, dict):  # else the section's own error is reported when it is read
-        table[key] = value
 
 
 def parse_scene(raw: Mapping[str, Any], source: Path | None = None,
@@ -240,7 +249,7 @@ def parse_scene(raw: Mapping[str, Any], source: Path | None = None,
     """
     raw = {k: (dict(v) if isinstance(v, dict) else v) for k, v in raw.items()}
     for dotted, value in (overrides or {}).items():
-        _set_dotted(raw, dotted, value)
+        set_dotted(raw, dotted, value)
     fname = str(source) if source is not None else "<scene>"
     top = Ctx(fname, "")
     check_keys(top, raw, _TOP)
@@ -281,17 +290,6 @@ def load_scene(path: str | Path, overrides: Mapping[str, Any] | None = None) -> 
         If the file is missing, unreadable, not valid TOML, or invalid.
     """
     path = Path(path)
-    try:
-        text = path.read_bytes().decode("utf-8")
-    except FileNotFoundError as err:
-        raise SceneError(f"{path}: scene file not found") from err
-    except IsADirectoryError as err:
-        raise SceneError(f"{path}: is a folder, not a scene file (.toml)") from err
-    except (OSError, UnicodeDecodeError) as err:
-        raise SceneError(f"{path}: cannot read scene file: {err}") from err
-    try:
-        raw = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as err:
-        raise SceneError(f"{path}: TOML syntax error: {err}") from err
+    raw = read_toml(path)
     return parse_scene(raw, source=path, overrides=overrides)
 
