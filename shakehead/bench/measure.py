@@ -140,7 +140,7 @@ def bench_mesh(label: str, mesh_path: Path, scene, frames: int, rounds: int, wor
             # the frame's pose, set untimed: a pose's cost (pixels covered) is not the loop's
             renderer.set_pose(track.matrix[i])
             t0 = time.perf_counter()
-            np.array(mi.render(renderer.mi_scene, seed=int(track.seed[i])))
+            np.array(mi.render(renderer.mi_scene, seed=int(track.seed[i]), spp=renderer.spp))
             out.append(time.perf_counter() - t0)
         return out
 
