@@ -96,8 +96,7 @@ class Plan:
             return frames_io.read_png(self.stem(i).with_suffix(".png"))
         channels, _ = frames_io.read_channels(self.stem(i).with_suffix(".exr"))
         rgb = np.stack([channels[c] for c in "RGB"], axis=2)
-        background = [sum(x.radiance[c] for x in self.scene.lights if x.type == "constant") for c in range(3)]
-        return frames_io.to_srgb8(frames_io.over(rgb, channels["A"], background))
+        return frames_io.to_srgb8(frames_io.over(rgb, channels["A"], self.scene.backdrop()))
 
     def write_frame(self, result) -> np.ndarray:
         """Write one rendered frame's EXR and PNG (each atomically); returns the 8-bit sRGB pixels.

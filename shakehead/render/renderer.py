@@ -107,8 +107,7 @@ class Renderer:
         self._aovs = [name for name in r.passes if name in AOV_PASSES]
         self._geometry = (geometry.GeometryPasses(mi, self.mi_scene, self.camera)
                           if {"depth", "mask", "flow"} & set(r.passes) else None)
-        self.background = tuple(float(sum(x.radiance[c] for x in scene.lights if x.type == "constant"))
-                                for c in range(3))
+        self.background = scene.backdrop()
         self._blur: tuple[str, int, object] | None = None  # (track hash, poses per frame, pose sampler)
         dr.set_flag(dr.JitFlag.KernelHistory, True)
         self._denoiser = None

@@ -253,6 +253,10 @@ class Scene(_ByValue):
     render: RenderSettings
     video: VideoSettings
 
+    def backdrop(self) -> tuple[float, float, float]:
+        """Linear RGB the camera sees where it misses everything: the constant lights' radiance, summed."""
+        return tuple(float(sum(x.radiance[c] for x in self.lights if x.type == "constant")) for c in range(3))
+
     def to_dict(self) -> dict[str, Any]:
         """The resolved settings in the scene file's own layout: ``parse_scene(to_dict())`` round-trips."""
         render = _table(self.render)
