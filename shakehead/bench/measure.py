@@ -4,19 +4,22 @@ For a small mesh (the default head, 5,120 faces) and a large one (the same
 head subdivided to 327,680 faces, made here), with the same size, spp,
 max_depth, lights, sampler, variant and threads:
 
-- limit: one Mitsuba scene rendered N times, nothing changed while timed,
-  nothing written (each frame's pose is set before its timer starts, so that
-  the poses' own costs are the same in all three runs);
-- naive: the scene rebuilt with ``mi.load_dict`` every frame;
 - shakehead: the real loop (transform update, render, EXR + PNG, video), with
   the instance update the renderer picks (the fast path where it passes its
   self-check); shakehead-std: the same loop with the standard update forced;
+- limit: one Mitsuba scene, built once, rendering the same pose with nothing
+  changed while timed and nothing written (its pose is set before its timer
+  starts). A limit frame is rendered right after each of the loop's frames
+  (:mod:`.interleave`): these machines drift by 10% over seconds, and a limit
+  run apart from the loop would measure the drift;
+- naive: the scene rebuilt with ``mi.load_dict`` every frame;
 - update: the transform update alone, standard (Mitsuba rebuilds the
   acceleration structure) and fast (Embree's top-level scene recommitted).
 
-Per-frame figures are medians over frames 1..N-1 of every round (frame 0
-compiles the kernel and is reported on its own); the rounds interleave the
-runs so that the machine's drift falls on all of them alike. Start-up and peak memory are measured in
+shakehead/limit is the median over frames of the loop's frame over the limit
+frame beside it, and the ratio of their totals; frame 0 (the kernel lookup,
+the first move) is left out and reported on its own. Rounds repeat the runs,
+every other one in reverse order. Start-up and peak memory are measured in
 child processes running ``python -m shakehead.render``.
 """
 
@@ -107,10 +110,32 @@ def update_costs(renderer, matrices) -> dict[str, float | None]:
             "fast": round(float(np.median(fast_ms)), 4) if fast_ms else None}
 
 
+def write_cost(renderer, scene, track, mesh, choice, out: Path, frames: int = 4, passes: int = 3) -> dict[str, float]:
+    """What the writer thread costs a frame, measured alone: process CPU and wall milliseconds of
+    writing one frame's EXR and PNG and encoding it into the video (every thread of the process counted:
+    OpenEXR compresses in a pool of its own). While rendering, that CPU is taken from the render."""
+    from ..files import ensure_dir
+    from ..job.plan import Plan
+    from ..output.video import VideoWriter
+
+    p = Plan(scene, track, mesh, choice, ensure_dir(out / "frames").parent)
+    results = list(renderer.render_frames(track, range(1, 1 + frames)))
+    r = scene.render
+    cpu = wall = 0.0
+    with VideoWriter(out / "bench.mp4", r.width, r.height, scene.animation.fps, scene.video.crf) as video:
+        for _ in range(passes):
+            for res in results:
+                c0, w0 = time.process_time(), time.perf_counter()
+                video.write(p.write_frame(res))
+                cpu += time.process_time() - c0
+                wall += time.perf_counter() - w0
+    n = frames * passes
+    return {"cpu": round(1000 * cpu / n, 3), "wall": round(1000 * wall / n, 3)}
+
+
 def bench_mesh(label: str, mesh_path: Path, scene, frames: int, rounds: int, workdir: Path) -> dict[str, Any]:
     """limit / naive / shakehead (both updates) for one mesh, in this process, ``rounds`` times interleaved."""
     from ..files import ensure_dir
-    from ..job import loop
     from ..job.plan import Plan
     from ..mesh.load import load_mesh
     from ..motion.track import build_track
@@ -118,6 +143,7 @@ def bench_mesh(label: str, mesh_path: Path, scene, frames: int, rounds: int, wor
     from ..render.export import export_mitsuba
     from ..render.mitsuba_scene import bsdf_dict, scene_dict
     from ..render.renderer import Renderer
+    from . import interleave
 
     # a loop of exactly ``frames`` frames (4 keys), so that the real loop streams its video
     anim = replace(scene.animation, frames_per_key=max(1, frames // len(scene.animation.keyframes)))
@@ -131,18 +157,9 @@ def bench_mesh(label: str, mesh_path: Path, scene, frames: int, rounds: int, wor
     mi = renderer.mi
     costs = update_costs(renderer, track.matrix)
 
+    write_ms = write_cost(renderer, scene, track, mesh, choice, workdir / f"{label}-write")
     ply = export_mitsuba(scene, mesh, track.matrix[0], int(track.seed[0]), workdir / f"{label}.xml", mi)
     shape = {"type": "ply", "filename": str(ply), "face_normals": mesh.normals is None, "bsdf": bsdf_dict(scene)}
-
-    def run_limit() -> list[float]:  # nothing changed while timed, nothing written
-        out = []
-        for i in range(frames):
-            # the frame's pose, set untimed: a pose's cost (pixels covered) is not the loop's
-            renderer.set_pose(track.matrix[i])
-            t0 = time.perf_counter()
-            np.array(mi.render(renderer.mi_scene, seed=int(track.seed[i]), spp=renderer.spp))
-            out.append(time.perf_counter() - t0)
-        return out
 
     def run_naive() -> list[float]:  # mi.load_dict every frame, the mesh read from a PLY file
         out = []
@@ -154,39 +171,48 @@ def bench_mesh(label: str, mesh_path: Path, scene, frames: int, rounds: int, wor
             out.append(time.perf_counter() - t0)
         return out
 
-    def run_shakehead(k: int, mode: str) -> tuple[list[float], dict[str, Any]]:  # the real loop, files, video
+    def run_shakehead(k: int, mode: str) -> tuple[list[float], list[float], list[float], dict[str, Any]]:
+        # the real loop (files, video), a limit frame of the same pose after each of its frames
         p = Plan(scene, track, mesh, choice, ensure_dir(workdir / f"{label}-{mode}-{k}" / "frames").parent)
         with instance_update(mode):
-            rep = loop.run(p, video=True, progress=False, log=lambda s: None).to_json()
-        walls = [f["wall_seconds"] for f in rep["frames"]]
-        walls[-1] += rep["loop_seconds"] - sum(walls)  # the encoder's flush belongs to the loop too
-        return walls, rep
+            return interleave.run(p, renderer)
 
-    # rounds interleave the runs so that the machine's drift falls on all of them alike
-    limit, naive, render_only, compiled, write_cpu = [], [], [], 0, 0.0
-    walls: dict[str, list[float]] = {"auto": [], "standard": []}
+    # Each round runs the loop with each instance update, a limit frame beside each of its frames
+    # (see .interleave), and the naive rebuild; every other round in reverse order. Frame 0 of each run
+    # (the kernel lookup, the first move) is left out of the steady figures.
+    series: dict[str, list[float]] = {"limit": [], "limit_standard": [], "naive": [], "auto": [], "standard": []}
+    render_only, waited, compiled, write_cpu = [], [], 0, 0.0
+    path: dict[str, str] = {"path": "standard", "reason": "not reported"}
+    order = ("auto", "standard", "naive")
     for k in range(rounds):
-        first = k == 0
-        lim = run_limit()
-        limit += lim if first else lim[1:]
-        for mode in ("auto", "standard"):
-            w, rep = run_shakehead(k, mode)
-            walls[mode] += w if first else w[1:]
+        for run in order if k % 2 == 0 else order[::-1]:
+            if run == "naive":
+                series["naive"] += run_naive()[0 if k == 0 else 1:]
+                continue
+            t, lim, wait, rep = run_shakehead(k, run)
             compiled += rep["kernels_compiled_after_first_frame"]
-            if mode == "auto":
-                path = rep.get("instance_update", {"path": "standard", "reason": "not reported"})
-                render_only += [f["render_seconds"] for f in rep["frames"]][0 if first else 1:]
-                write_cpu += rep["write_cpu_seconds"] / len(w) / rounds
-        nai = run_naive()
-        naive += nai if first else nai[1:]
+            series[run] += t if k == 0 else t[1:]
+            series["limit" if run == "auto" else "limit_standard"] += lim if k == 0 else lim[1:]
+            if run == "auto":
+                path = rep.get("instance_update", path)
+                render_only += [f["render_seconds"] for f in rep["frames"]][0 if k == 0 else 1:]
+                waited += wait[1:]
+                write_cpu += rep["write_cpu_seconds"] / len(t) / rounds
+    steady = {name: np.asarray(v[1:]) for name, v in series.items()}
     out = {"mesh": label, "faces": len(mesh.faces), "variant": choice.variant, "spp": renderer.spp,
-           "limit": _stats(limit), "naive": _stats(naive), "shakehead": _stats(walls["auto"]),
-           "shakehead_standard": _stats(walls["standard"]), "instance_update": path,
+           "limit": _stats(series["limit"]), "naive": _stats(series["naive"]), "shakehead": _stats(series["auto"]),
+           "shakehead_standard": _stats(series["standard"]), "instance_update": path,
            "update_ms": costs, "shakehead_render_only": _stats(render_only),
-           "write_cpu_seconds_per_frame": round(write_cpu, 5), "rounds": rounds,
+           "write_cpu_seconds_per_frame": round(write_cpu, 5), "write_ms": write_ms, "rounds": rounds,
+           "writer_wait_ms": {"mean": round(1000 * float(np.mean(waited)), 3),
+                              "max": round(1000 * float(np.max(waited)), 3)},
            "kernels_compiled_after_first_frame": compiled}
-    out["shakehead_over_limit"] = round(out["shakehead"]["median"] / out["limit"]["median"], 4)
-    out["shakehead_over_limit_total"] = round(out["shakehead"]["total"] / out["limit"]["total"], 4)
+    # the loop's frames against the limit frames beside them: each pair's ratio (median), and the totals
+    out["shakehead_over_limit"] = round(float(np.median(steady["auto"] / steady["limit"])), 4)
+    out["shakehead_over_limit_total"] = round(float(steady["auto"].sum() / steady["limit"].sum()), 4)
+    out["shakehead_standard_over_limit"] = round(float(np.median(steady["standard"] / steady["limit_standard"])), 4)
+    out["shakehead_standard_over_limit_total"] = round(
+        float(steady["standard"].sum() / steady["limit_standard"].sum()), 4)
     out["shakehead_standard_over_limit"] = round(out["shakehead_standard"]["median"] / out["limit"]["median"], 4)
     out["naive_over_shakehead"] = round(out["naive"]["median"] / out["shakehead"]["median"], 4)
     return out
@@ -222,12 +248,17 @@ def format_table(results: list[dict[str, Any]], extra: dict[str, Any]) -> str:
     rows.append("")
     for r in results:
         u, fast = r["update_ms"], r["update_ms"]["fast"]
-        rows.append(f"{r['mesh']}: shakehead/limit {r['shakehead_over_limit']:.3f} (totals "
+        rows.append(f"{r['mesh']}: shakehead/limit {r['shakehead_over_limit']:.3f} (frame pairs' median; totals "
                     f"{r['shakehead_over_limit_total']:.3f}; {r['instance_update']['path']} instance update), "
-                    f"shakehead-std/limit {r['shakehead_standard_over_limit']:.3f}, "
+                    f"shakehead-std/limit {r['shakehead_standard_over_limit']:.3f} "
+                    f"(totals {r['shakehead_standard_over_limit_total']:.3f}), "
                     f"naive/shakehead {r['naive_over_shakehead']:.2f}, "
                     f"kernels compiled after frame 0: {r['kernels_compiled_after_first_frame']}, "
-                    f"writer CPU {1000 * r['write_cpu_seconds_per_frame']:.1f} ms/frame")
+                    f"writer CPU {1000 * r['write_cpu_seconds_per_frame']:.1f} ms/frame in its thread")
+        rows.append(f"{r['mesh']}: writing a frame (EXR, PNG, video) alone: {r['write_ms']['cpu']:.1f} ms CPU, "
+                    f"{r['write_ms']['wall']:.1f} ms wall; the loop waited for its writer "
+                    f"{r['writer_wait_ms']['mean']:.2f} ms a frame (at most {r['writer_wait_ms']['max']:.1f}); "
+                    f"{r['rounds']} rounds")
         rows.append(f"{r['mesh']}: instance update {u['standard']:.2f} ms standard, "
                     + (f"{fast:.2f} ms fast" if fast is not None else "no fast path")
                     + f" ({r['instance_update']['reason']})")

@@ -34,6 +34,12 @@ class FrameWriter:
             raise self.error
         self._q.put(result)
 
+    def drain(self) -> None:
+        """Wait until every frame queued so far is written (the thread goes on); raises a write's error."""
+        self._q.join()
+        if self.error is not None:
+            raise self.error
+
     def finish(self) -> None:
         """Wait until everything queued is written; raises a write's error."""
         self._q.put(None)
@@ -47,13 +53,14 @@ class FrameWriter:
             with contextlib.suppress(OSError):
                 os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), 10)
         while (result := self._q.get()) is not None:
-            if self.error is not None:
-                continue  # drain after a failure
             try:
-                t0 = time.thread_time()
-                srgb8 = self.plan.write_frame(result)
-                if self.video is not None:
-                    self.video.write(srgb8)
-                self.cpu_seconds += time.thread_time() - t0
+                if self.error is None:  # after a failure: only drained
+                    t0 = time.thread_time()
+                    srgb8 = self.plan.write_frame(result)
+                    if self.video is not None:
+                        self.video.write(srgb8)
+                    self.cpu_seconds += time.thread_time() - t0
             except BaseException as err:  # re-raised in the main thread
                 self.error = err
+            finally:
+                self._q.task_done()

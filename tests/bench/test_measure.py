@@ -58,7 +58,9 @@ def _fake_result(label):
     return {"mesh": label, "faces": 5120, "limit": s, "naive": s, "shakehead": s, "shakehead_standard": s,
             "shakehead_over_limit": 1.0, "shakehead_over_limit_total": 1.0, "shakehead_standard_over_limit": 1.0,
             "naive_over_shakehead": 1.0, "kernels_compiled_after_first_frame": 0,
-            "write_cpu_seconds_per_frame": 0.001, "update_ms": {"standard": 1.0, "fast": 0.5},
+            "write_cpu_seconds_per_frame": 0.001, "update_ms": {"standard": 1.0, "fast": 0.5}, "rounds": 3,
+            "shakehead_standard_over_limit_total": 1.0, "writer_wait_ms": {"mean": 0.1, "max": 1.0},
+            "write_ms": {"cpu": 20.0, "wall": 15.0},
             "instance_update": {"path": "fast", "reason": "self-check passed in 100 ms"}}
 
 
