@@ -122,7 +122,8 @@ def write_cost(renderer, scene, track, mesh, choice, out: Path, frames: int = 4,
     results = list(renderer.render_frames(track, range(1, 1 + frames)))
     r = scene.render
     cpu = wall = 0.0
-    with VideoWriter(out / "bench.mp4", r.width, r.height, scene.animation.fps, scene.video.crf) as video:
+    v = scene.video
+    with VideoWriter(out / "bench.mp4", r.width, r.height, scene.animation.fps, v.crf, v.preset) as video:
         for _ in range(passes):
             for res in results:
                 c0, w0 = time.process_time(), time.perf_counter()

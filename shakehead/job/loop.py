@@ -54,7 +54,8 @@ def _open_video(p: Plan):
     from ..output.video import VideoWriter
 
     r = p.scene.render
-    return VideoWriter(p.video_path, r.width, r.height, p.scene.animation.fps, p.scene.video.crf)
+    v = p.scene.video
+    return VideoWriter(p.video_path, r.width, r.height, p.scene.animation.fps, v.crf, v.preset)
 
 
 def encode_from_disk(p: Plan, fresh: set[int]) -> Path | None:

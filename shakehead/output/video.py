@@ -42,9 +42,11 @@ class VideoWriter:
         Frames per second (stored as a rational).
     crf : int
         x264 constant rate factor, 0 (lossless) .. 51; 18 is visually lossless.
+    preset : str
+        x264's speed preset (ultrafast .. veryslow): how hard it works for the bytes at that quality.
     """
 
-    def __init__(self, path: Path, width: int, height: int, fps: float, crf: int = 18):
+    def __init__(self, path: Path, width: int, height: int, fps: float, crf: int = 18, preset: str = "veryfast"):
         import av
 
         self.path = Path(path)
@@ -63,7 +65,7 @@ class VideoWriter:
         self._stream.time_base = 1 / rate
         # one encoder thread (niced with the writer) and a short lookahead, so that encoding keeps
         # pace with rendering instead of piling up for the final flush
-        self._stream.options = {"crf": str(crf), "preset": "medium", "threads": "1",
+        self._stream.options = {"crf": str(crf), "preset": preset, "threads": "1",
                                 "x264-params": "rc-lookahead=10"}
         self._stream.codec_context.color_range = 1  # MPEG (limited) range, as players expect
         self.frames = 0

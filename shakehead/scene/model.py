@@ -44,6 +44,8 @@ SAMPLERS = ("ldsampler", "independent", "stratified", "multijitter", "orthogonal
 INTEGRATORS = ("lights", "path")  # lights: every emitter sampled at each vertex; path: Mitsuba's, one picked
 DENOISERS = ("none", "oidn")
 DENOISE_QUALITIES = ("fast", "balanced", "high")
+#: x264's speed presets, fastest first (veryfast, the default: a third of medium's CPU, 0.1 dB PSNR less)
+X264_PRESETS = ("ultrafast", "superfast", "veryfast", "faster", "fast", "medium", "slow", "slower", "veryslow")
 __all__ = ["EULER_ORDERS", "ORIGINAL_KEYFRAMES", "RELATIVE_KEYFRAMES", "Scene", "Animation", "MeshSettings", "Camera",
            "Light",
            "Material", "RenderSettings", "VideoSettings"]
@@ -225,6 +227,7 @@ class RenderSettings:
 class VideoSettings:
     enabled: bool = True
     crf: int = 18
+    preset: str = "veryfast"  # x264's speed preset (see X264_PRESETS)
 
 
 def _plain(v: Any) -> Any:

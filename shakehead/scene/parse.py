@@ -47,6 +47,7 @@ from .model import (
     ROTATIONS,
     SAMPLERS,
     VARIANTS,
+    X264_PRESETS,
     Animation,
     Camera,
     Light,
@@ -224,9 +225,10 @@ def _parse_render(ctx: Ctx, t: dict[str, Any]) -> RenderSettings:
 
 
 def _parse_video(ctx: Ctx, t: dict[str, Any]) -> VideoSettings:
-    check_keys(ctx, t, ("enabled", "crf"))
+    check_keys(ctx, t, ("enabled", "crf", "preset"))
     return VideoSettings(enabled=boolean(ctx, "enabled", t.get("enabled", True)),
-                         crf=integer(ctx, "crf", t.get("crf", 18), lo=0, hi=51))
+                         crf=integer(ctx, "crf", t.get("crf", 18), lo=0, hi=51),
+                         preset=choice(ctx, "preset", t.get("preset", "veryfast"), X264_PRESETS))
 
 
 def parse_scene(raw: Mapping[str, Any], source: Path | None = None,

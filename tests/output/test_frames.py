@@ -58,3 +58,13 @@ def test_video_decodes_with_every_frame(tmp_path, w, h):
     n, vw, vh, pix, fps = count_frames(path)
     assert (n, vw, vh, pix) == (12, w + w % 2, h + h % 2, "yuv420p") and fps == 30
     assert [p.name for p in tmp_path.iterdir()] == ["v.mp4"]
+
+
+@pytest.mark.parametrize("preset, subme", [("veryfast", b"subme=2"), ("medium", b"subme=7")])
+def test_video_preset_reaches_the_encoder(tmp_path, preset, subme):
+    """x264 writes its settings into the stream; each preset has its own subpixel-search level."""
+    path = tmp_path / "v.mp4"
+    with VideoWriter(path, 32, 24, fps=30, crf=18, preset=preset) as v:
+        for i in range(4):
+            v.write(np.full((24, 32, 3), i * 40, dtype=np.uint8))
+    assert subme in path.read_bytes()

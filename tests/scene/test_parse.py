@@ -60,6 +60,7 @@ def test_overrides_replace_file_values():
     ({"render": {"integrator": "pth"}}, r"integrator = 'pth': must be one of lights, path; did you mean 'path'\?"),
     ({"render": {"denoise": "optix"}}, r"denoise = 'optix': must be one of none, oidn"),
     ({"render": {"denoise_quality": "hgh"}}, r"denoise_quality = 'hgh': must be one of fast, balanced, high"),
+    ({"video": {"preset": "veryfst"}}, r"preset = 'veryfst': must be one of ultrafast, .*; did you mean 'veryfast'\?"),
     ({"lights": [{"type": "spot"}]}, r"\[lights\[0\]\] type = 'spot'"),
     ({"animation": {"fps": -1}}, r"fps = -1"),
 ])
