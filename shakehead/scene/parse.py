@@ -226,9 +226,10 @@ def _parse_render(ctx: Ctx, t: dict[str, Any]) -> RenderSettings:
 
 def _parse_video(ctx: Ctx, t: dict[str, Any]) -> VideoSettings:
     check_keys(ctx, t, ("enabled", "crf", "preset"))
-    return VideoSettings(enabled=boolean(ctx, "enabled", t.get("enabled", True)),
-                         crf=integer(ctx, "crf", t.get("crf", 18), lo=0, hi=51),
-                         preset=choice(ctx, "preset", t.get("preset", "veryfast"), X264_PRESETS))
+    d = VideoSettings()
+    return VideoSettings(enabled=boolean(ctx, "enabled", t.get("enabled", d.enabled)),
+                         crf=integer(ctx, "crf", t.get("crf", d.crf), lo=0, hi=51),
+                         preset=choice(ctx, "preset", t.get("preset", d.preset), X264_PRESETS))
 
 
 def parse_scene(raw: Mapping[str, Any], source: Path | None = None,
