@@ -6,12 +6,13 @@ A user's mistake prints one line on stderr and exits 2; Ctrl-C exits 130.
 from __future__ import annotations
 
 import argparse
+import gc
 import re
 import sys
 from collections.abc import Callable
 from pathlib import Path
 
-from .errors import ShakeheadError, UsageError
+from .errors import Interrupted, ShakeheadError, UsageError
 
 
 class ArgumentParser(argparse.ArgumentParser):
@@ -97,15 +98,23 @@ def add_scene_argument(parser: argparse.ArgumentParser) -> None:
 
 
 def run(main: Callable[[], int]) -> int:
-    """Call ``main``; turn a ShakeheadError into one line on stderr and exit code 2."""
+    """Call ``main``; turn a ShakeheadError into one line on stderr and exit code 2, an interrupt
+    into one line and 128 + the signal (130 for Ctrl-C)."""
     try:
         return main()
     except ShakeheadError as err:
         print(f"shakehead: error: {err}", file=sys.stderr)
         return 2
+    except Interrupted as err:
+        print(f"shakehead: {err}", file=sys.stderr)
+        return err.exit_code
     except KeyboardInterrupt:
         print("shakehead: interrupted", file=sys.stderr)
         return 130
+    finally:
+        # the error's traceback held Mitsuba's and OpenImageIO's objects in reference cycles: free them
+        # now, while their modules are alive, or nanobind lists them as leaks at exit
+        gc.collect()
 
 
 def add_motion_arguments(parser: argparse.ArgumentParser) -> None:

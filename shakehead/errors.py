@@ -25,3 +25,19 @@ class RenderError(ShakeheadError):
 
 class UsageError(ShakeheadError):
     """A command-line flag has an invalid value."""
+
+
+class Interrupted(KeyboardInterrupt):
+    """A job stopped by SIGINT or SIGTERM after finishing what it had started; ``exit_code`` is
+    128 + the signal number (130 for Ctrl-C, 143 for SIGTERM)."""
+
+    def __init__(self, message: str, signum: int):
+        super().__init__(message)
+        self.message, self.signum = message, signum
+
+    @property
+    def exit_code(self) -> int:
+        return 128 + self.signum
+
+    def __str__(self) -> str:
+        return self.message

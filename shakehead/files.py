@@ -13,6 +13,7 @@ import contextlib
 import hashlib
 import json
 import os
+import socket
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -21,9 +22,10 @@ from .errors import RenderError
 
 
 def partial_path(path: str | Path) -> Path:
-    """The hidden temporary name beside ``path`` that this process writes before renaming."""
+    """The hidden temporary name beside ``path`` that this process writes before renaming:
+    ``.NAME.partial-HOST-PID``, so that a job sharing the folder knows whose it is."""
     path = Path(path)
-    return path.with_name(f".{path.name}.partial-{os.getpid()}")
+    return path.with_name(f".{path.name}.partial-{socket.gethostname()}-{os.getpid()}")
 
 
 @contextlib.contextmanager

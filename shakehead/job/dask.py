@@ -85,6 +85,7 @@ class DaskBackend:
 
         from .dask_worker import render_chunk
 
+        todo = list(todo)  # claims every frame now: chunks are sent at once
         chunks = [list(todo[k:k + self.chunk]) for k in range(0, len(todo), self.chunk)]
         futures = {self._client.submit(render_chunk, self._spec["id"], c, retries=self.retries, pure=False,
                                        key=f"shakehead-{self._spec['id']}-{c[0]}"): c for c in chunks}

@@ -21,11 +21,13 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Protocol
 
-from ..errors import RenderError, ShakeheadError
+from ..errors import Interrupted, RenderError, ShakeheadError
 from ..motion.io import write_track
 from ..render.samples import spp_note
 from ..scene.camera import pinhole
-from .plan import Plan, clean_partials, select_frames
+from .claims import Folder
+from .interrupt import noted_signals
+from .plan import Plan, disk_conflict, select_frames
 from .report import FailedFrame, FrameRecord, RunReport, Timing, collect_frames
 from .writer import FrameWriter
 
@@ -77,6 +79,10 @@ def run(p: Plan, backend: Backend | None = None, video: bool = True, progress: b
         started: float | None = None, review: bool = True) -> RunReport:
     """Render the job planned in ``p``; returns the report (also written as report.json).
 
+    Other jobs may render the same folder at the same time (see :mod:`.claims`): each frame is
+    claimed before it is rendered, frames that a live job holds are left to it, and the last job
+    to leave the folder writes the video, report.json and the review page.
+
     Parameters
     ----------
     backend : Backend, optional
@@ -86,12 +92,21 @@ def run(p: Plan, backend: Backend | None = None, video: bool = True, progress: b
     frames : sequence of int, optional
         The frame indices to render (``--only``); all of them by default.
     force : bool
-        Render the frames even if they are on disk with this job's record.
+        Render the frames even if they are on disk with this job's record, and even if the folder
+        holds frames or a live job of other settings.
     started : float, optional
         ``time.perf_counter()`` when the job started (imports included), for
         the start-up figure; defaults to now.
     review : bool
         Write review.html (and render its orientation views) after the report; not for golden frames.
+
+    Raises
+    ------
+    RenderError
+        If the folder holds frames of this track, or a live job, with other settings (unless ``force``).
+    Interrupted
+        On SIGINT or SIGTERM, once the frames already rendered are written (the one in flight is
+        dropped, the streamed video too).
     """
     from .local import LocalBackend
 
@@ -99,6 +114,9 @@ def run(p: Plan, backend: Backend | None = None, video: bool = True, progress: b
     log = log or (lambda s: print(s, file=sys.stderr))
     backend = backend or LocalBackend()
     scene, track = p.scene, p.track
+    todo, done = select_frames(p, frames, force)
+    folder = Folder(p)
+    folder.join(force=force, conflict=lambda: disk_conflict(p))  # refuses before anything is written
     log(f"shakehead: variant {p.choice.variant} ({p.choice.reason})")
     if p.mesh.upright is not None:
         log(f"shakehead: mesh {p.mesh.source.name}: {p.mesh.upright.describe()}")
@@ -107,63 +125,93 @@ def run(p: Plan, backend: Backend | None = None, video: bool = True, progress: b
     note = spp_note(scene.render.sampler, scene.render.spp)
     if note:
         log(note)
-    clean_partials(p.out_dir)
-    todo, done = select_frames(p, frames, force)
-    if done:
-        log(f"shakehead: {len(done)} frames already rendered with these settings, {len(todo)} to go")
-    write_track(track, p.out_dir, camera=pinhole(scene), shutter=scene.render.shutter)
-
-    want_video = video and scene.video.enabled
-    stream = want_video and backend.ordered and not backend.writes_frames and todo == list(range(len(track)))
     records: dict[int, FrameRecord] = {}
     failed: list[FailedFrame] = []
-    spp = None
+    left: list[int] = []  # frames another live job held, or finished, when this one came to them
+    want_video = video and scene.video.enabled
+    stream = want_video and backend.ordered and not backend.writes_frames and todo == list(range(len(track)))
+    spp = signum = None
     encoder = writer = None
     try:
-        if todo:  # nothing to render: no scene build
-            backend.start(p, todo, log)
-        startup = time.perf_counter() - started
-        encoder = _open_video(p) if stream else None
-        writer = FrameWriter(p, video=encoder)
-        t_loop = last = time.perf_counter()
-        with progress_bar(len(todo), scene.name, progress) as bar:
-            for item in (backend.frames(p, todo) if todo else ()):
-                if isinstance(item, FailedFrame):
-                    failed.append(item)
+        with noted_signals() as stop:
+            if done:
+                log(f"shakehead: {len(done)} frames already rendered with these settings, {len(todo)} to go")
+            write_track(track, p.out_dir, camera=pinhole(scene), shutter=scene.render.shutter)
+            if todo:  # nothing to render: no scene build
+                backend.start(p, todo, log)
+            startup = time.perf_counter() - started
+            encoder = _open_video(p) if stream else None
+            writer = FrameWriter(p, video=encoder)
+            t_loop = last = time.perf_counter()
+            with progress_bar(len(todo), scene.name, progress) as bar:
+                claimed = _claimed(p, folder, todo, stop, left, force)
+                for item in (backend.frames(p, claimed) if todo and not stop else ()):
+                    if stop:  # the frame in flight may have been cut short: dropped
+                        break
+                    if isinstance(item, FailedFrame):
+                        failed.append(item)
+                        bar.update(1)
+                        continue
+                    record, result = item
+                    if result is not None:
+                        writer.put(result)
+                    spp = record.spp
+                    now = time.perf_counter()
+                    records[record.index] = replace(record, wall_seconds=round(now - last, 6))
+                    last = now
                     bar.update(1)
-                    continue
-                record, result = item
-                if result is not None:
-                    writer.put(result)
-                spp = record.spp
-                now = time.perf_counter()
-                records[record.index] = replace(record, wall_seconds=round(now - last, 6))
-                last = now
-                bar.update(1)
-            writer.finish()
-        if encoder is not None:
-            encoder.close()
-        loop_seconds = time.perf_counter() - t_loop
+                writer.finish()
+            if encoder is not None:
+                if stop or left or len(records) != len(track):
+                    encoder.abort()
+                else:
+                    encoder.close()
+            loop_seconds = time.perf_counter() - t_loop
+            signum = stop.signum
     except BaseException:
         if encoder is not None:
             encoder.abort()
         raise
     finally:
+        if writer is not None:
+            writer.close()
         backend.close()
-    if encoder is not None:
+        others = folder.leave()
+    if signum is not None:
+        raise Interrupted(f"interrupted: {len(done) + len(records)} of {len(done) + len(todo)} frames written; "
+                          "run again to resume", signum)
+    if left:
+        log(f"shakehead: {len(left)} frames left to the other jobs in this folder (claimed or done by them)")
+    if others:
+        log(f"shakehead: {others[0].describe()} is still rendering this folder: the last job to finish writes "
+            "the video and report.json")
+    if encoder is not None and encoder.done:
         video_path = p.video_path
     else:
-        video_path = encode_from_disk(p, set(records)) if want_video else None
-    if want_video and video_path is None:
+        video_path = encode_from_disk(p, set(records)) if want_video and not others else None
+    if want_video and video_path is None and not others:
         log(f"shakehead: video not written: some of the {len(track)} frames are not rendered yet")
     timing = Timing(startup_seconds=startup, loop_seconds=loop_seconds, write_cpu_seconds=writer.cpu_seconds,
                     total_seconds=time.perf_counter() - started)
     report = RunReport(plan=p, spp=spp, frames=collect_frames(p, records), timing=timing, video=video_path,
                        failed=tuple(sorted(failed, key=lambda f: f.index)), backend=backend.describe())
-    report.write()
-    if review and not p.golden_batches:
-        write_review(p, log)
+    if not others:
+        report.write()
+        if review and not p.golden_batches:
+            write_review(p, log)
     return report
+
+
+def _claimed(p: Plan, folder: Folder, todo: Sequence[int], stop, left: list[int], force: bool) -> Iterator[int]:
+    """The frames of ``todo`` that this job claims, each just before it is rendered; stops on a signal."""
+    done = (lambda i: False) if force else p.is_done
+    for i in todo:
+        if stop:
+            return
+        if folder.claim(i, done):
+            yield i
+        else:
+            left.append(i)
 
 
 def write_review(p: Plan, log: Callable[[str], None]) -> Path | None:

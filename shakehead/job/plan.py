@@ -9,7 +9,6 @@ frame on disk whose hash matches this job's is done and is not rendered again
 
 from __future__ import annotations
 
-import contextlib
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -27,8 +26,8 @@ from ..render import variant
 from ..scene.model import Scene
 
 
-def render_key(scene: Scene, mesh: NormalizedMesh, variant_name: str, golden_batches: int = 0) -> str:
-    """sha256 (hex) of everything but the motion that decides a frame's pixels."""
+def render_settings(scene: Scene, mesh: NormalizedMesh, variant_name: str, golden_batches: int = 0) -> dict:
+    """Everything but the motion that decides a frame's pixels (its digest is :func:`render_key`)."""
     d = scene.to_dict()
     render = {k: d["render"][k] for k in ("size", "spp", "max_depth", "sampler")}
     render.update({k: d["render"][k] for k in ("passes", "alpha", "shutter") if d["render"][k]})  # when set
@@ -38,9 +37,13 @@ def render_key(scene: Scene, mesh: NormalizedMesh, variant_name: str, golden_bat
         render.update(denoise=d["render"]["denoise"], denoise_quality=d["render"]["denoise_quality"])
     # material.source acts through the mesh digest (which holds the asset's materials only when they are used)
     material = {k: v for k, v in d["material"].items() if k != "source"}
-    return json_digest({"camera": d["camera"], "lights": d["lights"], "material": material, "render": render,
-                        "variant": variant_name, "mesh": mesh.digest, "golden_batches": golden_batches,
-                        "version": __version__})
+    return {"camera": d["camera"], "lights": d["lights"], "material": material, "render": render,
+            "variant": variant_name, "mesh": mesh.digest, "golden_batches": golden_batches, "version": __version__}
+
+
+def render_key(scene: Scene, mesh: NormalizedMesh, variant_name: str, golden_batches: int = 0) -> str:
+    """sha256 (hex) of everything but the motion that decides a frame's pixels."""
+    return json_digest(render_settings(scene, mesh, variant_name, golden_batches))
 
 
 def frame_hash(key: str, track: Track, i: int) -> str:
@@ -58,12 +61,15 @@ class Plan:
     choice: variant.Choice
     out_dir: Path
     golden_batches: int = 0
-    key: str = field(init=False)  # render_key of the job
+    settings: dict = field(init=False)  # render_settings of the job
+    key: str = field(init=False)  # render_key of the job: the digest of settings
     digits: int = field(init=False)  # zero-padding of the frame file names
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "out_dir", Path(self.out_dir))
-        object.__setattr__(self, "key", render_key(self.scene, self.mesh, self.choice.variant, self.golden_batches))
+        settings = render_settings(self.scene, self.mesh, self.choice.variant, self.golden_batches)
+        object.__setattr__(self, "settings", settings)
+        object.__setattr__(self, "key", json_digest(settings))
         object.__setattr__(self, "digits", frames_io.frame_digits(len(self.track)))
 
     @property
@@ -80,7 +86,8 @@ class Plan:
         return {"frame": i, "time": float(tr.time[i]), "euler": tr.euler[i], "quaternion": tr.quaternion[i],
                 "matrix": tr.matrix[i], "seed": int(tr.seed[i]), "spp": spp, "variant": self.choice.variant,
                 "scene": self.scene.name, "track_hash": tr.content_hash, "frame_hash": frame_hash(self.key, tr, i),
-                "golden_batches": self.golden_batches, "version": __version__}
+                "golden_batches": self.golden_batches, "version": __version__, "render_key": self.key,
+                "settings": self.settings}
 
     def is_done(self, i: int) -> bool:
         """Frame ``i`` is on disk, complete, and was made by exactly this job's settings."""
@@ -157,12 +164,19 @@ def select_frames(p: Plan, only: Sequence[int] | None = None, force: bool = Fals
     return [i for i in wanted if i not in skip], done
 
 
-def clean_partials(out_dir: Path) -> int:
-    """Remove the hidden partial files an earlier, killed run left behind; returns how many."""
-    n = 0
-    for d in (out_dir, out_dir / "frames"):
-        for f in d.glob(".*.partial-*"):
-            with contextlib.suppress(OSError):
-                f.unlink()
-                n += 1
-    return n
+def disk_conflict(p: Plan) -> str | None:
+    """Why the frames on disk forbid this job, or None: a frame of this very track rendered with
+    other settings (another render key) would be overwritten. Frames of another track (an edited
+    keyframe, another seed) or of an older version without a recorded key are simply rendered again."""
+    from .claims import differences
+
+    for i in range(len(p.track)):
+        exr = p.stem(i).with_suffix(".exr")
+        if not exr.is_file():
+            continue
+        attrs = frames_io.read_attrs(exr)
+        if not attrs or attrs.get("track_hash") != p.track.content_hash or attrs.get("render_key") in (None, p.key):
+            continue
+        diff = differences(p.settings, attrs.get("settings") or {}) or ["the render settings"]
+        return f"frames on disk ({exr.name} ...) were rendered with other settings ({'; '.join(diff[:3])})"
+    return None

@@ -25,6 +25,7 @@ class FrameWriter:
         self.error: BaseException | None = None
         self.cpu_seconds = 0.0  # CPU time of this thread
         self._q: queue.Queue = queue.Queue(maxsize=3)
+        self._dropping = False  # close(): what is still queued is not written
         self._thread = threading.Thread(target=self._run, name="shakehead-writer", daemon=True)
         self._thread.start()
 
@@ -47,6 +48,21 @@ class FrameWriter:
         if self.error is not None:
             raise self.error
 
+    def close(self, drop: bool = True) -> None:
+        """Stop the thread and join it, on any path: the frame being written is finished (its files
+        are renamed into place or not at all), and with ``drop`` the ones still queued are dropped.
+        Raises nothing; idempotent."""
+        if not self._thread.is_alive():
+            return
+        if drop:
+            self._dropping = True
+            with contextlib.suppress(queue.Empty):
+                while True:
+                    self._q.get_nowait()
+                    self._q.task_done()
+        self._q.put(None)
+        self._thread.join()
+
     def _run(self) -> None:
         # Linux nice values are per thread; the encoder's threads inherit it
         if hasattr(os, "setpriority"):
@@ -54,7 +70,7 @@ class FrameWriter:
                 os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), 10)
         while (result := self._q.get()) is not None:
             try:
-                if self.error is None:  # after a failure: only drained
+                if self.error is None and not self._dropping:  # after a failure: only drained
                     t0 = time.thread_time()
                     srgb8 = self.plan.write_frame(result)
                     if self.video is not None:

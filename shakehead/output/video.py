@@ -69,6 +69,7 @@ class VideoWriter:
                                 "x264-params": "rc-lookahead=10"}
         self._stream.codec_context.color_range = 1  # MPEG (limited) range, as players expect
         self.frames = 0
+        self.done = False  # closed, the file in place
         self._av = av
 
     def write(self, srgb8: np.ndarray) -> None:
@@ -89,9 +90,12 @@ class VideoWriter:
             self._atomic.__exit__(*sys.exc_info())  # removes the partial file
             raise
         self._atomic.close()  # renames it into place
+        self.done = True
 
     def abort(self) -> None:
-        """Drop the partial file."""
+        """Drop the partial file (idempotent; nothing to do once closed)."""
+        if self.done:
+            return
         with contextlib.suppress(Exception):  # the container may already be broken; the file goes anyway
             self._container.close()
         with contextlib.suppress(_Aborted):

@@ -12,7 +12,8 @@ import re
 import sys
 
 #: Mitsuba messages that shakehead reports in its own words, or that carry nothing for a user
-_SAID_ELSEWHERE = (re.compile(r"Sample count should be"), re.compile(r"rounding to \d+"))
+_SAID_ELSEWHERE = (re.compile(r"Sample count should be"), re.compile(r"rounding to \d+"),
+                   re.compile(r"Received interrupt signal"))  # the job's own line says what was kept
 _PREFIX = re.compile(r"^\S+ \S+ (WARN|ERROR|INFO|DEBUG|TRACE)\s+\[[^\]]*\]\s*")
 _ANSI = re.compile(r"\x1b\[[0-9;]*m")
 _INSTALLED: dict[int, object] = {}  # logger id -> its appender, kept alive here

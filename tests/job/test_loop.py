@@ -89,6 +89,16 @@ def test_video_and_report_never_mix_in_frames_of_other_settings(tiny_scene, tmp_
     scene = tiny_scene(fpk=1)  # 4 frames
     out = tmp_path / "o"
     render(scene, out, "--no-video")
-    rep = render(scene, out, "--spp", "8", "--only", "0-1")  # other settings, half the frames
+    before = {n: (out / "frames" / n).read_bytes() for n in frame_names(out)}
+    # other settings for the same track: refused at once, one line, nothing touched
+    r = run_module("shakehead.render", str(scene), "--out", str(out), "--no-progress", "--spp", "8", "--only", "0-1")
+    assert r.returncode == 2, r.stderr
+    assert r.stderr.splitlines() == [
+        f"shakehead: error: {out}: frames on disk (0000.exr ...) were rendered with other settings "
+        "(render.spp: 8 here, 4 there); use --force to replace them, or another --out"]
+    assert {n: (out / "frames" / n).read_bytes() for n in frame_names(out)} == before
+    rep = render(scene, out, "--spp", "8", "--only", "0-1", "--force")  # other settings, half the frames
     assert rep["frames_reused"] == 0 and rep["outputs"]["video"] is None
     assert not (out / "tiny.mp4").exists()
+    rep = render(scene, out, "--no-video", "--seed", "5")  # another track (seeds): no refusal, rendered anew
+    assert rep["frame_count"] == 4 and rep["frames_reused"] == 0
