@@ -8,7 +8,9 @@ from __future__ import annotations
 import argparse
 import gc
 import re
+import signal
 import sys
+import threading
 from collections.abc import Callable
 from pathlib import Path
 
@@ -99,7 +101,12 @@ def add_scene_argument(parser: argparse.ArgumentParser) -> None:
 
 def run(main: Callable[[], int]) -> int:
     """Call ``main``; turn a ShakeheadError into one line on stderr and exit code 2, an interrupt
-    into one line and 128 + the signal (130 for Ctrl-C)."""
+    into one line and 128 + the signal (130 for Ctrl-C).
+
+    SIGTERM is Ctrl-C's twin here: before and after a job's frames it raises (nothing is being
+    written then); during them the run loop notes it and stops between frames.
+    """
+    previous = signal.signal(signal.SIGTERM, _terminated) if _main_thread() else None
     try:
         return main()
     except ShakeheadError as err:
@@ -115,6 +122,16 @@ def run(main: Callable[[], int]) -> int:
         # the error's traceback held Mitsuba's and OpenImageIO's objects in reference cycles: free them
         # now, while their modules are alive, or nanobind lists them as leaks at exit
         gc.collect()
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+
+
+def _main_thread() -> bool:
+    return threading.current_thread() is threading.main_thread()
+
+
+def _terminated(signum, frame):
+    raise Interrupted("interrupted", signum)
 
 
 def add_motion_arguments(parser: argparse.ArgumentParser) -> None:

@@ -130,10 +130,10 @@ def run(p: Plan, backend: Backend | None = None, video: bool = True, progress: b
     left: list[int] = []  # frames another live job held, or finished, when this one came to them
     want_video = video and scene.video.enabled
     stream = want_video and backend.ordered and not backend.writes_frames and todo == list(range(len(track)))
-    spp = signum = None
+    spp = None
     encoder = writer = None
-    try:
-        with noted_signals() as stop:
+    with noted_signals() as stop:  # a signal is noted, and acted on between frames
+        try:
             if done:
                 log(f"shakehead: {len(done)} frames already rendered with these settings, {len(todo)} to go")
             write_track(track, p.out_dir, camera=pinhole(scene), shutter=scene.render.shutter)
@@ -167,39 +167,43 @@ def run(p: Plan, backend: Backend | None = None, video: bool = True, progress: b
                 else:
                     encoder.close()
             loop_seconds = time.perf_counter() - t_loop
-            signum = stop.signum
-    except BaseException:
-        if encoder is not None:
-            encoder.abort()
-        raise
-    finally:
-        if writer is not None:
-            writer.close()
-        backend.close()
-        others = folder.leave()
-    if signum is not None:
-        raise Interrupted(f"interrupted: {len(done) + len(records)} of {len(done) + len(todo)} frames written; "
-                          "run again to resume", signum)
-    if left:
-        log(f"shakehead: {len(left)} frames left to the other jobs in this folder (claimed or done by them)")
-    if others:
-        log(f"shakehead: {others[0].describe()} is still rendering this folder: the last job to finish writes "
-            "the video and report.json")
-    if encoder is not None and encoder.done:
-        video_path = p.video_path
-    else:
-        video_path = encode_from_disk(p, set(records)) if want_video and not others else None
-    if want_video and video_path is None and not others:
-        log(f"shakehead: video not written: some of the {len(track)} frames are not rendered yet")
-    timing = Timing(startup_seconds=startup, loop_seconds=loop_seconds, write_cpu_seconds=writer.cpu_seconds,
-                    total_seconds=time.perf_counter() - started)
-    report = RunReport(plan=p, spp=spp, frames=collect_frames(p, records), timing=timing, video=video_path,
-                       failed=tuple(sorted(failed, key=lambda f: f.index)), backend=backend.describe())
-    if not others:
-        report.write()
-        if review and not p.golden_batches:
-            write_review(p, log)
-    return report
+        except BaseException:
+            if encoder is not None:
+                encoder.abort()
+            raise
+        finally:
+            if writer is not None:
+                writer.close()
+            backend.close()
+            others = folder.leave()
+        if stop:
+            raise _interrupted(stop, len(done) + len(records), len(done) + len(todo))
+        if left:
+            log(f"shakehead: {len(left)} frames left to the other jobs in this folder (claimed or done by them)")
+        if others:
+            log(f"shakehead: {others[0].describe()} is still rendering this folder: the last job to finish writes "
+                "the video and report.json")
+        if encoder is not None and encoder.done:
+            video_path = p.video_path
+        else:
+            video_path = encode_from_disk(p, set(records)) if want_video and not others else None
+        if want_video and video_path is None and not others:
+            log(f"shakehead: video not written: some of the {len(track)} frames are not rendered yet")
+        timing = Timing(startup_seconds=startup, loop_seconds=loop_seconds, write_cpu_seconds=writer.cpu_seconds,
+                        total_seconds=time.perf_counter() - started)
+        report = RunReport(plan=p, spp=spp, frames=collect_frames(p, records), timing=timing, video=video_path,
+                           failed=tuple(sorted(failed, key=lambda f: f.index)), backend=backend.describe())
+        if not others:
+            report.write()
+            if review and not p.golden_batches:
+                write_review(p, log)
+        if stop:  # during the video, report or review page: they are complete
+            raise _interrupted(stop, len(done) + len(records), len(done) + len(todo))
+        return report
+
+
+def _interrupted(stop, written: int, total: int) -> Interrupted:
+    return Interrupted(f"interrupted: {written} of {total} frames written; run again to resume", stop.signum)
 
 
 def _claimed(p: Plan, folder: Folder, todo: Sequence[int], stop, left: list[int], force: bool) -> Iterator[int]:
