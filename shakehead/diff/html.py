@@ -9,29 +9,13 @@ from __future__ import annotations
 
 import base64
 import html
-import struct
-import zlib
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from ..files import write_text
-from ..output.frames import to_srgb8
-
-
-def png_bytes(rgb8: np.ndarray) -> bytes:
-    """(H, W, 3) or (H, W) uint8 -> PNG file bytes (8-bit, no filtering)."""
-    if rgb8.ndim == 2:
-        rgb8 = np.repeat(rgb8[..., None], 3, axis=2)
-    h, w, _ = rgb8.shape
-    raw = b"".join(b"\x00" + rgb8[y].tobytes() for y in range(h))
-
-    def chunk(tag: bytes, data: bytes) -> bytes:
-        return struct.pack(">I", len(data)) + tag + data + struct.pack(">I", zlib.crc32(tag + data) & 0xFFFFFFFF)
-
-    return (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, 2, 0, 0, 0))
-            + chunk(b"IDAT", zlib.compress(raw, 6)) + chunk(b"IEND", b""))
+from ..output.frames import png_bytes, to_srgb8
 
 
 def _uri(rgb8: np.ndarray) -> str:

@@ -23,6 +23,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from functools import lru_cache
+from statistics import NormalDist
 
 import numpy as np
 
@@ -38,15 +39,12 @@ def sidak(alpha: float, tests: int) -> float:
 
 @lru_cache(maxsize=256)
 def critical_z(alpha: float) -> float:
-    """|z| beyond which a two-sided normal test rejects at ``alpha`` (bisection on erfc)."""
-    lo, hi = 0.0, 40.0
-    for _ in range(200):
-        mid = (lo + hi) / 2
-        if math.erfc(mid / math.sqrt(2)) > alpha:
-            lo = mid
-        else:
-            hi = mid
-    return hi
+    """|z| beyond which a two-sided normal test rejects at ``alpha``.
+
+    The lower tail's quantile, negated: ``inv_cdf(1 - alpha / 2)`` would round
+    the tiny per-test alphas of a Sidak correction away.
+    """
+    return -NormalDist().inv_cdf(alpha / 2)
 
 
 @dataclass(frozen=True)

@@ -24,6 +24,8 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
+from .. import srgb
+
 
 @dataclass(frozen=True, eq=False)
 class Texture:
@@ -77,10 +79,7 @@ class AssetMaterial:
                 h.update(repr(v).encode())
 
 
-def srgb_to_linear(c: np.ndarray) -> np.ndarray:
-    """sRGB-encoded values in [0, 1] -> linear (the IEC 61966-2-1 curve)."""
-    c = np.asarray(c, dtype=np.float64)
-    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
+srgb_to_linear = srgb.to_linear  # sRGB-encoded values in [0, 1] -> linear
 
 
 def _texture(image, name: str, warn) -> Texture | None:

@@ -17,32 +17,25 @@ def mesh_stats(geoms, materials: int = 0, textures: int = 0) -> dict:
     -------
     dict
         vertices, faces (as stored), welded_vertices, geometries, materials, textures,
-        bounds ([min xyz], [max xyz], file units), extent, watertight, boundary_edges
+        bounds ([min xyz], [max xyz], file units), extent, area (file units squared), watertight, boundary_edges
         (used by one face), non_manifold_edges (by more than two), degenerate_faces
         (zero area or a repeated vertex).
     """
     import trimesh
 
-    vs = [np.asarray(g.vertices, dtype=np.float64) for g in geoms]
-    offsets = np.cumsum([0] + [len(v) for v in vs[:-1]])
-    v = np.concatenate(vs)
-    f = np.concatenate([np.asarray(g.faces, dtype=np.int64) + o for g, o in zip(geoms, offsets, strict=True)])
-    welded = trimesh.Trimesh(vertices=v, faces=f, process=False)
+    # plain geometry only: concatenating the visuals would merge texture atlases for nothing
+    joined = trimesh.util.concatenate([trimesh.Trimesh(vertices=g.vertices, faces=g.faces, process=False)
+                                       for g in geoms])
+    welded = joined.copy()
     welded.merge_vertices(merge_tex=True, merge_norm=True)
-    wf = np.asarray(welded.faces)
-    edges = np.sort(np.concatenate([wf[:, [0, 1]], wf[:, [1, 2]], wf[:, [2, 0]]]), axis=1)
-    _, counts = np.unique(edges, axis=0, return_counts=True)
-    wv = np.asarray(welded.vertices)
-    repeated = (wf[:, 0] == wf[:, 1]) | (wf[:, 1] == wf[:, 2]) | (wf[:, 2] == wf[:, 0])
-    area2 = np.linalg.norm(np.cross(wv[wf[:, 1]] - wv[wf[:, 0]], wv[wf[:, 2]] - wv[wf[:, 0]]), axis=1)
-    used = v[np.unique(f)]
-    lo, hi = used.min(axis=0), used.max(axis=0)
-    tiny = (np.linalg.norm(hi - lo) ** 2) * 1e-14
+    edge_use = np.bincount(welded.edges_unique_inverse, minlength=len(welded.edges_unique))
+    lo, hi = joined.bounds  # of the vertices that faces use
+    tiny = float(np.linalg.norm(hi - lo)) ** 2 * 1e-14  # zero area, relative to the mesh's size
     return {
-        "vertices": int(len(v)), "faces": int(len(f)), "welded_vertices": int(len(wv)),
+        "vertices": len(joined.vertices), "faces": len(joined.faces), "welded_vertices": len(welded.vertices),
         "geometries": len(geoms), "materials": int(materials), "textures": int(textures),
-        "bounds": [lo.tolist(), hi.tolist()], "extent": (hi - lo).tolist(),
-        "watertight": bool(len(counts) and np.all(counts == 2)),
-        "boundary_edges": int(np.sum(counts == 1)), "non_manifold_edges": int(np.sum(counts > 2)),
-        "degenerate_faces": int(np.sum(repeated | (area2 <= tiny))),
+        "bounds": [lo.tolist(), hi.tolist()], "extent": joined.extents.tolist(), "area": float(joined.area),
+        "watertight": bool(welded.is_watertight),
+        "boundary_edges": int(np.sum(edge_use == 1)), "non_manifold_edges": int(np.sum(edge_use > 2)),
+        "degenerate_faces": int(np.sum(2 * welded.area_faces <= tiny)),  # a repeated vertex gives zero area too
     }

@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from .. import srgb
 from ..errors import RenderError
 from ..files import atomic_path
 
@@ -30,8 +31,7 @@ def frame_stem(index: int, digits: int) -> str:
 def to_srgb8(rgb: np.ndarray) -> np.ndarray:
     """(H, W, 3) linear float -> (H, W, 3) uint8 sRGB (IEC 61966-2-1 transfer, clipped)."""
     c = np.clip(np.nan_to_num(rgb, nan=0.0, posinf=1.0, neginf=0.0), 0.0, 1.0)
-    s = np.where(c <= 0.0031308, 12.92 * c, 1.055 * np.power(c, 1.0 / 2.4) - 0.055)
-    return (s * 255.0 + 0.5).astype(np.uint8)
+    return (srgb.from_linear(c) * 255.0 + 0.5).astype(np.uint8)
 
 
 def _attribute(spec, name: str, value: Any) -> None:
@@ -111,6 +111,35 @@ def write_exr(path: Path, rgb: np.ndarray, attrs: Mapping[str, Any], variance: n
 def write_png(path: Path, srgb8: np.ndarray) -> None:
     """(H, W, 3) uint8 sRGB, or (H, W, 4) with straight (not premultiplied) alpha -> PNG."""
     _write(path, "png", srgb8, {}, "zip", ("R", "G", "B", "A") if srgb8.shape[2] == 4 else None)
+
+
+def png_bytes(srgb8: np.ndarray) -> bytes:
+    """(H, W) grey, (H, W, 3) or (H, W, 4) uint8 -> the bytes of a PNG file (for data URIs in pages).
+
+    OpenImageIO's Python API writes only to files, so this goes through a temporary one.
+    """
+    import tempfile
+
+    px = np.ascontiguousarray(np.repeat(srgb8[..., None], 3, axis=2) if srgb8.ndim == 2 else srgb8)
+    with tempfile.TemporaryDirectory(prefix="shakehead-png-") as tmp:
+        path = Path(tmp) / "image.png"
+        write_png(path, px)
+        return path.read_bytes()
+
+
+def png_thumbnail(path: Path, max_side: int) -> bytes:
+    """A PNG file's bytes, as RGB scaled down (aspect kept) so that its larger side is at most ``max_side``."""
+    import OpenImageIO as oiio
+
+    buf = oiio.ImageBuf(str(path))
+    spec = buf.spec()
+    if buf.has_error or max(spec.width, spec.height) <= max_side:
+        return path.read_bytes()
+    k = max_side / max(spec.width, spec.height)
+    w, h = max(1, round(spec.width * k)), max(1, round(spec.height * k))
+    rgb = oiio.ImageBufAlgo.channels(buf, (0, 1, 2)) if spec.nchannels != 3 else buf
+    small = oiio.ImageBufAlgo.resize(rgb, roi=oiio.ROI(0, w, 0, h, 0, 1, 0, 3))
+    return png_bytes(np.asarray(small.get_pixels(oiio.UINT8)).reshape(h, w, 3))
 
 
 def straight_srgb8(rgb: np.ndarray, alpha: np.ndarray) -> np.ndarray:

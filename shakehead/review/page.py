@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import base64
 import html
-import io
 import json
 from pathlib import Path
 
@@ -21,6 +20,7 @@ import numpy as np
 
 from ..errors import UsageError
 from ..files import write_text
+from ..output.frames import png_thumbnail
 from .previews import previews
 from .views import VIEWS, view_path
 
@@ -29,17 +29,7 @@ THUMB = 160  # pixels, the larger side of a contact-sheet image
 
 
 def _data_uri(path: Path, max_side: int | None = None) -> str:
-    data = path.read_bytes()
-    if max_side is not None:
-        from PIL import Image
-
-        with Image.open(path) as im:
-            if max(im.size) > max_side:
-                k = max_side / max(im.size)
-                im = im.convert("RGB").resize((max(1, round(im.width * k)), max(1, round(im.height * k))))
-                buf = io.BytesIO()
-                im.save(buf, format="PNG")
-                data = buf.getvalue()
+    data = path.read_bytes() if max_side is None else png_thumbnail(path, max_side)
     return "data:image/png;base64," + base64.b64encode(data).decode("ascii")
 
 

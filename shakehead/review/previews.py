@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import base64
-import io
 from pathlib import Path
 
 import numpy as np
@@ -12,11 +11,7 @@ from ..output import frames as frames_io
 
 
 def _uri(rgb8: np.ndarray) -> str:
-    from PIL import Image
-
-    buf = io.BytesIO()
-    Image.fromarray(np.ascontiguousarray(rgb8)).save(buf, format="PNG")
-    return "data:image/png;base64," + base64.b64encode(buf.getvalue()).decode("ascii")
+    return "data:image/png;base64," + base64.b64encode(frames_io.png_bytes(rgb8)).decode("ascii")
 
 
 def _grey(v: np.ndarray) -> np.ndarray:
@@ -35,7 +30,7 @@ def _depth(z: np.ndarray) -> np.ndarray:
 
 def _flow(u: np.ndarray, v: np.ndarray) -> np.ndarray:
     """The usual colour wheel: hue is the direction, brightness the length; invalid black."""
-    import colorsys
+    from matplotlib.colors import hsv_to_rgb
 
     ok = np.isfinite(u) & np.isfinite(v)
     out = np.zeros(u.shape + (3,), np.uint8)
@@ -43,7 +38,7 @@ def _flow(u: np.ndarray, v: np.ndarray) -> np.ndarray:
         mag = np.hypot(u[ok], v[ok])
         hue = (np.arctan2(v[ok], u[ok]) / (2 * np.pi)) % 1.0
         val = mag / max(float(mag.max()), 1e-9)
-        rgb = np.array([colorsys.hsv_to_rgb(h, 1.0, 0.25 + 0.75 * x) for h, x in zip(hue, val, strict=True)])
+        rgb = hsv_to_rgb(np.stack([hue, np.ones_like(hue), 0.25 + 0.75 * val], axis=-1))
         out[ok] = (rgb * 255 + 0.5).astype(np.uint8)
     return out
 
