@@ -56,3 +56,33 @@ def test_unknown_subcommand_is_one_line_and_exit_2():
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and "unknown command 'rendr'" in lines[0] and "did you mean 'render'" in lines[0], r.stderr
     assert "Traceback" not in r.stderr and not r.stdout
+
+
+def _declared() -> list:
+    from packaging.requirements import Requirement
+
+    extras = PYPROJECT["project"]["optional-dependencies"]
+    return [Requirement(r) for r in PYPROJECT["project"]["dependencies"] + extras["test"]]
+
+
+def test_declared_ranges_hold_the_installed_versions():
+    """The suite runs on what is installed: a range that excludes it states versions nobody tested."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    outside = []
+    for req in _declared():
+        try:
+            have = version(req.name)
+        except PackageNotFoundError:
+            outside.append(f"{req}: not installed")
+            continue
+        if not req.specifier.contains(have, prereleases=True):
+            outside.append(f"{req}: installed {have}")
+    assert not outside, outside
+
+
+def test_runtime_dependencies_have_upper_bounds():
+    """Mitsuba, Dr.Jit and trimesh have broken their APIs between releases: every runtime range is closed."""
+    open_ended = [str(r) for r in _declared()[:len(PYPROJECT["project"]["dependencies"])]
+                  if not any(s.operator in ("<", "<=", "==", "~=") for s in r.specifier)]
+    assert not open_ended, open_ended

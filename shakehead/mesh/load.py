@@ -127,7 +127,7 @@ def _read(path: Path) -> list:
         raise MeshError(f"{path}: unknown mesh format '.{ext}'; use one of {', '.join(FORMATS)}")
     try:
         loaded = trimesh.load(path, process=False)
-        geoms = loaded.dump(concatenate=False) if isinstance(loaded, trimesh.Scene) else [loaded]
+        geoms = loaded.dump() if isinstance(loaded, trimesh.Scene) else [loaded]
     except Exception as err:  # trimesh raises many types for a broken file
         raise MeshError(f"{path}: cannot read mesh ({type(err).__name__}: {err})") from err
     geoms = [g for g in geoms if isinstance(g, trimesh.Trimesh)]
@@ -253,9 +253,10 @@ def _part(v: np.ndarray, f: np.ndarray, geom, look, smooth: bool, place) -> Mesh
             normals = corner.reshape(-1, 3).astype(np.float32)
         v, f = v[f].reshape(-1, 3), np.arange(3 * len(f), dtype=np.int64).reshape(-1, 3)
     elif smooth:
-        # the file's own normals where it has them (hard edges stay hard); they turn like the mesh
-        own = getattr(getattr(geom, "_cache", None), "cache", {}).get("vertex_normals")
-        if own is not None and np.shape(own) == v.shape and np.all(np.isfinite(own)):
+        # trimesh's vertex normals: the file's own where it has them (hard edges stay hard), else
+        # trimesh's angle-weighted ones; they turn like the mesh
+        own = geom.vertex_normals
+        if np.shape(own) == v.shape and np.all(np.isfinite(own)):
             n = place(np.asarray(own, dtype=np.float64), offset=False)
             length = np.linalg.norm(n, axis=1, keepdims=True)
             normals = np.where(length > 0, n / np.where(length > 0, length, 1.0), [0.0, 0.0, 1.0]).astype(np.float32)
