@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib
 import os
 import subprocess
 import sys
@@ -10,6 +11,24 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
+
+
+def require(condition: bool, reason: str) -> None:
+    """Skip the test when a prerequisite is missing, but fail it under CI (``CI=true``), where every
+    prerequisite is installed (.ci/setup): a CI run must not pass without the feature it tests."""
+    if condition:
+        return
+    if os.environ.get("CI") == "true":
+        pytest.fail(f"prerequisite missing under CI=true: {reason}", pytrace=False)
+    pytest.skip(reason)
+
+
+def require_module(name: str):
+    """Import and return module ``name``, or :func:`require` it (a skip locally, a failure under CI)."""
+    try:
+        return importlib.import_module(name)
+    except ImportError as err:
+        require(False, f"needs the Python module {name} ({err})")
 
 
 def run_module(module: str, *args: str, cwd: Path | None = None, timeout: float = 600):

@@ -11,19 +11,16 @@ an intended change, regenerate the reference with one command:
 import sys
 from pathlib import Path
 
-import pytest
-
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
-from conftest import run_module  # noqa: E402
+from conftest import require, run_module  # noqa: E402
 
 GOLDEN = HERE / "golden"
 ARGS = ["--frames", "1", "--size", "48x36", "--spp", "64", "--no-video", "--no-progress"]
 
 
 def test_default_scene_matches_golden(tmp_path):
-    if not (GOLDEN / "frames").is_dir():
-        pytest.skip("no tests/golden; create it with: python tests/test_golden.py --update")
+    require((GOLDEN / "frames").is_dir(), "no tests/golden; create it with: python tests/test_golden.py --update")
     r = run_module("shakehead.render", *ARGS, "--out", str(tmp_path / "now"))
     assert r.returncode == 0, r.stderr
     d = run_module("shakehead.diff", str(GOLDEN), str(tmp_path / "now"), "--report", str(tmp_path / "report"))

@@ -10,11 +10,9 @@ from typing import Any
 
 from distributed import WorkerPlugin
 
+from .._faults import fault
 from .plan import Plan
 from .report import FrameRecord
-
-#: testing hook: "FRAME:MARKER" makes the worker that is about to finish FRAME exit hard, once
-FAULT_ENV = "SHAKEHEAD_FAULT_EXIT_ONCE"
 
 _JOBS: dict[str, tuple[dict[str, Any], Any]] = {}  # per worker process: job id -> (spec, mesh), by the plugin
 _WORKER: dict[str, Any] = {}  # per worker process: the one job whose scene it has built
@@ -56,9 +54,10 @@ def _worker_job(job_id: str):
 
 
 def _maybe_fail(index: int) -> None:
-    hook = os.environ.get(FAULT_ENV)
+    """The test suite's dying worker (:mod:`shakehead._faults`, ``worker_exit=FRAME:MARKER``)."""
+    hook = fault("worker_exit")
     if hook:
-        frame, marker = hook.split(":", 1)
+        frame, marker = hook.split(":", 1)  # the format _faults checked
         if int(frame) == index and not os.path.exists(marker):
             Path(marker).write_text(str(os.getpid()))
             os._exit(17)  # a crash, not an exception: the nanny replaces the worker

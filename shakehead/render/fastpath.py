@@ -23,12 +23,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._faults import fault
 from . import embree
 from .embree import COL_MAJOR, FastUpdateUnavailable
 
 CHECKED_VERSIONS = ("3.9.1",)  # mitsuba.__version__ values the fast path was validated on
 MODE_ENV = "SHAKEHEAD_INSTANCE_UPDATE"  # auto (default) | fast (any version, self-check kept) | standard
-FAULT_ENV = "SHAKEHEAD_FAULT_FASTPATH"  # testing hook: "mismatch" makes the self-check's fast move miss Embree
 MODES = ("auto", "fast", "standard")
 
 
@@ -203,7 +203,7 @@ def self_check(mi, tiny, seed: int = 7) -> float:
     standard(a)
     std_a = shot()
     upd = FastInstanceUpdater(mi, tiny)  # its read-back check runs at pose A, not the identity
-    upd.tell_embree = os.environ.get(FAULT_ENV) != "mismatch"
+    upd.tell_embree = fault("fastpath_mismatch") is None  # the test suite's failing self-check
     upd(b)
     fast_b = shot()
     standard(b)

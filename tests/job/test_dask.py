@@ -8,11 +8,14 @@ import sys
 import numpy as np
 import pytest
 
-pytest.importorskip("distributed")
+from conftest import ROOT, require, require_module, run_module
+from shakehead.output import frames
+from shakehead.output.video import count_frames
 
-from conftest import ROOT, run_module  # noqa: E402
-from shakehead.output import frames  # noqa: E402
-from shakehead.output.video import count_frames  # noqa: E402
+
+@pytest.fixture(autouse=True)
+def _distributed():
+    require_module("distributed")
 
 
 def test_local_cluster_is_bit_identical_to_one_process(tiny_scene, tmp_path):
@@ -35,7 +38,7 @@ def test_dead_worker_is_replaced_and_its_frames_retried(tiny_scene, tmp_path):
     scene = tiny_scene(fpk=2)  # 8 frames
     out = tmp_path / "o"
     marker = tmp_path / "died"
-    env = dict(os.environ, PYTHONPATH=str(ROOT), SHAKEHEAD_FAULT_EXIT_ONCE=f"5:{marker}")
+    env = dict(os.environ, PYTHONPATH=str(ROOT), SHAKEHEAD_TEST_FAULTS=f"worker_exit=5:{marker}")
     r = subprocess.run([sys.executable, "-m", "shakehead.render", str(scene), "--out", str(out), "--no-progress",
                         "--workers", "2", "--chunk", "2", "--retries", "2"],
                        env=env, capture_output=True, text=True, timeout=600)
@@ -50,7 +53,7 @@ def test_failures_beyond_retries_are_reported_by_frame(tiny_scene, tmp_path):
     scene = tiny_scene(fpk=2)
     out = tmp_path / "o"
     marker = tmp_path / "died"
-    env = dict(os.environ, PYTHONPATH=str(ROOT), SHAKEHEAD_FAULT_EXIT_ONCE=f"5:{marker}")
+    env = dict(os.environ, PYTHONPATH=str(ROOT), SHAKEHEAD_TEST_FAULTS=f"worker_exit=5:{marker}")
     r = subprocess.run([sys.executable, "-m", "shakehead.render", str(scene), "--out", str(out), "--no-progress",
                         "--workers", "1", "--chunk", "2", "--retries", "0", "--no-video"],
                        env=env, capture_output=True, text=True, timeout=600)
@@ -86,8 +89,8 @@ def isolated_cluster(tmp_path):
     the worker sees neither the client's mesh nor its output folder (a cluster without a shared disk)."""
     import shutil
 
-    if os.geteuid() != 0 or shutil.which("unshare") is None:
-        pytest.skip("needs root and unshare(1) for a private mount namespace")
+    require(os.geteuid() == 0 and shutil.which("unshare") is not None,
+            "needs root and unshare(1) for a private mount namespace")
     port = _free_port()
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     logs = tmp_path.parent / f"{tmp_path.name}-logs"

@@ -3,10 +3,13 @@
 import numpy as np
 import pytest
 
-from conftest import run_module
+from conftest import require_module, run_module
 from shakehead.output import frames
 
-pytest.importorskip("pyoidn")
+
+@pytest.fixture(autouse=True)
+def _pyoidn():
+    require_module("pyoidn")
 
 
 def test_denoised_frames_keep_the_raw_render(tiny_scene, tmp_path):

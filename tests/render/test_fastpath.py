@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from conftest import ROOT, run_module
+from conftest import ROOT, require, run_module
 from shakehead.output import frames
 
 DIRECTIONAL = """
@@ -29,8 +29,7 @@ def _setup(path=None, size=(32, 24)):
     track = build_track(scene.name, scene.animation, 0)
     mesh = load_mesh(scene.mesh.path, scene.mesh.orientation, scene.animation.euler_order)
     choice = variant.choose("auto")
-    if not choice.variant.startswith("llvm_"):
-        pytest.skip(f"the fast path needs an llvm variant, not {choice.variant}")
+    require(choice.variant.startswith("llvm_"), f"the fast path needs an llvm variant, not {choice.variant}")
     return scene, track, mesh, choice
 
 
@@ -119,7 +118,7 @@ def jobs(tmp_path_factory):
     scene.write_text(TINY.format(name="tiny", mesh=(ROOT / "scenes" / "head.ply").as_posix(), fpk=2, w=24, h=16))
     out = {}
     for name, env in (("fast", {}), ("standard", {"SHAKEHEAD_INSTANCE_UPDATE": "standard"}),
-                      ("mismatch", {"SHAKEHEAD_FAULT_FASTPATH": "mismatch"})):
+                      ("mismatch", {"SHAKEHEAD_TEST_FAULTS": "fastpath_mismatch"})):
         with pytest.MonkeyPatch.context() as mp:  # run_module passes this process's environment on
             for k, v in env.items():
                 mp.setenv(k, v)
@@ -131,8 +130,7 @@ def jobs(tmp_path_factory):
 
 def test_job_frames_are_the_same_on_both_paths_and_report_says_which(jobs):
     (fast, rf, rep_f), (std, _, rep_s) = jobs["fast"], jobs["standard"]
-    if not rep_f["variant"].startswith("llvm_"):
-        pytest.skip("the fast path needs an llvm variant")
+    require(rep_f["variant"].startswith("llvm_"), "the fast path needs an llvm variant")
     assert rep_f["instance_update"]["path"] == "fast" and "instance update" not in rf.stderr
     assert rep_s["instance_update"] == {"path": "standard", "reason": "SHAKEHEAD_INSTANCE_UPDATE=standard"}
     assert rep_f["kernels_compiled_after_first_frame"] == 0
@@ -144,8 +142,7 @@ def test_job_frames_are_the_same_on_both_paths_and_report_says_which(jobs):
 
 def test_a_failing_self_check_falls_back_with_one_line(jobs):
     (fast, _, rep_f), (bad, r, rep) = jobs["fast"], jobs["mismatch"]
-    if not rep_f["variant"].startswith("llvm_"):
-        pytest.skip("the fast path needs an llvm variant")
+    require(rep_f["variant"].startswith("llvm_"), "the fast path needs an llvm variant")
     lines = [s for s in r.stderr.splitlines() if "instance update" in s]
     assert len(lines) == 1 and lines[0].startswith("shakehead: standard instance update (self-check failed")
     assert rep["instance_update"]["path"] == "standard" and "self-check failed" in rep["instance_update"]["reason"]

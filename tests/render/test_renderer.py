@@ -9,7 +9,7 @@ import sys
 import numpy as np
 import pytest
 
-from conftest import run_module
+from conftest import require, run_module
 from shakehead.output import frames
 from shakehead.output.video import count_frames
 
@@ -145,8 +145,8 @@ def test_scene_loads_shapes_and_lights_in_a_fixed_order():
 def test_no_kernel_compiled_after_frame_zero(rendered):
     _, out, _ = rendered
     rep = json.loads((out / "report.json").read_text())
-    if rep["variant"] == "scalar_rgb":
-        pytest.skip("scalar_rgb compiles no kernels")
+    # scalar_rgb compiles no kernels: only a JIT variant (libLLVM, as CI has) can test this
+    require(rep["variant"] != "scalar_rgb", "scalar_rgb compiles no kernels; needs a usable libLLVM")
     assert rep["kernels_compiled_after_first_frame"] == 0
 
 

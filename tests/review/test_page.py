@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 from assets import write_figure
 
-from conftest import ROOT, run_module
+from conftest import ROOT, require, require_module, run_module
 from shakehead.review.page import build_page, ranges, sheet_frames
 
 CHROMIUM = Path("/usr/bin/chromium")
@@ -64,9 +64,9 @@ def test_page_builds_without_the_views(turntable, tmp_path):
     assert "not rendered" in build_page(copy)
 
 
-@pytest.mark.skipif(not CHROMIUM.exists(), reason="needs Debian's chromium (apt-get install chromium)")
 def test_in_chromium_the_video_plays_and_steps_to_the_right_frame(turntable):
-    sync_playwright = pytest.importorskip("playwright.sync_api").sync_playwright
+    require(CHROMIUM.exists(), "needs Debian's chromium (apt-get install chromium)")
+    sync_playwright = require_module("playwright.sync_api").sync_playwright
     errors = []
     with sync_playwright() as p:
         browser = p.chromium.launch(executable_path=str(CHROMIUM), args=["--autoplay-policy=no-user-gesture-required"])
