@@ -205,3 +205,32 @@ def test_scalar_rgb_renders_end_to_end(tiny_scene, tmp_path):
         assert np.corrcoef(img.mean(axis=2).ravel(), ref.mean(axis=2).ravel())[0, 1] > 0.6
     (f0, _), (f1, _) = runs["scalar_rgb"]
     assert np.mean(np.abs(f0 - f1)) > 0.005  # frame 1 is turned: the pose reached the scalar scene
+
+
+def _psnr(a: np.ndarray, b: np.ndarray) -> float:
+    """PSNR (dB) of the luma (BT.601) of two uint8 RGB pictures: yuv420p keeps luma at full resolution
+    and halves chroma, which on these tiny noisy frames would dominate an RGB figure."""
+    luma = np.array([0.299, 0.587, 0.114])
+    mse = float(np.mean((a.astype(np.float64) @ luma - b.astype(np.float64) @ luma) ** 2))
+    return 10 * np.log10(255.0**2 / mse) if mse > 0 else float("inf")
+
+
+def test_video_pictures_are_the_pngs(tiny_scene, tmp_path):
+    """Decoded with PyAV, frame k of the MP4 is PNG k: luma PSNR over 35 dB (H.264 at the default CRF 18),
+    and well below that against the neighbouring frames' PNGs (the pictures, in order)."""
+    import av
+
+    out = tmp_path / "o"
+    r = run_module("shakehead.render", str(tiny_scene(fpk=1, w=64, h=48)), "--spp", "16", "--out", str(out),
+                   "--no-progress")
+    assert r.returncode == 0, r.stderr
+    pngs = [frames.read_png(out / "frames" / f"{i:04d}.png") for i in range(4)]
+    with av.open(str(out / "tiny.mp4")) as c:
+        video = [f.to_ndarray(format="rgb24") for f in c.decode(c.streams.video[0])]
+    assert len(video) == 4 and video[0].shape == (48, 64, 3)
+    for k, v in enumerate(video):
+        psnr = [_psnr(v, png) for png in pngs]
+        print(f"frame {k}: luma PSNR against each PNG", " ".join(f"{x:.1f}" for x in psnr))
+        assert psnr[k] > 35, (k, psnr)
+        # the keyframes 0 and 2 of the default scene are near mirror poses: the neighbours differ for sure
+        assert max(psnr[(k - 1) % 4], psnr[(k + 1) % 4]) < psnr[k] - 6, (k, psnr)
