@@ -31,9 +31,14 @@ def test_denoised_frames_keep_the_raw_render(tiny_scene, tmp_path):
     assert np.array_equal(raw, ref) and frames.read_raw(plain / "frames" / "0000.exr") is None
     # denoising keeps the picture: the mean within a few percent
     assert abs(rgb.mean() / raw.mean() - 1) < 0.05
-    # the diff reads the RGB channels of both as before
+    # the diff reads a denoised folder's RGB as before (the raw channels are not extra channels) ...
+    d = run_module("shakehead.diff", str(out), str(out))
+    assert d.returncode == 0 and "4 of 4 frames pass" in d.stdout, d.stdout + d.stderr
+    # ... and against a plain render (other settings: denoising is in the frame hash) it needs a golden
+    # reference to judge the noise, as for any change of settings: a usage error (exit 2), one line
     d = run_module("shakehead.diff", str(plain), str(out))
-    assert "Traceback" not in d.stderr
+    assert d.returncode == 2 and "has no variance" in d.stderr and "--golden" in d.stderr, d.stdout + d.stderr
+    assert len(d.stderr.strip().splitlines()) == 1 and "Traceback" not in d.stderr
 
 
 def test_denoised_reruns_are_bit_identical(tiny_scene, tmp_path):
