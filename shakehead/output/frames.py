@@ -65,6 +65,8 @@ def _write(path: Path, fmt: str, pixels: np.ndarray, attrs: Mapping[str, Any], c
         spec.channelnames = names
         if "A" in names:
             spec.alpha_channel = names.index("A")
+            if fmt == "png":  # the colour is straight already: else OIIO divides it by alpha once more
+                spec.attribute("oiio:UnassociatedAlpha", 1)
     spec.attribute("compression", compression)
     # zlib level 1 and PNG's "average" filter alone: a third of the default's CPU, no more bytes
     # (measured on rendered frames); EXR zip at level 1: lossless as ever, less CPU in the writer
@@ -131,7 +133,9 @@ def png_thumbnail(path: Path, max_side: int) -> bytes:
     """A PNG file's bytes, as RGB scaled down (aspect kept) so that its larger side is at most ``max_side``."""
     import OpenImageIO as oiio
 
-    buf = oiio.ImageBuf(str(path))
+    config = oiio.ImageSpec()
+    config.attribute("oiio:UnassociatedAlpha", 1)  # the colour as stored (straight), not premultiplied on reading
+    buf = oiio.ImageBuf(str(path), 0, 0, config)
     spec = buf.spec()
     if buf.has_error or max(spec.width, spec.height) <= max_side:
         return path.read_bytes()

@@ -68,3 +68,25 @@ def test_video_preset_reaches_the_encoder(tmp_path, preset, subme):
         for i in range(4):
             v.write(np.full((24, 32, 3), i * 40, dtype=np.uint8))
     assert subme in path.read_bytes()
+
+
+def test_straight_alpha_png_colour():
+    """Premultiplied linear colour 0.25 at alpha 0.5 is straight colour 0.5: sRGB 188, alpha 128."""
+    rgb = np.array([[[0.25, 0.25, 0.25], [0.0, 0.0, 0.0], [0.8, 0.4, 0.2]]], dtype=np.float32)
+    alpha = np.array([[0.5, 0.0, 1.0]], dtype=np.float32)
+    px = frames.straight_srgb8(rgb, alpha)
+    assert px.shape == (1, 3, 4) and px.dtype == np.uint8
+    assert px[0, 0].tolist() == [188, 188, 188, 128]
+    assert px[0, 1].tolist() == [0, 0, 0, 0]
+    assert px[0, 2].tolist() == [*frames.to_srgb8(rgb[:, 2:]).ravel().tolist(), 255]
+
+
+def test_rgba_png_keeps_straight_colour(tmp_path):
+    """What write_png is given is what the file holds (OpenImageIO must not un-premultiply it again)."""
+    import OpenImageIO as oiio
+
+    px = np.array([[[188, 188, 188, 128], [100, 50, 20, 255], [30, 200, 90, 10]]], dtype=np.uint8)
+    frames.write_png(tmp_path / "a.png", px)
+    config = oiio.ImageSpec()
+    config.attribute("oiio:UnassociatedAlpha", 1)
+    np.testing.assert_array_equal(oiio.ImageBuf(str(tmp_path / "a.png"), 0, 0, config).get_pixels(oiio.UINT8), px)

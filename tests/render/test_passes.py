@@ -71,10 +71,11 @@ def _object_normals(res, matrix):
     return n @ matrix[:3, :3]  # world -> object space: R^T n, per pixel (rows)
 
 
-def _warp_error(track, results, i, flow_u, flow_v):
-    """Object-space normals of frame i+1, sampled where the flow says frame i's pixels went, against frame i's."""
-    a, b = results[i], results[(i + 1) % len(track)]
-    na, nb = _object_normals(a, track.matrix[i]), _object_normals(b, track.matrix[(i + 1) % len(track)])
+def _warp_error(track, results, i, flow_u, flow_v, step=1):
+    """Object-space normals of frame i+step, sampled where the flow says frame i's pixels went, against frame i's."""
+    to = (i + step) % len(track)
+    a, b = results[i], results[to]
+    na, nb = _object_normals(a, track.matrix[i]), _object_normals(b, track.matrix[to])
     h, w = flow_u.shape
     j, k = np.mgrid[0:h, 0:w]
     ok = np.isfinite(flow_u) & (a.passes["mask"] == 1)
@@ -101,8 +102,22 @@ def test_flow_carries_the_surface(tmp_path, options):
         still, _ = _warp_error(track, results, i, np.where(np.isfinite(fu), 0.0, np.nan), fv * 0)
         assert np.median(err) < 3.0 and np.percentile(err, 90) < 8.0, (np.median(err), np.percentile(err, 90))
         assert np.median(still) > 2 * np.median(err)  # a wrong (zero) flow fails the same check
-        # backward flow undoes forward flow where both are valid (to within the pixel grid)
-        assert np.isfinite(results[i].passes["back.u"]).sum() > 500
+        # backward flow carries frame i's surface to frame i-1 as well as forward flow carries it to i+1
+        if i > 0:
+            bu, bv = results[i].passes["back.u"], results[i].passes["back.v"]
+            back, bok = _warp_error(track, results, i, bu, bv, step=-1)
+            assert bok.sum() > 500 and np.nanmax(np.hypot(bu, bv)) > 0.5
+            assert np.median(back) < 3.0 and np.percentile(back, 90) < 8.0, (np.median(back), np.percentile(back, 90))
+            # and it undoes frame i-1's forward flow: -back flow of i at p is forward flow of i-1 at p's
+            # pixel in frame i-1 (to within the pixel grid), where both are valid
+            fu0, fv0 = results[i - 1].passes["flow.u"], results[i - 1].passes["flow.v"]
+            h, w = bu.shape
+            j, k = np.mgrid[0:h, 0:w]
+            x = np.clip(np.round(k + np.nan_to_num(bu)).astype(int), 0, w - 1)
+            y = np.clip(np.round(j + np.nan_to_num(bv)).astype(int), 0, h - 1)
+            both = np.isfinite(bu) & np.isfinite(fu0[y, x])
+            gap = np.hypot(bu[both] + fu0[y, x][both], bv[both] + fv0[y, x][both])
+            assert both.sum() > 500 and np.median(gap) < 0.75, (both.sum(), np.median(gap))
 
 
 def test_flow_marks_hidden_points_invalid(tmp_path):
@@ -138,6 +153,17 @@ def test_cli_writes_every_channel_alpha_and_the_shutter(tmp_path, tiny_scene):
     # premultiplied RGB is dark where transparent; the video shows the backdrop there
     a = ch["A"]
     assert np.all(ch["R"][a == 0] == 0) and (a == 0).any() and (a == 1).any()
+    # the PNG's colour is straight: premultiplied EXR colour divided by alpha, then sRGB
+    config = oiio.ImageSpec()
+    config.attribute("oiio:UnassociatedAlpha", 1)  # the file's values: OIIO would premultiply on reading
+    rgba = oiio.ImageBuf(str(out / "frames" / "0003.png"), 0, 0, config).get_pixels(oiio.UINT8)
+    edge = (a > 0.05) & (a < 0.95)  # silhouette pixels: premultiplied and straight differ there
+    assert edge.sum() >= 10
+    rgb = np.stack([ch[c] for c in "RGB"], axis=2)
+    straight = frames.to_srgb8(rgb[edge] / a[edge][:, None])
+    assert np.abs(rgba[..., :3][edge].astype(int) - straight).max() <= 1
+    assert np.abs(rgba[..., 3][edge].astype(int) - np.round(a[edge] * 255)).max() <= 1
+    assert np.mean(rgba[..., :3][edge] > frames.to_srgb8(rgb[edge]) + 2) > 0.5  # brighter than premultiplied
     assert (out / "tiny.mp4").stat().st_size > 0
     # the diff learns the channels: a folder against itself passes, a changed depth fails
     res = api.diff_folders(out, out)
