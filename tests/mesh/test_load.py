@@ -76,3 +76,27 @@ def test_default_head_file_is_what_the_generator_makes():
     made = make_head()
     np.testing.assert_array_equal(np.asarray(stored.faces), np.asarray(made.faces))
     np.testing.assert_allclose(np.asarray(stored.vertices), np.asarray(made.vertices), atol=1e-7)
+
+
+def test_mesh_statistics_are_trimeshs_numbers(tmp_path):
+    """The review page's numbers on known meshes, from trimesh's own properties and the shapes' geometry."""
+    box = trimesh.creation.box(extents=(2.0, 1.0, 0.5))
+    box.apply_translation((1.0, 2.0, 3.0))
+    box.export(tmp_path / "box.ply")
+    s = load_mesh(tmp_path / "box.ply").stats
+    assert (s["faces"], s["vertices"], s["welded_vertices"], s["geometries"]) == (12, 8, 8, 1)
+    np.testing.assert_allclose(s["bounds"], [[0.0, 1.5, 2.75], [2.0, 2.5, 3.25]])
+    np.testing.assert_allclose(s["extent"], [2.0, 1.0, 0.5])
+    assert s["area"] == pytest.approx(2 * (2 * 1 + 2 * 0.5 + 1 * 0.5))
+    assert s["watertight"] and s["boundary_edges"] == s["non_manifold_edges"] == s["degenerate_faces"] == 0
+
+    ico = trimesh.creation.icosphere(subdivisions=2, radius=1.5)
+    open_ = trimesh.Trimesh(ico.vertices, ico.faces[:-2], process=False)  # two faces off: a hole of 4 edges
+    open_.export(tmp_path / "open.ply")
+    s = load_mesh(tmp_path / "open.ply").stats
+    assert (s["faces"], s["vertices"]) == (len(ico.faces) - 2, len(ico.vertices)) == (318, 162)
+    assert s["area"] == pytest.approx(open_.area) and s["area"] < 4 * np.pi * 1.5**2
+    np.testing.assert_allclose(s["bounds"], open_.bounds)
+    holes = len(trimesh.grouping.group_rows(open_.edges_sorted, require_count=1))
+    assert holes in (4, 6)  # two faces removed: with or without a shared edge
+    assert not s["watertight"] and s["boundary_edges"] == holes and s["non_manifold_edges"] == 0
