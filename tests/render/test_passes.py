@@ -222,10 +222,19 @@ def test_readme_camera_example(tmp_path, tiny_scene):
     code = re.search(r"<!-- camera example -->\n```python\n(.*?)```", text, re.S).group(1)
     env = {"PATH_TO_TRANSFORMS": str(out / "transforms.json"), "k": 3}
     exec(code.replace('"out/shakehead/transforms.json"', "PATH_TO_TRANSFORMS"), env)
+    # against what the snippet claims, computed another way: the frame's Euler angles (scipy) seen from
+    # the camera that renders (the pinhole model the depth and flow passes are tested with)
+    from scipy.spatial.transform import Rotation
+
     doc = json.loads((out / "transforms.json").read_text())
-    w2c = np.array(doc["camera"]["world_to_camera"])
-    m = np.array(doc["frames"][3]["matrix"])
-    np.testing.assert_allclose(env["R_cam"], w2c[:3, :3] @ m[:3, :3], atol=1e-12)
+    scene = api.load_scene(tiny_scene(fpk=2))
+    cam = pinhole(scene)
+    rot = Rotation.from_euler(scene.animation.euler_order, doc["frames"][3]["euler"]).as_matrix()
+    np.testing.assert_allclose(env["R_cam"], cam.world_to_camera[:3, :3] @ rot, atol=1e-9)
+    p = np.array([[0.3, -0.2, 0.1], [-0.5, 0.4, -0.3]])  # world points in front of the camera
+    h = (env["K"] @ (np.asarray(env["w2c"]) @ np.c_[p, np.ones(2)].T)[:3]).T
+    uv, _ = cam.project(p)
+    np.testing.assert_allclose(h[:, :2] / h[:, 2:], uv, atol=1e-9)
 
 
 def _gradient_globe(path):
