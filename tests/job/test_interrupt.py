@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 import random
 import re
 import signal
@@ -14,7 +13,7 @@ import numpy as np
 import pytest
 from test_farm import finish, leftovers, start, wait_for
 
-from conftest import ROOT
+from conftest import ROOT, require
 from shakehead.job import loop, plan as planning
 from shakehead.job.local import LocalBackend
 from shakehead.output import frames
@@ -99,11 +98,7 @@ def test_a_full_disk_is_one_line_and_the_rerun_resumes_exactly(slow, tmp_path):
     mnt.mkdir()
     r = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=600k", "shakehead-test-full", str(mnt)],
                        capture_output=True, text=True)
-    if r.returncode != 0:
-        why = f"mounting a small tmpfs was refused: {r.stderr.strip()}"
-        if os.environ.get("CI") == "true":  # CI runs as root: it must be tested there
-            pytest.fail(why)
-        pytest.skip(why)
+    require(r.returncode == 0, f"mounting a small tmpfs was refused: {r.stderr.strip()}")  # CI runs as root
     try:
         out = mnt / "o"
         rc, _, err = finish(start(scene, out, "--no-video"))
