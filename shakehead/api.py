@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from .errors import UsageError
-from .scene.model import Scene
+from .scene.model import ENVIRONMENT_PRESETS, Scene
 
 #: The command-line options that set scene keys, by their Python name.
 OPTION_KEYS = {
@@ -32,6 +32,8 @@ OPTION_KEYS = {
     "mesh": "mesh.path", "up": "mesh.up", "front": "mesh.front", "clay": "material.source",
     "sampler": "render.sampler", "integrator": "render.integrator",
     "denoise": "render.denoise", "denoise_quality": "render.denoise_quality",
+    "look": "look", "env": "environment.preset", "env_rotation": "environment.rotation",
+    "env_strength": "environment.strength", "ground": "ground.mode", "background": "environment.background",
 }
 
 DEFAULT_SCENE = Path(__file__).resolve().parent.parent / "scenes" / "shakehead.toml"
@@ -64,6 +66,9 @@ def option_overrides(**options: Any) -> dict[str, Any]:
             value = [p.strip() for p in value.split(",") if p.strip()]
         elif name == "mesh":
             value = str(Path(value).expanduser().resolve())
+        elif name == "env" and value not in ENVIRONMENT_PRESETS:  # a file of one's own, from the working folder
+            out["environment.file"] = str(Path(value).expanduser().resolve())
+            continue
         elif name == "clay":
             value = "scene"
         out[OPTION_KEYS[name]] = list(value) if name in ("size", "passes") else value

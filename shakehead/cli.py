@@ -46,6 +46,16 @@ def positive_number(text: str) -> float:
     return int(v) if v.is_integer() else v
 
 
+def finite_number(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        v = float("nan")
+    if not (abs(v) < float("inf")):
+        raise argparse.ArgumentTypeError(f"must be a finite number, got {text!r}")
+    return int(v) if v.is_integer() else v
+
+
 def fraction(text: str) -> float:
     try:
         v = float(text)

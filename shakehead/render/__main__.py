@@ -13,7 +13,17 @@ import sys  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 from .. import api, cli  # noqa: E402
-from ..scene.model import DENOISE_QUALITIES, DENOISERS, INTEGRATORS, SAMPLERS, VARIANTS  # noqa: E402
+from ..scene.model import (  # noqa: E402
+    BACKGROUNDS,
+    DENOISE_QUALITIES,
+    DENOISERS,
+    ENVIRONMENT_PRESETS,
+    GROUND_MODES,
+    INTEGRATORS,
+    LOOKS,
+    SAMPLERS,
+    VARIANTS,
+)
 
 
 def build_parser() -> cli.ArgumentParser:
@@ -48,6 +58,20 @@ def build_parser() -> cli.ArgumentParser:
                    help="lights: every light sampled at each vertex (default); path: Mitsuba's (render.integrator)")
     p.add_argument("--denoise", choices=DENOISERS, help="denoiser (render.denoise)")
     p.add_argument("--denoise-quality", choices=DENOISE_QUALITIES, help="OIDN preset (render.denoise_quality)")
+    p.add_argument("--look", choices=tuple(LOOKS),
+                   help="environment, ground, background and view together (look; the scene's and the flags' "
+                        "own keys win)")
+    p.add_argument("--env", metavar="NAME|PATH",
+                   help=f"environment map: a preset ({', '.join(ENVIRONMENT_PRESETS)}) or a lat-long .exr/.hdr "
+                        "(environment.preset / environment.file)")
+    p.add_argument("--env-rotation", type=cli.finite_number, metavar="DEG",
+                   help="yaw of the environment about the up axis, degrees (environment.rotation)")
+    p.add_argument("--env-strength", type=cli.positive_number, metavar="X",
+                   help="the environment's brightness factor (environment.strength)")
+    p.add_argument("--ground", choices=GROUND_MODES,
+                   help="shadow: a shadow catcher under the object; visible: a floor; none (ground.mode)")
+    p.add_argument("--background", choices=BACKGROUNDS,
+                   help="behind the object: color, environment, blurred or transparent (environment.background)")
     p.add_argument("--no-video", action="store_true", help="do not encode the MP4")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--only", metavar="FRAMES", help="render just these frames, e.g. 0-99,150,200-210")
@@ -74,7 +98,8 @@ def build_parser() -> cli.ArgumentParser:
 
 
 RENDER_OPTIONS = (*cli.MOTION_OPTIONS, "spp", "size", "seed", "variant", "threads", "passes", "alpha", "shutter",
-                  "mesh", "up", "front", "clay", "sampler", "integrator", "denoise", "denoise_quality")
+                  "mesh", "up", "front", "clay", "sampler", "integrator", "denoise", "denoise_quality", "look", "env",
+                  "env_rotation", "env_strength", "ground", "background")
 
 
 def _main(argv: list[str] | None) -> int:

@@ -20,6 +20,9 @@ loads): one kernel per render, the same for every frame of a job.
 from __future__ import annotations
 
 NAME = "lights"
+#: the channels the shadow catcher adds: its coverage, and the shadowed and unshadowed light samples' means
+CATCHER_CHANNELS = ("catcher.cov", "catcher.S.R", "catcher.S.G", "catcher.S.B", "catcher.U.R", "catcher.U.G",
+                    "catcher.U.B")
 _REGISTERED: set[str] = set()
 mi = dr = None  # set by register(): importing Mitsuba here would come before the variant's LLVM is chosen
 
@@ -54,6 +57,12 @@ def _sample(self, scene, sampler, ray, medium=None, active=True):
     prev_pdf = mi.Float(1.0)
     prev_delta = mi.Bool(True)
     valid = mi.Bool(False)
+    # the shadow catcher (the ground, id "ground"), seen by the camera: its light samples from every emitter,
+    # unshadowed (U) and shadowed (S); the pixel's shadow is mean(S) / mean(U), composited afterwards
+    catcher = [x for x in scene.shapes() if x.id() == "ground"] if self.shadow_catcher else []
+    on_catcher = mi.Bool(False)
+    S = mi.Spectrum(0.0)
+    U = mi.Spectrum(0.0)
 
     while dr.hint(active, max_iterations=self.max_depth, label="shakehead lights"):
         si = scene.ray_intersect(ray, ray_flags=mi.RayFlags.All, coherent=depth == 0)
@@ -72,6 +81,17 @@ def _sample(self, scene, sampler, ray, medium=None, active=True):
 
         active_next = (depth + 1 < self.max_depth) & si.is_valid()
         bsdf = si.bsdf(ray)
+        if dr.hint(len(catcher) > 0, mode="scalar"):
+            hit_catcher = (depth == 0) & si.is_valid() & (si.shape == mi.ShapePtr(catcher[0]))
+            on_catcher |= hit_catcher
+            for emitter in scene.emitters():  # plain light sampling: the ratio needs no MIS
+                d_s, em_w = emitter.sample_direction(si, sampler.next_2d(hit_catcher), hit_catcher)
+                u = bsdf.eval(ctx, si, si.to_local(d_s.d), hit_catcher) * em_w
+                lit = hit_catcher & (d_s.pdf != 0.0) & (dr.max(u) > 0.0)
+                U = dr.select(lit, U + u, U)
+                lit &= ~scene.ray_test(si.spawn_ray_to(d_s.p), lit)
+                S = dr.select(lit, S + u, S)
+            active_next &= ~hit_catcher  # the catcher itself is not shaded: only its shadow is kept
 
         # next-event estimation: one sample from every emitter (unrolled: the list is fixed at load)
         smooth = active_next & mi.has_flag(bsdf.flags(), mi.BSDFFlags.Smooth)
@@ -102,7 +122,8 @@ def _sample(self, scene, sampler, ray, medium=None, active=True):
         active_next &= dr.max(beta) != 0.0
         depth += 1
         active = active_next
-    return L, valid, []
+    aovs = [dr.select(on_catcher, 1.0, 0.0), S[0], S[1], S[2], U[0], U[1], U[2]] if catcher else []
+    return L, valid, aovs
 
 
 def register(mitsuba) -> None:
@@ -122,9 +143,10 @@ def register(mitsuba) -> None:
             self.max_depth = depth if depth >= 0 else 2**31 - 1
             self.rr_depth = int(props.get("rr_depth", 5))
             self.hide_emitters = bool(props.get("hide_emitters", False))
+            self.shadow_catcher = bool(props.get("shadow_catcher", False))
 
         def aov_names(self):
-            return []
+            return list(CATCHER_CHANNELS) if self.shadow_catcher else []
 
         def to_string(self):
             return f"AllLights[max_depth={self.max_depth}, rr_depth={self.rr_depth}]"

@@ -116,9 +116,36 @@ def object_shapes(mi, mesh: NormalizedMesh, scene: Scene) -> tuple[dict[str, Any
     return group, emitting
 
 
-def scene_dict(mi, scene: Scene, mesh_shape, emitting: dict[str, Any] | None = None) -> dict[str, Any]:
+GROUND_HALF_SIZE = 200.0  # the ground plane's half side, in normalized units (the object is in the unit sphere)
+
+
+def environment_dict(mi, scene: Scene, yaw: float = 0.0) -> dict[str, Any]:
+    """The ``envmap`` emitter of ``scene.environment``, turned by its rotation plus ``yaw`` radians about +Y."""
+    from .environment import load
+
+    e = scene.environment
+    img = load(e.preset, None if e.file is None else str(e.file))
+    return {"type": "envmap", "bitmap": mi.Bitmap(np.array(img, dtype=np.float32)), "scale": e.strength,
+            "to_world": environment_to_world(mi, e.rotation, yaw)}
+
+
+def environment_to_world(mi, rotation_degrees: float, yaw: float = 0.0):
+    return mi.ScalarTransform4f().rotate([0.0, 1.0, 0.0], rotation_degrees + np.degrees(yaw))
+
+
+def ground_dict(mi, scene: Scene, height: float) -> dict[str, Any]:
+    """The ground: a horizontal square at y = ``height``, facing up, id ``ground`` (the shadow catcher)."""
+    to_world = (mi.ScalarTransform4f().translate([0.0, height, 0.0]) @ mi.ScalarTransform4f().rotate([1, 0, 0], -90.0)
+                @ mi.ScalarTransform4f().scale(GROUND_HALF_SIZE))
+    return {"type": "rectangle", "id": "ground", "to_world": to_world,
+            "bsdf": {"type": "diffuse", "reflectance": _rgb(scene.ground.color)}}
+
+
+def scene_dict(mi, scene: Scene, mesh_shape, emitting: dict[str, Any] | None = None,
+               ground_height: float = -1.0) -> dict[str, Any]:
     """The Mitsuba scene description; ``mesh_shape`` is a mesh object or a ply dict, or a dict
-    of them by name, and ``emitting`` shapes outside the instance (:func:`object_shapes`)."""
+    of them by name, and ``emitting`` shapes outside the instance (:func:`object_shapes`);
+    ``ground_height`` the y of the ground plane (with ``scene.ground.mode`` other than none)."""
     shapes = mesh_shape if isinstance(mesh_shape, dict) and "type" not in mesh_shape else {"mesh": mesh_shape}
     c, r = scene.camera, scene.render
     near, far = clip_range(scene)
@@ -126,8 +153,11 @@ def scene_dict(mi, scene: Scene, mesh_shape, emitting: dict[str, Any] | None = N
     if kind == "lights" and (mi.variant() or "").startswith("scalar"):
         kind = "path"  # a Python integrator runs per sample in Python there: Mitsuba's own, same picture
     integrator: dict[str, Any] = {"type": kind, "max_depth": r.max_depth}
-    if r.alpha:  # the backdrop seen directly is left out: premultiplied colour over a transparent background
-        integrator["hide_emitters"] = True
+    look = scene.composited
+    if r.alpha or look:  # the backdrop seen directly is left out: premultiplied colour over a transparent
+        integrator["hide_emitters"] = True  # background (with an environment, the background is composited)
+    if scene.ground.mode == "shadow":
+        integrator["shadow_catcher"] = True
     aovs = aov_spec(r.passes)
     if aovs:  # the beauty pass is unchanged inside the aov integrator (same rays, same random numbers)
         integrator = {"type": "aov", "aovs": aovs, "beauty": integrator}
@@ -139,7 +169,7 @@ def scene_dict(mi, scene: Scene, mesh_shape, emitting: dict[str, Any] | None = N
             "near_clip": near, "far_clip": far,
             "to_world": _look_at(mi, eye_position(scene), [0.0, 0.0, 0.0]),
             "film": {"type": "hdrfilm", "width": r.width, "height": r.height,
-                     "pixel_format": "rgba" if r.alpha else "rgb", "rfilter": {"type": "box"}},
+                     "pixel_format": "rgba" if r.alpha or look else "rgb", "rfilter": {"type": "box"}},
             "sampler": {"type": r.sampler, "sample_count": r.spp},
         },
     }
@@ -147,6 +177,10 @@ def scene_dict(mi, scene: Scene, mesh_shape, emitting: dict[str, Any] | None = N
         d["object_group"] = {"type": "shapegroup", **shapes}
         d["object"] = {"type": "instance", "shapegroup": {"type": "ref", "id": "object_group"}}
     d.update(emitting or {})
+    if scene.ground.mode != "none":
+        d["ground"] = ground_dict(mi, scene, ground_height)
     for i, light in enumerate(scene.lights):
         d[f"light_{i}"] = _light(mi, light)
+    if scene.environment is not None:  # after the lights: their order stays the rig's
+        d["environment"] = environment_dict(mi, scene)
     return d

@@ -23,11 +23,12 @@ import numpy as np
 
 from ..errors import RenderError
 from ..mesh.load import NormalizedMesh
-from ..motion.track import Track, frame_seeds, matrix_sampler
+from ..motion.track import Track, build_track, frame_seeds, matrix_sampler
 from ..scene.camera import pinhole
 from ..scene.model import Scene
-from . import fastpath, integrator, passes as geometry, shutter as blur, variant as variant_mod
-from .mitsuba_scene import AOV_PASSES, object_shapes, scene_dict
+from . import composite, fastpath, integrator, passes as geometry, shutter as blur, variant as variant_mod
+from .environment import object_yaw
+from .mitsuba_scene import AOV_PASSES, environment_to_world, object_shapes, scene_dict
 
 #: EXR channel names of each pass
 PASS_CHANNELS = {"depth": ("Z",), "normal": ("N.X", "N.Y", "N.Z"), "mask": ("mask",),
@@ -50,6 +51,15 @@ class FrameResult:
     shutter: tuple[float, float] | None = None  # motion blur: the (open, close) times in seconds
     background: tuple[float, float, float] = (0.0, 0.0, 0.0)  # what shows through where alpha < 1
     raw: np.ndarray | None = None  # denoised frames: (H, W, 3) the render before denoising
+
+
+def lowest_point(mesh: NormalizedMesh, track: Track) -> float:
+    """The lowest y the normalized mesh reaches over every pose of ``track`` (where the ground goes)."""
+    v = np.asarray(mesh.vertices, np.float64)
+    low = np.inf
+    for m in track.matrix:  # y of every vertex: (row 1 of the rotation) . v + t_y
+        low = min(low, float((v @ m[1, :3]).min() + m[1, 3]))
+    return low
 
 
 class Renderer:
@@ -77,7 +87,10 @@ class Renderer:
         # Mitsuba's parallel, optimizing loader can order the shapes and emitters differently
         # from run to run, which changes which light a random number picks: load in dict order
         group, emitting = object_shapes(mi, mesh, scene)
-        self.mi_scene = mi.load_dict(scene_dict(mi, scene, group, emitting), parallel=False, optimize=False)
+        self._track = build_track(scene.name, scene.animation, scene.render.seed)
+        self.ground_height = lowest_point(mesh, self._track) if scene.ground.mode != "none" else -1.0
+        self.mi_scene = mi.load_dict(scene_dict(mi, scene, group, emitting, self.ground_height), parallel=False,
+                                     optimize=False)
         self._instanced = bool(group)
         # emissive parts live outside the instance (Mitsuba instances no emitters): moved by hand each frame
         self._emitting = [(name, mesh.parts[int(name.rsplit("_", 1)[1])]) for name in emitting]
@@ -108,6 +121,11 @@ class Renderer:
         self._geometry = (geometry.GeometryPasses(mi, self.mi_scene, self.camera)
                           if {"depth", "mask", "flow"} & set(r.passes) else None)
         self.background = scene.backdrop()
+        self._backdrop = composite.Background(scene, self.camera) if scene.composited else None
+        e = scene.environment
+        self._env = None  # follow = "object": the envmap's parameters and the yaw of frame 0's pose
+        if e is not None and e.follow == "object":
+            self._env = (mi.traverse(self.mi_scene.environment()), self._track.matrix[0])
         self._blur: tuple[str, int, object] | None = None  # (track hash, poses per frame, pose sampler)
         dr.set_flag(dr.JitFlag.KernelHistory, True)
         self._denoiser = None
@@ -125,8 +143,8 @@ class Renderer:
                     alpha=False)
         small = replace(mesh, faces=np.ascontiguousarray(mesh.faces[::step]), parts=())
         group, emitting = object_shapes(mi, small, scene)
-        return mi.load_dict(scene_dict(mi, replace(scene, render=r), group, emitting), parallel=False,
-                            optimize=False)
+        return mi.load_dict(scene_dict(mi, replace(scene, render=r), group, emitting, self.ground_height),
+                            parallel=False, optimize=False)
 
     def _compiled(self) -> int:
         """JIT kernels compiled (not found in Dr.Jit's cache) since the last call; drains the history."""
@@ -137,6 +155,11 @@ class Renderer:
         """Move the object (the instance, and any emissive part by its vertices) to the (4, 4) row-major
         to-world ``matrix``."""
         matrix = np.asarray(matrix, dtype=np.float64)
+        if self._env is not None:  # the lighting turns with the object (its warp is not rebuilt)
+            params, first = self._env
+            params["to_world"] = environment_to_world(self.mi, self.scene.environment.rotation,
+                                                      object_yaw(matrix, first))
+            params.update()
         if self._fast is not None:
             self._fast(matrix)
             if not self._unverified:
@@ -213,14 +236,21 @@ class Renderer:
             self.set_pose(track.matrix[i])
         return out
 
-    def _split(self, stack: np.ndarray) -> tuple[np.ndarray, np.ndarray | None, dict[str, np.ndarray]]:
-        """(rgb, alpha, AOV channels) of a rendered channel stack."""
-        k = 4 if self.scene.render.alpha else 3
+    def _split(self, stack: np.ndarray, matrix: np.ndarray) -> tuple[np.ndarray, np.ndarray | None,
+                                                                   dict[str, np.ndarray]]:
+        """(rgb, alpha, AOV channels) of a rendered channel stack, the background laid in (a look)."""
+        composited = self.scene.composited
+        k = 4 if self.scene.render.alpha or composited else 3
         rgb, alpha, out = stack[..., :3], stack[..., 3] if k == 4 else None, {}
         for name in self._aovs:
             for c, channel in enumerate(PASS_CHANNELS[name]):
                 out[channel] = stack[..., k + c]
             k += AOV_PASSES[name][1]
+        if composited:
+            catcher = stack[..., k:k + len(integrator.CATCHER_CHANNELS)] if self.scene.ground.mode == "shadow" \
+                else None
+            yaw = 0.0 if self._env is None else object_yaw(matrix, self._env[1])
+            rgb, alpha = composite.compose(rgb, alpha, catcher, self._backdrop.image(yaw), self.scene.render.alpha)
         return rgb, alpha, out
 
     def render_golden(self, matrix: np.ndarray, seed: int, batches: int) -> tuple[np.ndarray, np.ndarray]:
@@ -249,7 +279,7 @@ class Renderer:
                 stack, var = self.render_golden(track.matrix[i], int(track.seed[i]), golden_batches)
             else:
                 stack = self._beauty(track, int(i), int(track.seed[i]))
-            rgb, alpha, passes = self._split(stack)
+            rgb, alpha, passes = self._split(stack, track.matrix[i])
             raw = None
             if self._denoiser is not None:  # the picture denoised, the render kept beside it
                 rgb, raw = self._denoiser(self.mi_scene, rgb, int(track.seed[i])), rgb

@@ -44,11 +44,28 @@ SAMPLERS = ("ldsampler", "independent", "stratified", "multijitter", "orthogonal
 INTEGRATORS = ("lights", "path")  # lights: every emitter sampled at each vertex; path: Mitsuba's, one picked
 DENOISERS = ("none", "oidn")
 DENOISE_QUALITIES = ("fast", "balanced", "high")
+ENV_FOLLOW = ("camera", "object")
+BACKGROUNDS = ("color", "environment", "blurred", "transparent")
+GROUND_MODES = ("shadow", "visible", "none")
+#: bundled environment maps: procedural (studio, product: soft boxes on a gradient; flat: even light), the
+#: sky baked from Mitsuba's sunsky with a sun (outdoor), and CC0 photographs from Blender's studio lights
+ENVIRONMENT_PRESETS = ("studio", "product", "flat", "outdoor", "forest", "city", "courtyard", "sunset")
+#: --look NAME: environment, ground, background and view together; the scene file's and the flags' keys win
+LOOKS: dict[str, dict[str, dict[str, Any]]] = {
+    "studio": {"environment": {"preset": "studio", "background": "color", "color": [0.045, 0.045, 0.05]},
+               "ground": {"mode": "shadow"}, "render": {"view": "agx"}},
+    "product": {"environment": {"preset": "product", "background": "color", "color": [0.8, 0.8, 0.8]},
+                "ground": {"mode": "shadow"}, "render": {"view": "neutral"}},
+    "outdoor": {"environment": {"preset": "outdoor", "background": "blurred"},
+                "ground": {"mode": "shadow"}, "render": {"view": "agx"}},
+    "flat": {"environment": {"preset": "flat", "background": "color", "color": [0.5, 0.5, 0.5]},
+             "ground": {"mode": "none"}, "render": {"view": "standard"}},
+}
 #: x264's speed presets, fastest first (veryfast, the default: a third of medium's CPU, 0.1 dB PSNR less)
 X264_PRESETS = ("ultrafast", "superfast", "veryfast", "faster", "fast", "medium", "slow", "slower", "veryslow")
 __all__ = ["EULER_ORDERS", "ORIGINAL_KEYFRAMES", "RELATIVE_KEYFRAMES", "Scene", "Animation", "MeshSettings", "Camera",
            "Light",
-           "Material", "RenderSettings", "VideoSettings"]
+           "Material", "RenderSettings", "VideoSettings", "Environment", "Ground"]
 
 DEFAULT_MESH = Path(__file__).resolve().parent.parent.parent / "scenes" / "head.ply"
 DEFAULT_LIGHTS = (  # key, fill, rim and a dim studio backdrop; positions in normalized units
@@ -224,6 +241,41 @@ class RenderSettings:
 
 
 @dataclass(frozen=True)
+class Environment:
+    """Image-based lighting: a lat-long map (a bundled preset or a file) around the object.
+
+    ``rotation`` is degrees of yaw about the up axis (+Y); ``follow`` "camera" keeps the map fixed to
+    the camera (the object turns through the light), "object" turns it with the object's yaw.
+    ``background`` is what the camera sees behind the object: ``color``, the map itself
+    (``environment``), the map blurred (``blurred``) or nothing (``transparent``, alpha).
+    """
+
+    preset: str | None = "studio"  # a bundled map (ENVIRONMENT_PRESETS); None when file is given
+    file: Path | None = None  # a lat-long .exr / .hdr, relative to the scene file
+    rotation: float = 0.0  # degrees
+    strength: float = 1.0
+    follow: str = "camera"
+    background: str = "color"
+    color: tuple[float, float, float] = (0.05, 0.05, 0.05)  # linear RGB of background = "color"
+
+    def __post_init__(self) -> None:
+        if (self.preset is None) == (self.file is None):
+            raise ValueError("environment: give one of preset or file")
+
+    def describe(self) -> str:
+        return f"environment {self.preset or self.file}"
+
+
+@dataclass(frozen=True)
+class Ground:
+    """A plane under the object's lowest point over the whole track: ``shadow`` (a shadow catcher:
+    only the object's shadow and contact darkening show), ``visible`` (a floor of ``color``), ``none``."""
+
+    mode: str = "none"
+    color: tuple[float, float, float] = (0.5, 0.5, 0.5)  # linear albedo of a visible floor
+
+
+@dataclass(frozen=True)
 class VideoSettings:
     enabled: bool = True
     crf: int = 18
@@ -255,9 +307,25 @@ class Scene(_ByValue):
     material: Material
     render: RenderSettings
     video: VideoSettings
+    environment: Environment | None = None  # None: the lights alone (today's rig), no map
+    ground: Ground = field(default_factory=Ground)
+    look: str | None = None  # the --look preset the environment, ground and view came from
+
+    @property
+    def composited(self) -> bool:
+        """The background is laid in after the render (an environment's, or behind a shadow catcher)."""
+        return self.environment is not None or self.ground.mode == "shadow"
+
+    @property
+    def background(self) -> str:
+        """What the camera sees behind the object: color, environment, blurred or transparent."""
+        return "color" if self.environment is None else self.environment.background
 
     def backdrop(self) -> tuple[float, float, float]:
-        """Linear RGB the camera sees where it misses everything: the constant lights' radiance, summed."""
+        """Linear RGB the camera sees where it misses everything: the constant lights' radiance, summed
+        (with an environment: its background colour)."""
+        if self.environment is not None:
+            return tuple(float(c) for c in self.environment.color)
         return tuple(float(sum(x.radiance[c] for x in self.lights if x.type == "constant")) for c in range(3))
 
     def to_dict(self) -> dict[str, Any]:
@@ -272,4 +340,8 @@ class Scene(_ByValue):
                              for e, t, m in zip(a.keyframes, a.times(), a.interpolation, strict=True)]
         return {"name": self.name, "mesh": _table(self.mesh), "animation": anim,
                 "camera": _table(self.camera), "lights": [_table(x) for x in self.lights],
-                "material": _table(self.material), "render": render, "video": _table(self.video)}
+                "material": _table(self.material), "render": render, "video": _table(self.video),
+                **({"look": self.look} if self.look else {}),
+                **({"environment": {k: v for k, v in _table(self.environment).items() if v is not None}}
+                   if self.environment is not None else {}),
+                "ground": _table(self.ground)}

@@ -29,16 +29,21 @@ from .checks import (
     triple,
 )
 from .model import (
+    BACKGROUNDS,
     BOUNDARIES,
     DEFAULT_LIGHTS,
     DEFAULT_MESH,
     DENOISE_QUALITIES,
     DENOISERS,
     EASES,
+    ENV_FOLLOW,
+    ENVIRONMENT_PRESETS,
     EULER_ORDERS,
+    GROUND_MODES,
     INTEGRATORS,
     INTERPOLATIONS,
     LIGHT_TYPES,
+    LOOKS,
     MATERIAL_SOURCES,
     MATERIALS,
     ORIGINAL_KEYFRAMES,
@@ -50,6 +55,8 @@ from .model import (
     X264_PRESETS,
     Animation,
     Camera,
+    Environment,
+    Ground,
     Light,
     Material,
     MeshSettings,
@@ -62,7 +69,8 @@ from .model import (
 # --------------------------------------------------------------------------
 # sections
 
-_TOP = ("name", "mesh", "animation", "camera", "lights", "material", "render", "video")
+_TOP = ("name", "look", "mesh", "animation", "camera", "lights", "material", "render", "video", "environment",
+        "ground")
 
 
 def _parse_mesh(ctx: Ctx, t: dict[str, Any], base: Path | None) -> MeshSettings:
@@ -232,6 +240,58 @@ def _parse_video(ctx: Ctx, t: dict[str, Any]) -> VideoSettings:
                          preset=choice(ctx, "preset", t.get("preset", d.preset), X264_PRESETS))
 
 
+def _parse_environment(ctx: Ctx, t: dict[str, Any], base: Path | None) -> Environment | None:
+    """The [environment] table; None when it is empty (the lights alone light the object)."""
+    check_keys(ctx, t, ("preset", "file", "rotation", "strength", "follow", "background", "color"))
+    if not t:
+        return None
+    d = Environment()
+    if "preset" in t and "file" in t:
+        raise ctx.fail("file", t["file"], "give preset or file, not both")
+    path = None
+    if "file" in t:
+        if not isinstance(t["file"], str) or not t["file"]:
+            raise ctx.fail("file", t["file"], "must be the path of a lat-long .exr or .hdr (relative to the scene "
+                                              "file)")
+        path = Path(t["file"]).expanduser()
+        if not path.is_absolute() and base is not None:
+            path = base / path
+        if path.suffix.lower() not in (".exr", ".hdr"):
+            raise ctx.fail("file", t["file"], "must be a lat-long .exr or .hdr image")
+        if not path.is_file():
+            raise ctx.fail("file", t["file"], f"environment file not found ({path})")
+    preset = None if path is not None else choice(ctx, "preset", t.get("preset", d.preset), ENVIRONMENT_PRESETS)
+    return Environment(
+        preset=preset, file=path,
+        rotation=number(ctx, "rotation", t.get("rotation", d.rotation), lo=-3600.0, hi=3600.0),
+        strength=number(ctx, "strength", t.get("strength", d.strength), lo=0.0, hi=1e6, lo_open=True),
+        follow=choice(ctx, "follow", t.get("follow", d.follow), ENV_FOLLOW),
+        background=choice(ctx, "background", t.get("background", d.background), BACKGROUNDS),
+        color=triple(ctx, "color", t.get("color", list(d.color)), lo=0.0),
+    )
+
+
+def _parse_ground(ctx: Ctx, t: dict[str, Any]) -> Ground:
+    check_keys(ctx, t, ("mode", "color"))
+    d = Ground()
+    return Ground(mode=choice(ctx, "mode", t.get("mode", d.mode), GROUND_MODES),
+                  color=triple(ctx, "color", t.get("color", list(d.color)), lo=0.0))
+
+
+def _apply_look(top: Ctx, raw: dict[str, Any]) -> str | None:
+    """Fill what ``raw["look"]`` sets (environment, ground, background, view) where raw says nothing."""
+    look = raw.get("look")
+    if look is None:
+        return None
+    look = choice(top, "look", look, tuple(LOOKS))
+    for section, values in LOOKS[look].items():
+        table = section_table(top, raw, section)
+        if section == "environment" and "file" in table:  # a file of one's own replaces the preset's map
+            values = {k: v for k, v in values.items() if k != "preset"}
+        raw[section] = {**values, **table}
+    return look
+
+
 def parse_scene(raw: Mapping[str, Any], source: Path | None = None,
                 overrides: Mapping[str, Any] | None = None) -> Scene:
     """Validate a scene mapping (as read from TOML) into a :class:`Scene`.
@@ -256,6 +316,11 @@ def parse_scene(raw: Mapping[str, Any], source: Path | None = None,
     fname = str(source) if source is not None else "<scene>"
     top = Ctx(fname, "")
     check_keys(top, raw, _TOP)
+    env_raw = raw.get("environment")
+    for given, other in (("environment.file", "preset"), ("environment.preset", "file")):
+        if given in (overrides or {}) and isinstance(env_raw, dict):
+            env_raw.pop(other, None)  # --env replaces the scene file's map, whichever way it was given
+    look = _apply_look(top, raw)
     mesh_raw = section_table(top, raw, "mesh")
     stem = Path(mesh_raw["path"]).stem if isinstance(mesh_raw.get("path"), str) else ""
     name = raw.get("name", source.stem if source is not None else (stem if stem and stem[0] != "." else "scene"))
@@ -267,20 +332,29 @@ def parse_scene(raw: Mapping[str, Any], source: Path | None = None,
     turned = not (isinstance(orient, list) and all(is_number(x) and x == 0 for x in orient))
     relative = "path" in mesh_raw and not turned and "keyframes" not in anim_raw
     animation = _parse_animation(Ctx(fname, "animation"), anim_raw, relative)
-    lights_raw = raw.get("lights", [dict(x) for x in DEFAULT_LIGHTS])
+    base = source.resolve().parent if source is not None else None
+    environment = _parse_environment(Ctx(fname, "environment"), section_table(top, raw, "environment"), base)
+    # with an environment, the map lights the object: no default rig (a scene's own lights stay, but for
+    # constant ones: Mitsuba has one environment per scene)
+    lights_raw = raw.get("lights", [dict(x) for x in DEFAULT_LIGHTS] if environment is None else [])
     if not isinstance(lights_raw, list):
         raise top.fail("lights", lights_raw, "must be an array of tables ([[lights]])")
-    base = source.resolve().parent if source is not None else None
+    lights = tuple(_parse_light(Ctx(fname, f"lights[{i}]"), t) for i, t in enumerate(lights_raw))
+    if environment is not None:
+        lights = tuple(x for x in lights if x.type != "constant")
     return Scene(
         name=name,
         source=source,
         mesh=_parse_mesh(Ctx(fname, "mesh"), mesh_raw, base),
         animation=animation,
         camera=_parse_camera(Ctx(fname, "camera"), section_table(top, raw, "camera")),
-        lights=tuple(_parse_light(Ctx(fname, f"lights[{i}]"), t) for i, t in enumerate(lights_raw)),
+        lights=lights,
         material=_parse_material(Ctx(fname, "material"), section_table(top, raw, "material")),
         render=_parse_render(Ctx(fname, "render"), section_table(top, raw, "render")),
         video=_parse_video(Ctx(fname, "video"), section_table(top, raw, "video")),
+        environment=environment,
+        ground=_parse_ground(Ctx(fname, "ground"), section_table(top, raw, "ground")),
+        look=look,
     )
 
 

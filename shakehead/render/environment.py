@@ -1,0 +1,213 @@
+"""Environment maps: the bundled presets and a user's file as lat-long arrays, in Mitsuba's convention.
+
+A map is (H, W, 3) float32 linear RGB, read-only. Mitsuba's ``envmap`` maps
+a world direction d (Y up) to u = atan2(d.x, -d.z) / 2pi (wrapped to
+[0, 1)) and v = acos(d.y) / pi, v = 0 the top row; :func:`directions` and
+:func:`lookup` use the same convention in numpy (the background behind the
+object is composited from it), and a test checks them against Mitsuba's own
+render of a map.
+
+Presets:
+- ``studio``, ``product``: soft boxes on a gradient, made by code (broad
+  boxes, so that 16 spp stay quiet); ``flat``: even white light;
+- ``outdoor``: Mitsuba's ``sunsky`` sky baked to a map with a sun disc
+  (``python -m shakehead.render.environment --bake-outdoor`` makes the file);
+- ``forest``, ``city``, ``courtyard``, ``sunset``: CC0 photographs by Greg
+  Zaal, from Blender's studio lights (shakehead/data/environments/LICENSE).
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import RenderError
+
+DATA = Path(__file__).resolve().parent.parent / "data" / "environments"
+FILES = {"outdoor": "outdoor.exr", "forest": "forest.exr", "city": "city.exr", "courtyard": "courtyard.exr",
+         "sunset": "sunset.exr"}
+SIZE = (512, 1024)  # (H, W) of the procedural maps
+
+
+def directions(h: int, w: int) -> np.ndarray:
+    """(h, w, 3) unit world directions of the pixel centres of a lat-long map."""
+    u = (np.arange(w) + 0.5) / w
+    v = (np.arange(h) + 0.5) / h
+    phi, theta = np.meshgrid(2 * np.pi * u, np.pi * v)
+    s = np.sin(theta)
+    return np.stack([np.sin(phi) * s, np.cos(theta), -np.cos(phi) * s], axis=-1)
+
+
+def lookup(image: np.ndarray, d: np.ndarray, yaw: float = 0.0) -> np.ndarray:
+    """Bilinear lookup of the map ``image`` in world directions ``d`` (..., 3), the map turned by ``yaw``
+    radians about +Y (as the envmap's ``to_world``); (..., 3) float32."""
+    h, w = image.shape[:2]
+    c, s = math.cos(yaw), math.sin(yaw)
+    x = c * d[..., 0] - s * d[..., 2]  # the inverse rotation takes world directions to the map's
+    z = s * d[..., 0] + c * d[..., 2]
+    u = (np.arctan2(x, -z) / (2 * np.pi)) % 1.0
+    v = np.arccos(np.clip(d[..., 1], -1.0, 1.0)) / np.pi
+    fx, fy = u * w - 0.5, np.clip(v * h - 0.5, 0.0, h - 1.0)
+    x0, y0 = np.floor(fx).astype(int), np.floor(fy).astype(int)
+    ax, ay = (fx - x0)[..., None], (fy - y0)[..., None]
+    x0, x1 = x0 % w, (x0 + 1) % w
+    y1 = np.minimum(y0 + 1, h - 1)
+    top = image[y0, x0] * (1 - ax) + image[y0, x1] * ax
+    bottom = image[y1, x0] * (1 - ax) + image[y1, x1] * ax
+    return (top * (1 - ay) + bottom * ay).astype(np.float32)
+
+
+def _box(d: np.ndarray, centre, size: tuple[float, float], soft: float = 0.15) -> np.ndarray:
+    """(H, W) weight of a rectangular soft box facing the origin from direction ``centre``: half-sizes
+    ``size`` in the gnomonic plane (tan of the half angles), edges softened over ``soft`` of them."""
+    c = np.asarray(centre, float) / np.linalg.norm(centre)
+    t = np.cross([0.0, 1.0, 0.0], c)
+    t = t / np.linalg.norm(t) if np.linalg.norm(t) > 1e-6 else np.array([1.0, 0.0, 0.0])
+    b = np.cross(c, t)
+    dc = d @ c
+    with np.errstate(divide="ignore", invalid="ignore"):
+        x, y = (d @ t) / dc, (d @ b) / dc
+
+    def edge(q, half):
+        return np.clip((half - np.abs(q)) / (soft * half), 0.0, 1.0)
+
+    w = edge(x, size[0]) * edge(y, size[1])
+    w = w * w * (3 - 2 * w)  # smoothstep
+    return np.where(dc > 0, w, 0.0)
+
+
+def procedural(name: str) -> np.ndarray:
+    """The ``studio``, ``product`` or ``flat`` map, (512, 1024, 3) float32."""
+    h, w = SIZE
+    if name == "flat":
+        return np.ones((h, w, 3), np.float32)
+    d = directions(h, w)
+    up = d[..., 1:2]
+    if name == "studio":  # a dim grey room, darker below, three broad boxes: key, fill, rim
+        img = np.where(up > 0, 0.10 + 0.12 * up, 0.06 + 0.03 * up) * np.ones(3)
+        boxes = [((-0.8, 0.7, 1.0), (0.55, 0.75), 6.0, (1.0, 0.98, 0.95)),
+                 ((1.0, 0.2, 0.6), (0.5, 0.9), 1.8, (0.95, 0.97, 1.0)),
+                 ((0.3, 0.9, -1.0), (0.9, 0.35), 4.0, (1.0, 1.0, 1.0))]
+    else:  # product: high key, a bright sweep and two large boxes
+        img = np.where(up > 0, 0.55 + 0.35 * up, 0.45 + 0.1 * up) * np.ones(3)
+        boxes = [((-0.7, 0.8, 0.9), (0.8, 0.9), 4.0, (1.0, 1.0, 1.0)),
+                 ((0.9, 0.5, 0.4), (0.7, 0.9), 2.5, (1.0, 1.0, 1.0))]
+    for centre, size, power, colour in boxes:
+        img = img + _box(d, centre, size)[..., None] * power * np.asarray(colour)
+    return img.astype(np.float32)
+
+
+def read_map(path: Path) -> np.ndarray:
+    """A lat-long .exr or .hdr as (H, W, 3) float32; a bad file is one RenderError line."""
+    import OpenImageIO as oiio
+
+    buf = oiio.ImageBuf(str(path))
+    px = None if buf.has_error else buf.get_pixels(oiio.FLOAT)
+    if px is None or buf.has_error or px.ndim != 3 or px.shape[2] < 3:
+        raise RenderError(f"{path}: cannot read the environment map ({buf.geterror() or 'not an RGB image'}); "
+                          "need a lat-long .exr or .hdr")
+    h, w = px.shape[:2]
+    if not 1.9 <= w / h <= 2.1:
+        raise RenderError(f"{path}: the environment map is {w}x{h}; a lat-long map is twice as wide as high")
+    img = np.ascontiguousarray(px[..., :3], dtype=np.float32)
+    if not np.all(np.isfinite(img)) or img.min() < 0:
+        img = np.clip(np.nan_to_num(img, nan=0.0, posinf=0.0), 0.0, None)
+    return img
+
+
+@functools.lru_cache(maxsize=4)
+def load(preset: str | None, file: str | None) -> np.ndarray:
+    """The map of an :class:`~shakehead.scene.model.Environment` (``preset`` or ``file``), read or made
+    once per process; read-only."""
+    if file is not None:
+        img = read_map(Path(file))
+    elif preset in FILES:
+        img = read_map(DATA / FILES[preset])
+    else:
+        img = procedural(preset)
+    img.setflags(write=False)
+    return img
+
+
+def blurred(image: np.ndarray, sigma_degrees: float = 6.0) -> np.ndarray:
+    """The map blurred (a Gaussian of ``sigma_degrees`` along both axes, wrapping in u), at 256 x 128."""
+    h, w = 128, 256
+    small = lookup(image, directions(h, w))
+    sigma = sigma_degrees / 180.0 * h
+    k = np.exp(-0.5 * (np.arange(-3 * int(sigma + 1), 3 * int(sigma + 1) + 1) / sigma) ** 2)
+    k /= k.sum()
+    r = len(k) // 2
+    wide = np.concatenate([small[:, -r:], small, small[:, :r]], axis=1)
+    rows = sum(k[i] * wide[:, i:i + w] for i in range(len(k)))
+    tall = np.concatenate([np.repeat(rows[:1], r, 0), rows, np.repeat(rows[-1:], r, 0)], axis=0)
+    return sum(k[i] * tall[i:i + h] for i in range(len(k))).astype(np.float32)
+
+
+def object_yaw(matrix: np.ndarray, first: np.ndarray) -> float:
+    """Radians the object has turned about +Y from the pose ``first`` to ``matrix`` ((4, 4) each): the yaw
+    of the relative rotation (its heading, for a track that is not a pure turn)."""
+    rel = matrix[:3, :3] @ first[:3, :3].T
+    return float(math.atan2(rel[0, 2], rel[2, 2]))
+
+
+def bake_outdoor(path: Path, elevation: float = 35.0, azimuth: float = -40.0, sun_ratio: float = 3.0) -> None:
+    """Bake Mitsuba's sunsky sky (turbidity 3) to a (512, 1024) map at ``path`` with a sun disc of 1 degree
+    radius at ``elevation`` / ``azimuth`` degrees (azimuth 0 = towards +Z, the camera; negative = its left),
+    whose irradiance is ``sun_ratio`` times the sky's on a level ground. Needs a Mitsuba variant."""
+    import mitsuba as mi
+
+    el, az = math.radians(elevation), math.radians(azimuth)
+    sun = np.array([math.sin(az) * math.cos(el), math.sin(el), math.cos(az) * math.cos(el)])
+    to_local = np.array([[1.0, 0, 0], [0, 0, -1.0], [0, 1.0, 0]])  # Y up -> sunsky's Z up
+    emitter = mi.load_dict({"type": "sunsky", "sun_scale": 0.0, "turbidity": 3.0,
+                            "sun_direction": (to_local @ sun).tolist()})
+    h, w = SIZE
+    d = directions(h, w).reshape(-1, 3) @ to_local.T
+    si = mi.SurfaceInteraction3f()
+    si.wi = mi.Vector3f(*[-d[:, k].astype(np.float32) for k in range(3)])
+    sky = np.array(emitter.eval(si), dtype=np.float64).T.reshape(h, w, 3)
+    sky = np.nan_to_num(np.clip(sky, 0, None))
+    sky = sky / max(float(sky[: h // 2].mean()), 1e-6) * 0.35  # normalized: the upper half averages 0.35
+    dirs = directions(h, w)
+    solid = (2 * np.pi / w) * (np.pi / h) * np.sin(np.pi * (np.arange(h) + 0.5) / h)[:, None]
+    e_sky = float((sky.mean(axis=2) * np.clip(dirs[..., 1], 0, None) * solid).sum())  # on a level ground
+    cos = dirs @ sun
+    disc = cos > math.cos(math.radians(1.0))
+    e_unit = float((disc * solid).sum()) * float(sun[1])  # a unit-radiance disc's irradiance on the ground
+    img = sky.copy()
+    img[disc] += sun_ratio * e_sky / e_unit * np.array([1.0, 0.93, 0.82]) / 0.917
+    # below the horizon the model is black: a sunlit ground of albedo 0.25 (a lambertian's radiance E a / pi)
+    below = dirs[..., 1] < 0
+    img[below] = (1 + sun_ratio) * e_sky * 0.25 / np.pi * np.array([0.95, 0.9, 0.8])
+    _write_half(path, img)
+
+
+def _write_half(path: Path, img: np.ndarray) -> None:
+    """A half-float zip EXR (the sun's 6e3 fits; a sixth of float32's bytes), written atomically."""
+    import OpenImageIO as oiio
+
+    from ..files import atomic_path
+
+    spec = oiio.ImageSpec(img.shape[1], img.shape[0], 3, "half")
+    spec.attribute("compression", "zip")
+    with atomic_path(path) as tmp:
+        out = oiio.ImageOutput.create("exr")
+        if out is None or not out.open(str(tmp), spec) or not out.write_image(img.astype(np.float32)):
+            raise RenderError(f"{path}: cannot write: {oiio.geterror()}")
+        out.close()
+
+
+if __name__ == "__main__":
+    import argparse
+
+    ap = argparse.ArgumentParser(prog="python -m shakehead.render.environment")
+    ap.add_argument("--bake-outdoor", type=Path, metavar="PATH", default=DATA / FILES["outdoor"])
+    args = ap.parse_args()
+    from . import variant
+
+    variant.activate(variant.choose("auto"), 0)
+    bake_outdoor(args.bake_outdoor)
+    print(f"wrote {args.bake_outdoor}")
