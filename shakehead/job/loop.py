@@ -220,13 +220,15 @@ def _claimed(p: Plan, folder: Folder, todo: Sequence[int], stop, left: list[int]
 
 def write_review(p: Plan, log: Callable[[str], None]) -> Path | None:
     """The orientation views (rendered here, small) and review.html; a failure is a note, not an error."""
+    from ..review.looks import render_look_sheet
     from ..review.page import write_page
     from ..review.views import render_views
 
-    try:
-        render_views(p)
-    except Exception as err:  # the frames are done; the review page says what is missing
-        log(f"shakehead: note: orientation views not rendered ({type(err).__name__}: {err})")
+    for what, make in (("orientation views", render_views), ("look sheet", render_look_sheet)):
+        try:
+            make(p)
+        except Exception as err:  # the frames are done; the review page says what is missing
+            log(f"shakehead: note: {what} not rendered ({type(err).__name__}: {err})")
     try:
         return write_page(p.out_dir)
     except (OSError, ShakeheadError) as err:

@@ -35,6 +35,8 @@ class GeometryPasses:
 
     def __init__(self, mi, mi_scene, camera: PinholeCamera):
         self.mi, self.scene, self.camera = mi, mi_scene, camera
+        # the ground (a shadow catcher or a floor) is not the object
+        self._ground = [mi.ShapePtr(s) for s in mi_scene.shapes() if s.id() == "ground"]
         w, h = camera.width, camera.height
         grid = (np.stack(np.meshgrid(np.arange(GRID), np.arange(GRID)), -1).reshape(-1, 2) + 0.5) / GRID
         self._centre = self._camera_rays(_pixel_positions(w, h, np.array([[0.5, 0.5]])))
@@ -53,6 +55,8 @@ class GeometryPasses:
 
         si = self.scene.ray_intersect(ray)
         obj, p, t = si.is_valid() & ~si.shape.is_emitter(), si.p, si.t
+        for g in self._ground:
+            obj &= si.shape != g
         dr.eval(obj, p, t)  # one kernel for all three
         return np.array(obj, dtype=bool), np.array(p, dtype=np.float64).T, np.array(t, np.float64)
 

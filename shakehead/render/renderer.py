@@ -191,6 +191,12 @@ class Renderer:
         img = self.mi.render(self.mi_scene, seed=int(seed), spp=int(self.spp if spp is None else spp))
         return np.array(img, dtype=np.float32)
 
+    def picture(self, matrix: np.ndarray, seed: int) -> np.ndarray:
+        """The object under ``matrix`` as the frames show it: (H, W, 3) float32 linear RGB with the look's
+        background laid in (premultiplied where the background is transparent), no passes."""
+        rgb, _, _ = self._split(self.render(matrix, seed), np.asarray(matrix, np.float64))
+        return rgb
+
     def _poses(self, track: Track) -> tuple[int, object]:
         """(sub-frame poses per frame, the pose sampler) of ``track`` for motion blur, once per track."""
         if self._blur is None or self._blur[0] != track.content_hash:

@@ -21,6 +21,8 @@ import numpy as np
 from ..errors import UsageError
 from ..files import write_text
 from ..output.frames import png_thumbnail
+from ..scene.model import LOOKS
+from .looks import look_path
 from .previews import previews
 from .views import VIEWS, view_path
 
@@ -169,6 +171,28 @@ img.plot { max-width: 100%; background: #fff; }
 """
 
 
+def _look_section(out_dir: Path, settings: dict) -> list[str]:
+    """The look's settings (environment, ground, background, view) and the look sheet, if the job has a look."""
+    env = settings.get("environment")
+    if not env:
+        return []
+    esc = html.escape
+    render = settings.get("render", {})
+    rows = [("look", settings.get("look") or "(own settings)"),
+            ("environment", env.get("file") or env.get("preset")), ("rotation", f"{env.get('rotation', 0):g} deg"),
+            ("strength", env.get("strength")), ("follow", env.get("follow")), ("background", env.get("background")),
+            ("ground", settings.get("ground", {}).get("mode")), ("view", render.get("view", "standard")),
+            ("exposure", f"{render.get('exposure', 0):+g} EV")]
+    out = ["<h2>Look</h2><div id='look'>" + _table(rows) + "</div>",
+           "<h3>Look sheet: frame 0 under each look</h3><div class='grid' id='looks'>"]
+    for name in LOOKS:
+        p = look_path(out_dir, name)
+        if p.is_file():
+            out.append(f"<figure><img src='{_data_uri(p)}' alt='look {esc(name)}'><figcaption>--look {esc(name)}"
+                       "</figcaption></figure>")
+    return out + ["</div>"]
+
+
 def build_page(out_dir: str | Path) -> str:
     """The review page of a render folder, as HTML text.
 
@@ -227,6 +251,7 @@ def build_page(out_dir: str | Path) -> str:
         else:
             parts.append(f"<p class='note'>{esc(label)}: not rendered</p>")
     parts.append("</div>")
+    parts += _look_section(out_dir, settings)
     shown = have[0] if have else None
     passes = previews(on_disk[shown].with_suffix(".exr")) if shown is not None else []
     if passes:

@@ -1,0 +1,75 @@
+"""The look sheet: frame 0's pose under each bundled look, rendered small, for the review page.
+
+Only for a job that uses an environment (a look-dev job): four small renders
+cost seconds that the default job does not spend. Each look is the job's
+scene with ``look = NAME`` (the job's own environment, ground and view keys
+give way to the look's, its camera, mesh, material and size stay); images go
+to ``review/look_<name>.png``, rendered again only when the job's settings
+change.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from ..scene.model import LOOKS
+
+LOOK_SIZE = 160  # pixels, the larger side
+LOOK_SPP = 16
+
+
+def look_path(out_dir: Path, name: str) -> Path:
+    return Path(out_dir) / "review" / f"look_{name}.png"
+
+
+def look_scene(scene, name: str, size: int = LOOK_SIZE, spp: int = LOOK_SPP):
+    """``scene`` under the look ``name``, small: no passes, no alpha, no blur, no denoising."""
+    from ..scene.parse import parse_scene
+
+    raw = scene.to_dict()
+    for section in ("environment", "ground"):
+        raw.pop(section, None)
+    raw.pop("lights", None)
+    raw["look"] = name
+    for key in ("view", "exposure"):
+        raw["render"].pop(key, None)
+    r = scene.render
+    k = size / max(r.width, r.height)
+    raw["render"].update(size=[max(1, round(r.width * k)), max(1, round(r.height * k))], spp=spp,
+                         sampler="independent", passes=[], alpha=False, shutter=0.0, denoise="none")
+    if scene.animation.key_times is None:
+        for key in raw["animation"]["keyframes"]:
+            del key["time"]
+    return parse_scene(raw, source=scene.source)
+
+
+def render_look_sheet(plan) -> list[Path]:
+    """Render frame 0 under every look (when the job has an environment); returns the PNG paths."""
+    from ..files import ensure_dir, json_digest, write_text
+    from ..output import frames as frames_io
+    from ..render.renderer import Renderer
+
+    if plan.scene.environment is None:
+        return []
+    paths = [look_path(plan.out_dir, name) for name in LOOKS]
+    stamp = Path(plan.out_dir) / "review" / "looks.json"
+    key = json_digest({"render_key": plan.key, "matrix": np.asarray(plan.track.matrix[0]).tolist(),
+                       "size": LOOK_SIZE, "spp": LOOK_SPP})
+    try:
+        if json.loads(stamp.read_text()).get("key") == key and all(p.is_file() for p in paths):
+            return paths
+    except (OSError, ValueError):
+        pass
+    ensure_dir(Path(plan.out_dir) / "review")
+    m0 = np.asarray(plan.track.matrix[0], dtype=np.float64)
+    for name, path in zip(LOOKS, paths, strict=True):
+        scene = look_scene(plan.scene, name)
+        renderer = Renderer(scene, plan.mesh, plan.choice)
+        rgb = renderer.picture(m0, int(plan.track.seed[0]))
+        frames_io.write_png(path, frames_io.display8(rgb, scene.render))
+        del renderer  # one Mitsuba scene alive at a time
+    write_text(stamp, json.dumps({"key": key}) + "\n")
+    return paths

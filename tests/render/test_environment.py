@@ -1,0 +1,133 @@
+"""Environment lighting, the shadow catcher and the composited background, through the real Mitsuba."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import shakehead
+from conftest import ROOT, run_module
+from shakehead.job import plan as planning
+from shakehead.output import frames
+from shakehead.render import composite, environment as env
+from shakehead.render.passes import GeometryPasses
+from shakehead.render.renderer import Renderer
+from shakehead.scene.camera import pinhole
+
+HEAD = str(ROOT / "scenes" / "head.ply")
+
+
+def pattern(h=64, w=128) -> np.ndarray:
+    """A smooth lat-long test map: colour varies with both angles, brightest towards +X."""
+    d = env.directions(h, w)
+    return np.stack([1.0 + 0.8 * d[..., 0], 1.0 + 0.5 * d[..., 1], 1.0 - 0.6 * d[..., 2]], -1).astype(np.float32)
+
+
+def write_map(path, img):
+    frames.write_exr(path, img, {})
+    return path
+
+
+def renderer_for(scene):
+    p = planning.plan(scene, ROOT, make_output=False)
+    return p, Renderer(scene, p.mesh, p.choice)
+
+
+@pytest.mark.parametrize("rotation", [0.0, 90.0])
+def test_the_background_is_mitsubas_own_view_of_the_map(tmp_path, rotation):
+    """Where the camera misses the object, the composited background equals what Mitsuba shows of the
+    envmap itself: the lat-long convention and the rotation's sense agree."""
+    import mitsuba as mi
+
+    user = write_map(tmp_path / "pattern.exr", pattern())
+    scene = shakehead.load_scene(None, mesh=HEAD, size=[48, 32], spp=64, variant="llvm_ad_rgb",
+                                 overrides={"environment.file": str(user), "environment.rotation": rotation,
+                                            "environment.background": "environment", "camera.fov": 60.0})
+    p, r = renderer_for(scene)
+    sensor = r.mi_scene.sensors()[0]
+    plain = mi.load_dict({"type": "scene", "integrator": {"type": "path", "max_depth": 1}, "sensor": sensor,
+                          "env": {"type": "envmap", "filename": str(user),
+                                  "to_world": mi.ScalarTransform4f().rotate([0, 1, 0], rotation)}})
+    ref = np.array(mi.render(plain, spp=64), np.float32)[..., :3]
+    ours = composite.Background(scene, pinhole(scene)).image()
+    rel = np.abs(ours - ref) / ref
+    assert np.median(rel) < 0.01 and rel.max() < 0.05
+    if rotation:  # and the other sense would be wrong
+        wrong = composite.Background(scene, pinhole(scene)).image(np.radians(-2 * rotation))
+        assert np.median(np.abs(wrong - ref) / ref) > 0.05
+
+
+def test_the_map_lights_the_matching_side_and_turns_with_rotation(tmp_path):
+    """A map bright on +X (the image's right) lights the head's right side; turned 180 degrees, its left."""
+    h, w = 64, 128
+    d = env.directions(h, w)
+    img = (0.05 + 20.0 * np.clip(d[..., 0], 0, None) ** 8)[..., None] * np.ones(3, np.float32)
+    user = write_map(tmp_path / "side.exr", img.astype(np.float32))
+    sides = []
+    for rot in (0.0, 180.0):
+        scene = shakehead.load_scene(None, mesh=HEAD, size=[48, 48], spp=16,
+                                     overrides={"environment.file": str(user), "environment.rotation": rot,
+                                                "environment.color": [0.0, 0.0, 0.0]})
+        _, r = renderer_for(scene)
+        rgb = r.picture(np.eye(4), 7)
+        lum = rgb.mean(axis=2)
+        sides.append((lum[:, :24].mean(), lum[:, 24:].mean()))
+    (l0, r0), (l1, r1) = sides
+    assert r0 > 2 * l0 and l1 > 2 * r1
+
+
+def test_the_shadow_catcher_darkens_under_the_object_and_nowhere_else(tmp_path):
+    base = {"environment.preset": "studio", "ground.mode": "shadow", "environment.color": [0.3, 0.2, 0.1]}
+    scene = shakehead.load_scene(None, mesh=HEAD, size=[64, 64], spp=16, overrides=base)
+    p, r = renderer_for(scene)
+    results = list(r.render_frames(p.track, [0]))
+    rgb = results[0].rgb
+    top = rgb[:4].reshape(-1, 3)  # the sky behind, far from the object and its shadow: the colour, exactly
+    assert np.allclose(top, [0.3, 0.2, 0.1], atol=1e-6)
+    _, _, mask = GeometryPasses(r.mi, r.mi_scene, r.camera).surface()  # the object alone, not the ground
+    below = (mask == 0) & (np.arange(64)[:, None] > 40) & (np.abs(np.arange(64)[None, :] - 32) < 10)
+    assert below.sum() > 10
+    assert rgb[below].mean(axis=0)[0] < 0.9 * 0.3  # the contact shadow under the chin
+    # transparent: the shadow lives in alpha, the colour there is black (premultiplied)
+    t = shakehead.load_scene(scene, overrides={"environment.background": "transparent"})
+    _, rt = renderer_for(t)
+    res = list(rt.render_frames(p.track, [0]))[0]
+    assert res.alpha is not None
+    assert np.all(res.alpha[:4] == 0.0) and np.all(res.rgb[:4] == 0.0)
+    assert res.alpha[below].mean() > 0.1 and np.all(res.rgb[below] < 1e-6)
+
+
+def test_follow_object_turns_the_lighting_with_the_object():
+    over = {"environment.preset": "forest", "environment.background": "environment"}
+    kernels = {}
+    backgrounds = {}
+    for follow in ("camera", "object"):
+        scene = shakehead.load_scene(None, mesh=HEAD, size=[32, 32], spp=4, frames=8, turntable=True,
+                                     overrides={**over, "environment.follow": follow})
+        p, r = renderer_for(scene)
+        res = list(r.render_frames(p.track, [0, 2, 4]))
+        kernels[follow] = sum(x.kernels_compiled for x in res[1:])
+        backgrounds[follow] = [x.rgb[:3, :3].copy() for x in res]
+    assert np.array_equal(backgrounds["camera"][0], backgrounds["camera"][2])  # a fixed world behind
+    assert not np.allclose(backgrounds["object"][0], backgrounds["object"][1], rtol=0.05)  # it turns
+    assert kernels == {"camera": 0, "object": 0}  # the map's rotation is no literal in the kernel
+
+
+@pytest.mark.parametrize("content,needle", [(None, "not found"), (b"not an image", "cannot read the environment")])
+def test_a_missing_or_unreadable_map_is_one_line(tmp_path, content, needle):
+    f = tmp_path / "sky.hdr"
+    if content is not None:
+        f.write_bytes(content)
+    r = run_module("shakehead.render", "--mesh", HEAD, "--env", str(f), "--out", str(tmp_path / "o"),
+                   "--no-progress", "--frames", "2", "--size", "16x16", "--spp", "1")
+    assert r.returncode == 2, r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert needle in lines[-1] and lines[-1].startswith("shakehead: error: ") and "Traceback" not in r.stderr
+    assert not (tmp_path / "o" / "frames").exists() or not list((tmp_path / "o" / "frames").iterdir())
+
+
+def test_lowest_point_puts_the_ground_under_every_pose():
+    scene = shakehead.load_scene(None, mesh=HEAD, size=[16, 16], spp=1, overrides={"ground.mode": "shadow"})
+    p, r = renderer_for(scene)
+    ys = [(p.mesh.vertices @ m[:3, :3].T + m[:3, 3])[:, 1].min() for m in p.track.matrix]
+    assert r.ground_height == pytest.approx(min(ys))
