@@ -32,6 +32,7 @@ OPTION_KEYS = {
     "mesh": "mesh.path", "up": "mesh.up", "front": "mesh.front", "clay": "material.source",
     "sampler": "render.sampler", "integrator": "render.integrator",
     "denoise": "render.denoise", "denoise_quality": "render.denoise_quality",
+    "view": "render.view", "exposure": "render.exposure",
 }
 
 DEFAULT_SCENE = Path(__file__).resolve().parent.parent / "scenes" / "shakehead.toml"
@@ -84,7 +85,7 @@ def load_scene(source: str | Path | Mapping[str, Any] | Scene | None = None,
     **options
         The command-line options by name: frames, fps, loops, turntable, turns,
         spp, size, seed, variant, threads, passes, alpha, shutter, mesh, up, front, clay, sampler,
-        integrator, denoise, denoise_quality.
+        integrator, denoise, denoise_quality, view, exposure.
 
     Raises
     ------

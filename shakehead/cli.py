@@ -56,6 +56,20 @@ def fraction(text: str) -> float:
     return v
 
 
+def exposure(text: str) -> float:
+    """EV within :data:`shakehead.output.view.EXPOSURE_RANGE` (render.exposure)."""
+    from .output.view import EXPOSURE_RANGE
+
+    try:
+        v = float(text)
+    except ValueError:
+        v = float("nan")
+    lo, hi = EXPOSURE_RANGE
+    if not lo <= v <= hi:
+        raise argparse.ArgumentTypeError(f"must be a number of EV from {lo:g} to {hi:g}, got {text!r}")
+    return v
+
+
 def size(text: str) -> list[int]:
     m = re.fullmatch(r"\s*(\d+)\s*[xX]\s*(\d+)\s*", text)
     if not m or int(m.group(1)) < 1 or int(m.group(2)) < 1 or max(int(m.group(1)), int(m.group(2))) > 16384:

@@ -21,7 +21,7 @@ from ..errors import UsageError
 from ..files import ensure_dir, json_digest
 from ..mesh.load import NormalizedMesh, load_mesh
 from ..motion.track import Track, build_track
-from ..output import frames as frames_io
+from ..output import frames as frames_io, view
 from ..render import variant
 from ..scene.model import Scene
 
@@ -31,6 +31,10 @@ def render_settings(scene: Scene, mesh: NormalizedMesh, variant_name: str, golde
     d = scene.to_dict()
     render = {k: d["render"][k] for k in ("size", "spp", "max_depth", "sampler")}
     render.update({k: d["render"][k] for k in ("passes", "alpha", "shutter") if d["render"][k]})  # when set
+    # the view transform changes the PNGs, not the EXRs; recorded when not the default, so that frames made
+    # before it existed (and the golden frames) keep their hashes
+    render.update({k: d["render"][k] for k, default in (("view", "standard"), ("exposure", 0.0))
+                   if d["render"][k] != default})
     if d["render"]["integrator"] != "path":  # the keys that make the old pictures keep their old records
         render["integrator"] = d["render"]["integrator"]
     if d["render"]["denoise"] != "none":
@@ -97,16 +101,22 @@ class Plan:
         attrs = frames_io.read_attrs(stem.with_suffix(".exr"))
         return attrs is not None and attrs.get("frame_hash") == frame_hash(self.key, self.track, i)
 
+    def display8(self, rgb: np.ndarray) -> np.ndarray:
+        """(H, W, 3) linear -> uint8 sRGB through the scene's view transform and exposure."""
+        r = self.scene.render
+        return view.display8(rgb, r.view, r.exposure)
+
     def video_frame(self, i: int) -> np.ndarray:
         """Frame ``i`` on disk as the video shows it: (H, W, 3) uint8 sRGB (RGBA frames over the backdrop)."""
         if not self.scene.render.alpha:
             return frames_io.read_png(self.stem(i).with_suffix(".png"))
         channels, _ = frames_io.read_channels(self.stem(i).with_suffix(".exr"))
         rgb = np.stack([channels[c] for c in "RGB"], axis=2)
-        return frames_io.to_srgb8(frames_io.over(rgb, channels["A"], self.scene.backdrop()))
+        return self.display8(frames_io.over(rgb, channels["A"], self.scene.backdrop()))
 
     def write_frame(self, result) -> np.ndarray:
-        """Write one rendered frame's EXR and PNG (each atomically); returns the 8-bit sRGB pixels.
+        """Write one rendered frame's EXR (linear) and PNG (through the view transform), each atomically;
+        returns the 8-bit sRGB pixels the video shows.
 
         ``result`` is a :class:`shakehead.render.renderer.FrameResult`.
         """
@@ -119,11 +129,13 @@ class Plan:
             extra.update(zip(frames_io.RAW_CHANNELS, np.moveaxis(result.raw, 2, 0), strict=True))
         frames_io.write_exr(stem.with_suffix(".exr"), result.rgb, attrs, result.variance, result.alpha, extra)
         if result.alpha is None:
-            srgb8 = frames_io.to_srgb8(result.rgb)
+            srgb8 = self.display8(result.rgb)
             frames_io.write_png(stem.with_suffix(".png"), srgb8)
             return srgb8
-        frames_io.write_png(stem.with_suffix(".png"), frames_io.straight_srgb8(result.rgb, result.alpha))
-        return frames_io.to_srgb8(frames_io.over(result.rgb, result.alpha, result.background))  # the video
+        r = self.scene.render
+        frames_io.write_png(stem.with_suffix(".png"),
+                            frames_io.straight_srgb8(result.rgb, result.alpha, r.view, r.exposure))
+        return self.display8(frames_io.over(result.rgb, result.alpha, result.background))  # the video
 
 
 def plan(scene: Scene, out_dir: Path, make_output: bool = True, golden_batches: int = 0) -> Plan:

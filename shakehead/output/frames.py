@@ -1,4 +1,4 @@
-"""Frame files: linear float EXR with the frame's metadata, 8-bit sRGB PNG.
+"""Frame files: linear float EXR with the frame's metadata, 8-bit sRGB PNG (through the view transform).
 
 Both are written under a hidden temporary name and renamed into place
 (:func:`shakehead.files.atomic_path`), so a crash never leaves a truncated
@@ -14,9 +14,9 @@ from typing import Any
 
 import numpy as np
 
-from .. import srgb
 from ..errors import RenderError
 from ..files import atomic_path
+from .view import display8
 
 
 def frame_digits(frame_count: int) -> int:
@@ -29,9 +29,8 @@ def frame_stem(index: int, digits: int) -> str:
 
 
 def to_srgb8(rgb: np.ndarray) -> np.ndarray:
-    """(H, W, 3) linear float -> (H, W, 3) uint8 sRGB (IEC 61966-2-1 transfer, clipped)."""
-    c = np.clip(np.nan_to_num(rgb, nan=0.0, posinf=1.0, neginf=0.0), 0.0, 1.0)
-    return (srgb.from_linear(c) * 255.0 + 0.5).astype(np.uint8)
+    """(H, W, 3) linear float -> (H, W, 3) uint8 sRGB (IEC 61966-2-1 transfer, clipped): the standard view."""
+    return display8(rgb, "standard", 0.0)
 
 
 def _attribute(spec, name: str, value: Any) -> None:
@@ -146,12 +145,16 @@ def png_thumbnail(path: Path, max_side: int) -> bytes:
     return png_bytes(np.asarray(small.get_pixels(oiio.UINT8)).reshape(h, w, 3))
 
 
-def straight_srgb8(rgb: np.ndarray, alpha: np.ndarray) -> np.ndarray:
-    """Premultiplied linear RGB and alpha -> (H, W, 4) uint8: sRGB colour with straight alpha (PNG's way)."""
+def straight_srgb8(rgb: np.ndarray, alpha: np.ndarray, view: str = "standard", exposure: float = 0.0) -> np.ndarray:
+    """Premultiplied linear RGB and alpha -> (H, W, 4) uint8: sRGB colour with straight alpha (PNG's way).
+
+    The straight (unpremultiplied) colour goes through ``view`` at ``exposure`` EV
+    (:func:`shakehead.output.view.display8`); alpha is kept as it is.
+    """
     with np.errstate(divide="ignore", invalid="ignore"):
         straight = np.where(alpha[..., None] > 0, rgb / alpha[..., None], 0.0)
     a8 = (np.clip(alpha, 0.0, 1.0) * 255.0 + 0.5).astype(np.uint8)
-    return np.concatenate([to_srgb8(straight), a8[..., None]], axis=2)
+    return np.concatenate([display8(straight, view, exposure), a8[..., None]], axis=2)
 
 
 def over(rgb: np.ndarray, alpha: np.ndarray, background) -> np.ndarray:

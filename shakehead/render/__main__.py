@@ -13,7 +13,7 @@ import sys  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 from .. import api, cli  # noqa: E402
-from ..scene.model import DENOISE_QUALITIES, DENOISERS, INTEGRATORS, SAMPLERS, VARIANTS  # noqa: E402
+from ..scene.model import DENOISE_QUALITIES, DENOISERS, INTEGRATORS, SAMPLERS, VARIANTS, VIEWS  # noqa: E402
 
 
 def build_parser() -> cli.ArgumentParser:
@@ -48,6 +48,11 @@ def build_parser() -> cli.ArgumentParser:
                    help="lights: every light sampled at each vertex (default); path: Mitsuba's (render.integrator)")
     p.add_argument("--denoise", choices=DENOISERS, help="denoiser (render.denoise)")
     p.add_argument("--denoise-quality", choices=DENOISE_QUALITIES, help="OIDN preset (render.denoise_quality)")
+    p.add_argument("--view", choices=VIEWS,
+                   help="view transform of the PNG frames, video and review page: standard (sRGB clip), agx, "
+                        "filmic (ACES fit), neutral (Khronos PBR Neutral); EXR frames stay linear (render.view)")
+    p.add_argument("--exposure", type=cli.exposure, metavar="EV",
+                   help="exposure in stops before the view transform, -10 to 10 (render.exposure)")
     p.add_argument("--no-video", action="store_true", help="do not encode the MP4")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--only", metavar="FRAMES", help="render just these frames, e.g. 0-99,150,200-210")
@@ -74,7 +79,8 @@ def build_parser() -> cli.ArgumentParser:
 
 
 RENDER_OPTIONS = (*cli.MOTION_OPTIONS, "spp", "size", "seed", "variant", "threads", "passes", "alpha", "shutter",
-                  "mesh", "up", "front", "clay", "sampler", "integrator", "denoise", "denoise_quality")
+                  "mesh", "up", "front", "clay", "sampler", "integrator", "denoise", "denoise_quality", "view",
+                  "exposure")
 
 
 def _main(argv: list[str] | None) -> int:

@@ -59,7 +59,7 @@ def render_views(plan, size: int = VIEW_SIZE, spp: int = VIEW_SPP) -> list[Path]
         turn[:3, :3] = rot
         rgb = renderer.render(turn @ m0, int(plan.track.seed[0]))
         path = view_path(plan.out_dir, name)
-        frames_io.write_png(path, frames_io.to_srgb8(rgb))
+        frames_io.write_png(path, plan.display8(rgb))  # the frames' view transform and exposure
         out.append(path)
     write_text(stamp, json.dumps({"key": key}) + "\n")
     return out

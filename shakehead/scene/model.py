@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from ..motion.rotation import EULER_ORDERS
+from ..output.view import EXPOSURE_RANGE, VIEWS
 
 #: The four keyframes of the original shake_head program, verbatim (radians).
 ORIGINAL_KEYFRAMES = (
@@ -46,7 +47,8 @@ DENOISERS = ("none", "oidn")
 DENOISE_QUALITIES = ("fast", "balanced", "high")
 #: x264's speed presets, fastest first (veryfast, the default: a third of medium's CPU, 0.1 dB PSNR less)
 X264_PRESETS = ("ultrafast", "superfast", "veryfast", "faster", "fast", "medium", "slow", "slower", "veryslow")
-__all__ = ["EULER_ORDERS", "ORIGINAL_KEYFRAMES", "RELATIVE_KEYFRAMES", "Scene", "Animation", "MeshSettings", "Camera",
+__all__ = ["EULER_ORDERS", "EXPOSURE_RANGE", "VIEWS",
+           "ORIGINAL_KEYFRAMES", "RELATIVE_KEYFRAMES", "Scene", "Animation", "MeshSettings", "Camera",
            "Light",
            "Material", "RenderSettings", "VideoSettings"]
 
@@ -221,6 +223,16 @@ class RenderSettings:
     integrator: str = "lights"
     denoise: str = "none"
     denoise_quality: str = "fast"  # OIDN's quality preset
+    view: str = "standard"  # the view transform of the 8-bit pictures (see shakehead.output.view); EXR stays linear
+    exposure: float = 0.0  # EV: linear light times 2**exposure before the view
+
+    def __post_init__(self) -> None:
+        if self.view not in VIEWS:
+            raise ValueError(f"render.view: {self.view!r} is not one of {', '.join(VIEWS)}")
+        lo, hi = EXPOSURE_RANGE
+        if not (isinstance(self.exposure, (int, float)) and math.isfinite(self.exposure)
+                and lo <= self.exposure <= hi):
+            raise ValueError(f"render.exposure: {self.exposure!r} must be a finite number of EV from {lo:g} to {hi:g}")
 
 
 @dataclass(frozen=True)

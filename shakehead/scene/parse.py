@@ -36,6 +36,7 @@ from .model import (
     DENOISERS,
     EASES,
     EULER_ORDERS,
+    EXPOSURE_RANGE,
     INTEGRATORS,
     INTERPOLATIONS,
     LIGHT_TYPES,
@@ -47,6 +48,7 @@ from .model import (
     ROTATIONS,
     SAMPLERS,
     VARIANTS,
+    VIEWS,
     X264_PRESETS,
     Animation,
     Camera,
@@ -197,7 +199,7 @@ def _parse_material(ctx: Ctx, t: dict[str, Any]) -> Material:
 
 def _parse_render(ctx: Ctx, t: dict[str, Any]) -> RenderSettings:
     check_keys(ctx, t, ("size", "spp", "seed", "max_depth", "sampler", "variant", "threads", "passes", "alpha",
-                        "shutter", "integrator", "denoise", "denoise_quality"))
+                        "shutter", "integrator", "denoise", "denoise_quality", "view", "exposure"))
     d = RenderSettings()
     size = t.get("size", [d.width, d.height])
     if not (isinstance(size, list) and len(size) == 2
@@ -221,6 +223,8 @@ def _parse_render(ctx: Ctx, t: dict[str, Any]) -> RenderSettings:
         denoise=choice(ctx, "denoise", t.get("denoise", d.denoise), DENOISERS),
         denoise_quality=choice(ctx, "denoise_quality", t.get("denoise_quality", d.denoise_quality),
                                DENOISE_QUALITIES),
+        view=choice(ctx, "view", t.get("view", d.view), VIEWS),
+        exposure=number(ctx, "exposure", t.get("exposure", d.exposure), lo=EXPOSURE_RANGE[0], hi=EXPOSURE_RANGE[1]),
     )
 
 
