@@ -56,6 +56,9 @@ def scene_with(tmp_path, text, name="s.toml"):
     ('[animation]\nboundary = "cubic"\n', ("boundary = 'cubic'", "natural, periodic, clamped")),
     ('[animation]\neuler_order = "xyzz"\n', ("euler_order = 'xyzz'",)),
     ('[render]\nspp = 0\n', ("spp = 0", ">= 1")),
+    ('[render]\nview = "agxx"\n', ("[render] view = 'agxx'", "standard, agx, filmic, neutral", "did you mean 'agx'")),
+    ('[render]\nexposure = 11\n', ("[render] exposure = 11", "<= 10")),
+    ('[render]\nexposure = nan\n', ("[render] exposure = nan", "finite")),
 ])
 def test_bad_scene_files(tmp_path, capsys, text, needles):
     scene = scene_with(tmp_path, text)
@@ -82,6 +85,8 @@ def test_missing_scene_file(tmp_path, capsys):
     ("--frames", "0", "--frames"), ("--frames", "-3", "--frames"), ("--frames", "2.5", "--frames"),
     ("--frames", "abc", "--frames"), ("--size", "32", "WxH"), ("--size", "0x10", "WxH"),
     ("--size", "axb", "WxH"), ("--spp", "0", "--spp"), ("--variant", "gpu", "--variant"),
+    ("--view", "agxx", "standard', 'agx', 'filmic', 'neutral"), ("--exposure", "11", "--exposure"),
+    ("--exposure", "nan", "--exposure"), ("--exposure", "bright", "--exposure"),
 ])
 def test_bad_flags(tmp_path, capsys, flag, value, needle):
     out = tmp_path / "out"
@@ -118,7 +123,7 @@ def test_help():
     r = run_module("shakehead.render", "--help")
     assert r.returncode == 0
     for flag in ("--frames", "--out", "--spp", "--size", "--seed", "--fps", "--loops", "--variant", "--threads",
-                 "--no-video"):
+                 "--view", "--exposure", "--no-video"):
         assert flag in r.stdout
 
 

@@ -120,6 +120,13 @@ def _timing_rows(r: dict) -> list[tuple[str, object]]:
             ("JIT kernels after frame 0", r.get("kernels_compiled_after_first_frame"))]
 
 
+def _look(render: dict) -> str:
+    """The line naming the pictures' view transform and exposure (EXR frames are linear whatever it is)."""
+    view, ev = render.get("view", "standard"), float(render.get("exposure", 0.0))
+    return (f"<p id='look'>view transform <b>{html.escape(str(view))}</b>, exposure {ev:+g} EV "
+            "(PNG frames, video and sheets; the EXR frames are scene-linear)</p>")
+
+
 _SCRIPT = """
 const D = JSON.parse(document.getElementById('data').textContent);
 const v = document.getElementById('video'), out = document.getElementById('readout');
@@ -199,7 +206,7 @@ def build_page(out_dir: str | Path) -> str:
     on_disk = _frames_on_disk(out_dir)
     esc = html.escape
     parts = [f"<!doctype html><html lang='en'><head><meta charset='utf-8'><title>{esc(name)}: review</title>",
-             f"<style>{_STYLE}</style></head><body><h1>{esc(name)}</h1>"]
+             f"<style>{_STYLE}</style></head><body><h1>{esc(name)}</h1>", _look(settings.get("render", {}))]
     video = out_dir / (report.get("outputs", {}).get("video") or f"{name}.mp4")
     parts.append("<h2>Video</h2>")
     if video.is_file() and report.get("outputs", {}).get("video"):

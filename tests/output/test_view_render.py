@@ -1,0 +1,154 @@
+"""--view and --exposure end to end, through the real Mitsuba: the PNGs, the video and the review page go
+through the view transform, the EXRs stay linear and bit-identical, stale PNGs are never kept."""
+
+import base64
+import json
+
+import numpy as np
+import pytest
+
+from conftest import run_module
+from shakehead.output import frames, view
+
+FRAMES = 4  # tiny_scene(fpk=1): 4 keys on a loop
+
+
+def _render(scene, out, *flags):
+    return run_module("shakehead.render", str(scene), "--out", str(out), "--no-progress", *flags)
+
+
+def _luma_psnr(a, b):
+    luma = np.array([0.299, 0.587, 0.114])
+    mse = float(np.mean((a.astype(np.float64) @ luma - b.astype(np.float64) @ luma) ** 2))
+    return 10 * np.log10(255.0**2 / mse) if mse > 0 else float("inf")
+
+
+def _pngs(out):
+    return [frames.read_png(out / "frames" / f"{i:04d}.png") for i in range(FRAMES)]
+
+
+def _exrs(out):
+    return [frames.read_exr(out / "frames" / f"{i:04d}.exr")[0] for i in range(FRAMES)]
+
+
+def _agx_pngs_match_exrs(out):
+    for png, exr in zip(_pngs(out), _exrs(out), strict=True):
+        diff = np.abs(png.astype(int) - view.display8(exr, "agx", 1.0).astype(int))
+        if diff.max() > 1:
+            return False
+    return True
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    """One tiny job rendered with --view standard and the same with --view agx --exposure 1."""
+    from conftest import ROOT, TINY
+
+    tmp = tmp_path_factory.mktemp("view")
+    scene = tmp / "tiny.toml"
+    scene.write_text(TINY.format(name="tiny", mesh=(ROOT / "scenes" / "head.ply").as_posix(), fpk=1, w=32, h=24))
+    std, agx = tmp / "standard", tmp / "agx"
+    r = _render(scene, std, "--view", "standard")
+    assert r.returncode == 0, r.stderr
+    r = _render(scene, agx, "--view", "agx", "--exposure", "1")
+    assert r.returncode == 0, r.stderr
+    return scene, std, agx
+
+
+def test_pngs_are_the_view_of_the_exrs_and_the_exrs_unchanged(runs):
+    _, std, agx = runs
+    for a, s in zip(_exrs(agx), _exrs(std), strict=True):
+        np.testing.assert_array_equal(a, s)  # linear, bit for bit: the view acts on the pictures only
+    assert _agx_pngs_match_exrs(agx)
+    for png, exr in zip(_pngs(std), _exrs(std), strict=True):
+        np.testing.assert_array_equal(png, frames.to_srgb8(exr))
+    assert any(np.any(a != s) for a, s in zip(_pngs(agx), _pngs(std), strict=True))
+
+
+def test_video_shows_the_view(runs):
+    import av
+
+    _, std, agx = runs
+    with av.open(str(agx / "tiny.mp4")) as c:
+        video = [f.to_ndarray(format="rgb24") for f in c.decode(c.streams.video[0])]
+    assert len(video) == FRAMES
+    for v, png_agx, png_std in zip(video, _pngs(agx), _pngs(std), strict=True):
+        close, other = _luma_psnr(v, png_agx), _luma_psnr(v, png_std)
+        assert close > 30 and close > other + 3, (close, other)
+
+
+def test_review_page_and_report_name_the_view(runs):
+    _, std, agx = runs
+    settings = json.loads((agx / "report.json").read_text())["settings"]["render"]
+    assert settings["view"] == "agx" and settings["exposure"] == 1.0
+    page = (agx / "review.html").read_text()
+    assert "view transform <b>agx</b>, exposure +1 EV" in page
+    assert "view transform <b>standard</b>, exposure +0 EV" in (std / "review.html").read_text()
+    # the contact sheet shows the PNG frames as they are (small frames are not scaled)
+    assert base64.b64encode((agx / "frames" / "0000.png").read_bytes()).decode() in page
+    # the orientation views: the same renders (same seed) through the job's view
+    a = frames.read_png(agx / "review" / "view_front.png")
+    s = frames.read_png(std / "review" / "view_front.png")
+    assert a.shape == s.shape and np.mean(np.abs(a.astype(int) - s.astype(int))) > 2
+
+
+def test_other_view_into_a_folder_of_standard_frames_keeps_no_stale_png(runs, tmp_path):
+    import shutil
+
+    scene, std, _ = runs
+    folder = tmp_path / "f"
+    shutil.copytree(std, folder)
+    r = _render(scene, folder, "--view", "agx", "--exposure", "1", "--no-video")
+    if r.returncode == 2:  # refused: other render settings for the same track, and it says which
+        lines = r.stderr.strip().splitlines()
+        assert len(lines) == 1 and "render.view" in lines[0], r.stderr
+        r = _render(scene, folder, "--view", "agx", "--exposure", "1", "--no-video", "--force")
+    assert r.returncode == 0, r.stderr
+    assert "kept from an earlier run" not in r.stdout
+    assert _agx_pngs_match_exrs(folder)
+
+
+def test_bad_view_flag_is_one_line():
+    r = run_module("shakehead.render", "--view", "agxx", "--no-video")
+    assert r.returncode == 2
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and "--view" in lines[0] and "Traceback" not in r.stderr
+    assert all(name in lines[0] for name in view.VIEWS), lines[0]
+
+
+def test_agx_keeps_a_white_body_from_clipping_where_standard_clips(tmp_path):
+    """A white diffuse head under the default key light at +1 EV: standard clips its lit side to a flat
+    255, agx keeps it below white, in the real render's PNGs."""
+    from conftest import ROOT, TINY
+
+    scene = tmp_path / "white.toml"
+    scene.write_text(TINY.format(name="white", mesh=(ROOT / "scenes" / "head.ply").as_posix(), fpk=1, w=32, h=24)
+                     + '[material]\nsource = "scene"\ntype = "diffuse"\ncolor = [0.9, 0.9, 0.9]\n')
+    for name in ("standard", "agx"):
+        r = _render(scene, tmp_path / name, "--view", name, "--exposure", "1", "--no-video", "--only", "0")
+        assert r.returncode == 0, r.stderr
+    exr, _ = frames.read_exr(tmp_path / "agx" / "frames" / "0000.exr")
+    std = frames.read_png(tmp_path / "standard" / "frames" / "0000.png")
+    agx = frames.read_png(tmp_path / "agx" / "frames" / "0000.png")
+    body = (exr * 2).min(axis=2) > 1.0  # brighter than display white in every channel
+    assert body.sum() > 20
+    assert np.all(std[body] == 255)
+    assert agx.max() < 255 and np.all(agx[body] < 250)
+
+
+def test_render_key_names_view_and_exposure_only_when_not_the_defaults():
+    from types import SimpleNamespace
+
+    from shakehead import api
+    from shakehead.job.plan import render_key, render_settings
+
+    mesh = SimpleNamespace(digest="m")
+    default = api.load_scene(None)
+    for scene in (default, api.load_scene(None, view="standard", exposure=0.0)):
+        assert not {"view", "exposure"} & set(render_settings(scene, mesh, "llvm_ad_rgb")["render"])
+        assert render_key(scene, mesh, "llvm_ad_rgb") == render_key(default, mesh, "llvm_ad_rgb")
+    keys = {render_key(api.load_scene(None, **o), mesh, "llvm_ad_rgb")
+            for o in ({}, {"view": "agx"}, {"exposure": 1.0}, {"view": "agx", "exposure": 1.0})}
+    assert len(keys) == 4
+    render = render_settings(api.load_scene(None, view="neutral", exposure=-1.5), mesh, "x")["render"]
+    assert render["view"] == "neutral" and render["exposure"] == -1.5
