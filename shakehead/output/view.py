@@ -111,8 +111,9 @@ def _neutral(c: np.ndarray) -> np.ndarray:
     p = np.where(hot, peak, np.float32(1.0))  # no division by a dark pixel's peak (0 at black)
     new_peak = 1.0 - d * d / (p + d - _NEUTRAL_START)
     g = 1.0 - 1.0 / (_NEUTRAL_DESAT * (p - new_peak) + 1.0)
-    compressed = c * (new_peak / p * (1.0 - g)) + new_peak * g  # scaled to the new peak, mixed towards white
-    return np.where(hot, compressed, c)
+    # per pixel: scaled to the new peak, then mixed towards white by g; dark pixels (scale 1, add 0) unchanged
+    scale = np.where(hot, new_peak / p * (1.0 - g), np.float32(1.0))
+    return c * scale + np.where(hot, new_peak * g, np.float32(0.0))
 
 
 _CURVES = {"agx": _agx, "filmic": _filmic, "neutral": _neutral}
