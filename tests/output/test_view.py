@@ -102,3 +102,16 @@ def test_bad_view_or_exposure():
     for ev in (float("nan"), 11.0, -10.5):
         with pytest.raises(ValueError, match="exposure"):
             view.display8(grey(1), "agx", ev)
+
+
+def test_alpha_frames_show_the_straight_colour_through_the_view():
+    from shakehead.output import frames
+
+    rng = np.random.default_rng(3)
+    straight = rng.lognormal(0.0, 1.0, (6, 5, 3)).astype(np.float32)
+    alpha = rng.uniform(0.2, 1.0, (6, 5)).astype(np.float32)
+    rgba = frames.straight_srgb8(straight * alpha[..., None], alpha, "agx", 1.0)
+    assert np.abs(rgba[..., :3].astype(int) - view.display8(straight, "agx", 1.0).astype(int)).max() <= 1
+    np.testing.assert_array_equal(rgba[..., 3], (alpha * 255 + 0.5).astype(np.uint8))
+    np.testing.assert_array_equal(frames.straight_srgb8(straight * alpha[..., None], alpha)[..., :3],
+                                  old_to_srgb8(straight * alpha[..., None] / alpha[..., None]))

@@ -152,3 +152,36 @@ def test_render_key_names_view_and_exposure_only_when_not_the_defaults():
     assert len(keys) == 4
     render = render_settings(api.load_scene(None, view="neutral", exposure=-1.5), mesh, "x")["render"]
     assert render["view"] == "neutral" and render["exposure"] == -1.5
+
+
+def test_alpha_frames_through_the_view(tmp_path):
+    """--alpha --view agx: the RGBA PNG's colour is the EXR's straight colour through agx, alpha as rendered;
+    the video (over the backdrop) goes through agx too."""
+    import av
+
+    from conftest import ROOT, TINY
+
+    scene = tmp_path / "a.toml"
+    scene.write_text(TINY.format(name="a", mesh=(ROOT / "scenes" / "head.ply").as_posix(), fpk=1, w=32, h=24))
+    out = tmp_path / "o"
+    r = _render(scene, out, "--alpha", "--view", "agx", "--exposure", "1")
+    assert r.returncode == 0, r.stderr
+    import OpenImageIO as oiio
+
+    config = oiio.ImageSpec()
+    config.attribute("oiio:UnassociatedAlpha", 1)
+    png = np.asarray(oiio.ImageBuf(str(out / "frames" / "0000.png"), 0, 0, config).get_pixels(oiio.UINT8))
+    ch, _ = frames.read_channels(out / "frames" / "0000.exr")
+    a = ch["A"]
+    seen = a > 0.05
+    straight = np.stack([ch[c] for c in "RGB"], axis=2)[seen] / a[seen][:, None]
+    assert png.shape[2] == 4 and seen.sum() > 50
+    assert np.abs(png[..., :3][seen].astype(int) - view.display8(straight[None], "agx", 1.0)[0]).max() <= 1
+    assert np.abs(png[..., 3].astype(int) - (np.clip(a, 0, 1) * 255 + 0.5).astype(int)).max() <= 1
+    with av.open(str(out / "a.mp4")) as c:
+        first = next(iter(c.decode(c.streams.video[0]))).to_ndarray(format="rgb24")
+    rgb = np.stack([ch[c] for c in "RGB"], axis=2)
+    backdrop = (0.04, 0.04, 0.04)  # the default lights' constant backdrop
+    want = view.display8(frames.over(rgb, a, backdrop), "agx", 1.0)
+    assert _luma_psnr(first, want) > 30 and _luma_psnr(first, want) > _luma_psnr(first, frames.to_srgb8(
+        frames.over(rgb, a, backdrop))) + 3
