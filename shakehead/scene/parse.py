@@ -1,8 +1,7 @@
 """Scene files: TOML in, a validated, frozen :class:`~shakehead.scene.model.Scene` out.
 
-Every key has a default (the README lists them all); an unknown key, a value
-of the wrong type or out of range raises :class:`~shakehead.errors.SceneError`
-whose message names the file, the section and key, and what would be valid.
+Every key has a default (the README lists them all); an unknown key, a value of the wrong type or out
+of range raises :class:`~shakehead.errors.SceneError` naming the file, section, key and what would be valid.
 Pure Python and numpy: nothing here imports Mitsuba.
 """
 
@@ -12,6 +11,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+from ..output.view import EXPOSURE_RANGE, VIEWS
 from .checks import (
     Ctx,
     axis,
@@ -36,7 +36,6 @@ from .model import (
     DENOISERS,
     EASES,
     EULER_ORDERS,
-    EXPOSURE_RANGE,
     INTEGRATORS,
     INTERPOLATIONS,
     LIGHT_TYPES,
@@ -48,7 +47,6 @@ from .model import (
     ROTATIONS,
     SAMPLERS,
     VARIANTS,
-    VIEWS,
     X264_PRESETS,
     Animation,
     Camera,
@@ -224,7 +222,7 @@ def _parse_render(ctx: Ctx, t: dict[str, Any]) -> RenderSettings:
         denoise_quality=choice(ctx, "denoise_quality", t.get("denoise_quality", d.denoise_quality),
                                DENOISE_QUALITIES),
         view=choice(ctx, "view", t.get("view", d.view), VIEWS),
-        exposure=number(ctx, "exposure", t.get("exposure", d.exposure), lo=EXPOSURE_RANGE[0], hi=EXPOSURE_RANGE[1]),
+        exposure=number(ctx, "exposure", t.get("exposure", d.exposure), *EXPOSURE_RANGE),
     )
 
 
