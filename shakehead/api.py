@@ -34,6 +34,7 @@ OPTION_KEYS = {
     "denoise": "render.denoise", "denoise_quality": "render.denoise_quality",
     "look": "look", "env": "environment.preset", "env_rotation": "environment.rotation",
     "env_strength": "environment.strength", "ground": "ground.mode", "background": "environment.background",
+    "view": "render.view", "exposure": "render.exposure",
 }
 
 DEFAULT_SCENE = Path(__file__).resolve().parent.parent / "scenes" / "shakehead.toml"
@@ -89,7 +90,7 @@ def load_scene(source: str | Path | Mapping[str, Any] | Scene | None = None,
     **options
         The command-line options by name: frames, fps, loops, turntable, turns,
         spp, size, seed, variant, threads, passes, alpha, shutter, mesh, up, front, clay, sampler,
-        integrator, denoise, denoise_quality.
+        integrator, denoise, denoise_quality, view, exposure.
 
     Raises
     ------

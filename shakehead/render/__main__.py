@@ -23,6 +23,7 @@ from ..scene.model import (  # noqa: E402
     LOOKS,
     SAMPLERS,
     VARIANTS,
+    VIEWS,
 )
 
 
@@ -58,6 +59,11 @@ def build_parser() -> cli.ArgumentParser:
                    help="lights: every light sampled at each vertex (default); path: Mitsuba's (render.integrator)")
     p.add_argument("--denoise", choices=DENOISERS, help="denoiser (render.denoise)")
     p.add_argument("--denoise-quality", choices=DENOISE_QUALITIES, help="OIDN preset (render.denoise_quality)")
+    p.add_argument("--view", choices=VIEWS,
+                   help="view transform of the PNG frames, video and review page: standard (sRGB clip), agx, "
+                        "filmic (ACES fit), neutral (Khronos PBR Neutral); EXR frames stay linear (render.view)")
+    p.add_argument("--exposure", type=cli.exposure, metavar="EV",
+                   help="exposure in stops before the view transform, -10 to 10 (render.exposure)")
     p.add_argument("--look", choices=tuple(LOOKS),
                    help="environment, ground, background and view together (look; the scene's and the flags' "
                         "own keys win)")
@@ -98,8 +104,8 @@ def build_parser() -> cli.ArgumentParser:
 
 
 RENDER_OPTIONS = (*cli.MOTION_OPTIONS, "spp", "size", "seed", "variant", "threads", "passes", "alpha", "shutter",
-                  "mesh", "up", "front", "clay", "sampler", "integrator", "denoise", "denoise_quality", "look", "env",
-                  "env_rotation", "env_strength", "ground", "background")
+                  "mesh", "up", "front", "clay", "sampler", "integrator", "denoise", "denoise_quality", "view",
+                  "exposure", "look", "env", "env_rotation", "env_strength", "ground", "background")
 
 
 def _main(argv: list[str] | None) -> int:

@@ -1,8 +1,7 @@
 """Scene files: TOML in, a validated, frozen :class:`~shakehead.scene.model.Scene` out.
 
-Every key has a default (the README lists them all); an unknown key, a value
-of the wrong type or out of range raises :class:`~shakehead.errors.SceneError`
-whose message names the file, the section and key, and what would be valid.
+Every key has a default (the README lists them all); an unknown key, a value of the wrong type or out
+of range raises :class:`~shakehead.errors.SceneError` naming the file, section, key and what would be valid.
 Pure Python and numpy: nothing here imports Mitsuba.
 """
 
@@ -12,6 +11,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+from ..output.view import EXPOSURE_RANGE, VIEWS
 from .checks import (
     Ctx,
     axis,
@@ -205,7 +205,7 @@ def _parse_material(ctx: Ctx, t: dict[str, Any]) -> Material:
 
 def _parse_render(ctx: Ctx, t: dict[str, Any]) -> RenderSettings:
     check_keys(ctx, t, ("size", "spp", "seed", "max_depth", "sampler", "variant", "threads", "passes", "alpha",
-                        "shutter", "integrator", "denoise", "denoise_quality"))
+                        "shutter", "integrator", "denoise", "denoise_quality", "view", "exposure"))
     d = RenderSettings()
     size = t.get("size", [d.width, d.height])
     if not (isinstance(size, list) and len(size) == 2
@@ -229,6 +229,8 @@ def _parse_render(ctx: Ctx, t: dict[str, Any]) -> RenderSettings:
         denoise=choice(ctx, "denoise", t.get("denoise", d.denoise), DENOISERS),
         denoise_quality=choice(ctx, "denoise_quality", t.get("denoise_quality", d.denoise_quality),
                                DENOISE_QUALITIES),
+        view=choice(ctx, "view", t.get("view", d.view), VIEWS),
+        exposure=number(ctx, "exposure", t.get("exposure", d.exposure), *EXPOSURE_RANGE),
     )
 
 
