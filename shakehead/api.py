@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from .errors import UsageError
-from .scene.model import ENVIRONMENT_PRESETS, Scene
+from .scene.model import DEFAULT_MESH_LOOK, ENVIRONMENT_PRESETS, Scene
 
 #: The command-line options that set scene keys, by their Python name.
 OPTION_KEYS = {
@@ -110,7 +110,7 @@ def load_scene(source: str | Path | Mapping[str, Any] | Scene | None = None,
     if isinstance(source, Mapping):
         return parse_scene(source, overrides=over)
     if source is None and options.get("mesh") is not None:  # a bare mesh: not the head's scene file
-        return parse_scene({}, overrides=over)
+        return parse_scene({"look": DEFAULT_MESH_LOOK}, overrides=over)
     return load_file(Path(source) if source is not None else default_scene(), over)
 
 

@@ -86,15 +86,17 @@ def procedural(name: str) -> np.ndarray:
         return np.ones((h, w, 3), np.float32)
     d = directions(h, w)
     up = d[..., 1:2]
+    # intensities: a white (0.8) surface facing the camera gets an irradiance of about 2.8 (studio) and 3.2
+    # (product), as under the default rig, so that albedo reads as albedo through the view transform
     if name == "studio":  # a dim grey room, darker below, three broad boxes: key, fill, rim
-        img = np.where(up > 0, 0.10 + 0.12 * up, 0.06 + 0.03 * up) * np.ones(3)
-        boxes = [((-0.8, 0.7, 1.0), (0.55, 0.75), 6.0, (1.0, 0.98, 0.95)),
-                 ((1.0, 0.2, 0.6), (0.5, 0.9), 1.8, (0.95, 0.97, 1.0)),
-                 ((0.3, 0.9, -1.0), (0.9, 0.35), 4.0, (1.0, 1.0, 1.0))]
+        img = np.where(up > 0, 0.055 + 0.065 * up, 0.035 + 0.015 * up) * np.ones(3)
+        boxes = [((-0.8, 0.7, 1.0), (0.55, 0.75), 3.3, (1.0, 0.98, 0.95)),
+                 ((1.0, 0.2, 0.6), (0.5, 0.9), 1.0, (0.95, 0.97, 1.0)),
+                 ((0.3, 0.9, -1.0), (0.9, 0.35), 2.2, (1.0, 1.0, 1.0))]
     else:  # product: high key, a bright sweep and two large boxes
-        img = np.where(up > 0, 0.55 + 0.35 * up, 0.45 + 0.1 * up) * np.ones(3)
-        boxes = [((-0.7, 0.8, 0.9), (0.8, 0.9), 4.0, (1.0, 1.0, 1.0)),
-                 ((0.9, 0.5, 0.4), (0.7, 0.9), 2.5, (1.0, 1.0, 1.0))]
+        img = np.where(up > 0, 0.28 + 0.17 * up, 0.22 + 0.05 * up) * np.ones(3)
+        boxes = [((-0.7, 0.8, 0.9), (0.8, 0.9), 2.0, (1.0, 1.0, 1.0)),
+                 ((0.9, 0.5, 0.4), (0.7, 0.9), 1.25, (1.0, 1.0, 1.0))]
     for centre, size, power, colour in boxes:
         img = img + _box(d, centre, size)[..., None] * power * np.asarray(colour)
     return img.astype(np.float32)
@@ -170,7 +172,7 @@ def bake_outdoor(path: Path, elevation: float = 35.0, azimuth: float = -40.0, su
     si.wi = mi.Vector3f(*[-d[:, k].astype(np.float32) for k in range(3)])
     sky = np.array(emitter.eval(si), dtype=np.float64).T.reshape(h, w, 3)
     sky = np.nan_to_num(np.clip(sky, 0, None))
-    sky = sky / max(float(sky[: h // 2].mean()), 1e-6) * 0.35  # normalized: the upper half averages 0.35
+    sky = sky / max(float(sky[: h // 2].mean()), 1e-6) * 0.23  # normalized: the upper half averages 0.23
     dirs = directions(h, w)
     solid = (2 * np.pi / w) * (np.pi / h) * np.sin(np.pi * (np.arange(h) + 0.5) / h)[:, None]
     e_sky = float((sky.mean(axis=2) * np.clip(dirs[..., 1], 0, None) * solid).sum())  # on a level ground

@@ -20,6 +20,9 @@ loads): one kernel per render, the same for every frame of a job.
 from __future__ import annotations
 
 NAME = "lights"
+#: light samples per emitter at a camera ray's hit on the shadow catcher (the shadow is a ratio of their means:
+#: at 16 spp, 4 of them bring its noise at a soft edge from about 0.12 to 0.06)
+CATCHER_SAMPLES = 4
 #: the channels the shadow catcher adds: its coverage, and the shadowed and unshadowed light samples' means
 CATCHER_CHANNELS = ("catcher.cov", "catcher.S.R", "catcher.S.G", "catcher.S.B", "catcher.U.R", "catcher.U.G",
                     "catcher.U.B")
@@ -84,13 +87,15 @@ def _sample(self, scene, sampler, ray, medium=None, active=True):
         if dr.hint(len(catcher) > 0, mode="scalar"):
             hit_catcher = (depth == 0) & si.is_valid() & (si.shape == mi.ShapePtr(catcher[0]))
             on_catcher |= hit_catcher
-            for emitter in scene.emitters():  # plain light sampling: the ratio needs no MIS
-                d_s, em_w = emitter.sample_direction(si, sampler.next_2d(hit_catcher), hit_catcher)
-                u = bsdf.eval(ctx, si, si.to_local(d_s.d), hit_catcher) * em_w
-                lit = hit_catcher & (d_s.pdf != 0.0) & (dr.max(u) > 0.0)
-                U = dr.select(lit, U + u, U)
-                lit &= ~scene.ray_test(si.spawn_ray_to(d_s.p), lit)
-                S = dr.select(lit, S + u, S)
+            # plain light sampling (the ratio needs no MIS), several samples: its noise is a fraction's
+            for _ in range(CATCHER_SAMPLES):
+                for emitter in scene.emitters():
+                    d_s, em_w = emitter.sample_direction(si, sampler.next_2d(hit_catcher), hit_catcher)
+                    u = bsdf.eval(ctx, si, si.to_local(d_s.d), hit_catcher) * em_w
+                    lit = hit_catcher & (d_s.pdf != 0.0) & (dr.max(u) > 0.0)
+                    U = dr.select(lit, U + u, U)
+                    lit &= ~scene.ray_test(si.spawn_ray_to(d_s.p), lit)
+                    S = dr.select(lit, S + u, S)
             active_next &= ~hit_catcher  # the catcher itself is not shaded: only its shadow is kept
 
         # next-event estimation: one sample from every emitter (unrolled: the list is fixed at load)

@@ -49,7 +49,7 @@ def look_scene(scene, name: str, size: int = LOOK_SIZE, spp: int = LOOK_SPP):
 def render_look_sheet(plan) -> list[Path]:
     """Render frame 0 under every look (when the job has an environment); returns the PNG paths."""
     from ..files import ensure_dir, json_digest, write_text
-    from ..output import frames as frames_io
+    from ..output import frames as frames_io, view
     from ..render.renderer import Renderer
 
     if plan.scene.environment is None:
@@ -69,7 +69,7 @@ def render_look_sheet(plan) -> list[Path]:
         scene = look_scene(plan.scene, name)
         renderer = Renderer(scene, plan.mesh, plan.choice)
         rgb = renderer.picture(m0, int(plan.track.seed[0]))
-        frames_io.write_png(path, frames_io.display8(rgb, scene.render))
+        frames_io.write_png(path, view.display8(rgb, scene.render.view, scene.render.exposure))
         del renderer  # one Mitsuba scene alive at a time
     write_text(stamp, json.dumps({"key": key}) + "\n")
     return paths

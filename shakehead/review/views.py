@@ -36,6 +36,7 @@ def render_views(plan, size: int = VIEW_SIZE, spp: int = VIEW_SPP) -> list[Path]
     from ..files import ensure_dir, json_digest, write_text
     from ..output import frames as frames_io
     from ..render.renderer import Renderer
+    from ..scene.model import Ground
 
     paths = [view_path(plan.out_dir, name) for name, _, _ in VIEWS]
     stamp = Path(plan.out_dir) / "review" / "views.json"
@@ -49,7 +50,9 @@ def render_views(plan, size: int = VIEW_SIZE, spp: int = VIEW_SPP) -> list[Path]
     r = plan.scene.render
     k = size / max(r.width, r.height)
     w, h = max(1, round(r.width * k)), max(1, round(r.height * k))
-    scene = replace(plan.scene, render=replace(r, width=w, height=h, spp=spp, sampler="independent"))
+    # no ground: turned to show its top or bottom, the object would cut through it
+    scene = replace(plan.scene, render=replace(r, width=w, height=h, spp=spp, sampler="independent"),
+                    ground=Ground())
     renderer = Renderer(scene, plan.mesh, plan.choice)
     m0 = np.asarray(plan.track.matrix[0], dtype=np.float64)
     ensure_dir(Path(plan.out_dir) / "review")
@@ -57,7 +60,7 @@ def render_views(plan, size: int = VIEW_SIZE, spp: int = VIEW_SPP) -> list[Path]
     for name, _, rot in VIEWS:
         turn = np.eye(4)
         turn[:3, :3] = rot
-        rgb = renderer.render(turn @ m0, int(plan.track.seed[0]))
+        rgb = renderer.picture(turn @ m0, int(plan.track.seed[0]))
         path = view_path(plan.out_dir, name)
         frames_io.write_png(path, plan.display8(rgb))  # the frames' view transform and exposure
         out.append(path)

@@ -124,7 +124,11 @@ def axis(ctx: Ctx, key: str, v: Any, degrees: bool) -> str | float:
 
 
 def set_dotted(raw: dict[str, Any], dotted: str, value: Any) -> None:
-    """Set ``raw[section][key]`` for "section.key" (an override); a non-table section is left for its own error."""
+    """Set ``raw[section][key]`` for "section.key" (an override), ``raw[key]`` for a top-level "key"; a
+    non-table section is left for its own error."""
+    if "." not in dotted:
+        raw[dotted] = value
+        return
     section, key = dotted.split(".")
     table = raw.setdefault(section, {})
     if isinstance(table, dict):

@@ -54,14 +54,17 @@ ENVIRONMENT_PRESETS = ("studio", "product", "flat", "outdoor", "forest", "city",
 #: --look NAME: environment, ground, background and view together; the scene file's and the flags' keys win
 LOOKS: dict[str, dict[str, dict[str, Any]]] = {
     "studio": {"environment": {"preset": "studio", "background": "color", "color": [0.045, 0.045, 0.05]},
-               "ground": {"mode": "shadow"}, "render": {"view": "agx"}},
+               "ground": {"mode": "shadow"}, "render": {"view": "neutral"}},
     "product": {"environment": {"preset": "product", "background": "color", "color": [0.8, 0.8, 0.8]},
                 "ground": {"mode": "shadow"}, "render": {"view": "neutral"}},
     "outdoor": {"environment": {"preset": "outdoor", "background": "blurred"},
                 "ground": {"mode": "shadow"}, "render": {"view": "agx"}},
     "flat": {"environment": {"preset": "flat", "background": "color", "color": [0.5, 0.5, 0.5]},
              "ground": {"mode": "none"}, "render": {"view": "standard"}},
+    "rig": {},  # no environment: the scene's lights (the default key, fill and rim rig), as before looks
 }
+#: what a bare ``--mesh FILE`` (no scene file) is rendered with (see README "Looks")
+DEFAULT_MESH_LOOK = "studio"
 #: x264's speed presets, fastest first (veryfast, the default: a third of medium's CPU, 0.1 dB PSNR less)
 X264_PRESETS = ("ultrafast", "superfast", "veryfast", "faster", "fast", "medium", "slow", "slower", "veryslow")
 __all__ = ["EULER_ORDERS", "EXPOSURE_RANGE", "VIEWS",
