@@ -115,8 +115,9 @@ def build_track(scene: Scene):
     return build(scene.name, scene.animation, scene.render.seed)
 
 
-def parse_frames(text: str) -> list[int]:
-    """Render-farm frame tokens: '0-9,20,30-32' -> [0..9, 20, 30, 31, 32].
+def frame_ranges(text: str) -> list[tuple[int, int]]:
+    """Render-farm frame tokens as inclusive (first, last) ranges, in the order given: '0-9,20' ->
+    [(0, 9), (20, 20)]. Nothing is expanded, so any range is cheap to check.
 
     Raises
     ------
@@ -125,13 +126,36 @@ def parse_frames(text: str) -> list[int]:
     """
     import re
 
-    out: set[int] = set()
+    out = []
     for part in text.split(","):
         m = re.fullmatch(r"\s*(\d+)\s*(?:-\s*(\d+)\s*)?", part)
         if not m or (m.group(2) is not None and int(m.group(2)) < int(m.group(1))):
             raise UsageError(f"argument --only: {part!r} is not a frame or range like 0-9,20 (ascending)")
         a = int(m.group(1))
-        out.update(range(a, int(m.group(2) or a) + 1))
+        out.append((a, int(m.group(2) or a)))
+    return out
+
+
+def parse_frames(text: str | Sequence[tuple[int, int]], count: int | None = None) -> list[int]:
+    """Render-farm frame tokens: '0-9,20,30-32' -> [0..9, 20, 30, 31, 32] (or ranges from :func:`frame_ranges`).
+
+    With ``count`` (the job's frame count) the ranges are checked against frames 0 .. count-1 before
+    any is expanded: a huge range is an error at once, not a set of a billion frames first.
+
+    Raises
+    ------
+    UsageError
+        On a token that is not a frame or an ascending range, or (with ``count``) a frame outside the job.
+    """
+    ranges = frame_ranges(text) if isinstance(text, str) else list(text)
+    if count is not None:
+        # the smallest frame outside 0..count-1, as the frame-by-frame check names it
+        bad = [max(a, count) for a, b in ranges if b >= count]
+        if bad:
+            raise UsageError(f"argument --only: frame {min(bad)} is outside this job's frames 0-{count - 1}")
+    out: set[int] = set()
+    for a, b in ranges:
+        out.update(range(a, b + 1))
     return sorted(out)
 
 
@@ -186,9 +210,12 @@ def render_job(scene: Scene | str | Path | Mapping[str, Any] | None = None, *, o
 
         backend = DaskBackend(scheduler=scheduler, workers=workers, chunk=chunk, retries=retries,
                               shared_output=shared_output)
-    frames = parse_frames(only) if isinstance(only, str) else (None if only is None else [int(i) for i in only])
+    ranges = frame_ranges(only) if isinstance(only, str) else None  # bad tokens: an error before the plan
+    frames = None if only is None or ranges is not None else [int(i) for i in only]
     out_dir = Path(out) if out is not None else Path("out") / scene.name
     p = planning.plan(scene, out_dir, golden_batches=golden_batches)
+    if ranges is not None:
+        frames = parse_frames(ranges, len(p.track))
     return loop.run(p, backend, video=video, progress=progress, frames=frames, force=force, log=log,
                     started=started, review=review)
 

@@ -54,6 +54,39 @@ def test_only_outside_the_job_is_an_error(tiny_scene, tmp_path):
     assert r.returncode == 2 and "--only" in r.stderr and "Traceback" not in r.stderr
 
 
+def test_a_huge_only_range_is_an_error_at_once_in_little_memory(tiny_scene, tmp_path):
+    """--only 0-999999999 is checked against the job's 8 frames before it is expanded (a set of a
+    billion frames needs tens of GB): under a 2.5 GiB address-space limit it is still the one-line error."""
+    import resource
+
+    def limit():
+        resource.setrlimit(resource.RLIMIT_AS, (5 << 29, 5 << 29))
+
+    t0 = time.monotonic()
+    r = subprocess.run([sys.executable, "-m", "shakehead.render", str(tiny_scene()), "--out", str(tmp_path / "o"),
+                        "--only", "3,0-999999999", "--no-progress"], env=dict(os.environ, PYTHONPATH=str(ROOT)),
+                       capture_output=True, text=True, timeout=120, preexec_fn=limit)
+    assert r.returncode == 2, r.stderr
+    assert r.stderr.strip().splitlines()[-1] == \
+        "shakehead: error: argument --only: frame 8 is outside this job's frames 0-7"
+    assert "Traceback" not in r.stderr and time.monotonic() - t0 < 60
+    assert not list((tmp_path / "o" / "frames").glob("*.exr"))
+
+
+def test_only_is_checked_range_by_range():
+    import pytest
+
+    from shakehead.api import frame_ranges, parse_frames
+    from shakehead.errors import UsageError
+
+    assert frame_ranges("0-2, 5 ,7-7") == [(0, 2), (5, 5), (7, 7)]
+    assert parse_frames("5,0-2,2", count=8) == [0, 1, 2, 5]
+    with pytest.raises(UsageError, match=r"frame 8 is outside this job's frames 0-7"):
+        parse_frames("9,3-999999999999", count=8)
+    with pytest.raises(UsageError, match=r"frame 12 is outside this job's frames 0-7"):
+        parse_frames("1,12-20", count=8)
+
+
 def test_sigkill_leaves_no_truncated_frame_and_resume_finishes(tiny_scene, tmp_path):
     scene = tiny_scene(fpk=15, w=96, h=72)  # 60 frames, slow enough to be killed mid-way
     out = tmp_path / "o"
