@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Mapping, Sequence
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -249,7 +250,10 @@ def render_pose(scene: Scene | str | Path | Mapping[str, Any] | None = None, *, 
     matrix = np.asarray(matrix, dtype=np.float64)
     if matrix.shape != (4, 4) or not np.all(np.isfinite(matrix)):
         raise UsageError(f"render_pose: matrix must be a finite (4, 4) array, got shape {matrix.shape}")
-    return Renderer(scene, p.mesh, p.choice).render(matrix, int(track.seed[0]) if seed is None else seed)
+    # the passes' channels are not part of the picture (and cost an AOV render): the beauty alone
+    beauty = replace(scene, render=replace(scene.render, passes=()))
+    stack = Renderer(beauty, p.mesh, p.choice).render(matrix, int(track.seed[0]) if seed is None else seed)
+    return np.ascontiguousarray(stack[..., :3])  # with render.alpha: RGB premultiplied by coverage, alpha dropped
 
 
 def export_mitsuba(scene: Scene | str | Path | Mapping[str, Any] | None, path: str | Path, **options: Any) -> Path:

@@ -40,3 +40,17 @@ def test_api_errors_are_shakehead_errors(tmp_path):
         shakehead.render_job(frames=1, size=[8, 8], spp=1, out=tmp_path / "o", only="9-99", video=False)
     with pytest.raises(UsageError, match="outside the track"):
         shakehead.render_pose(frames=1, size=[8, 8], spp=1, frame=99)
+
+
+def test_render_pose_is_rgb_with_passes_and_alpha():
+    import numpy as np
+
+    import shakehead
+
+    common = dict(frames=1, size=[16, 12], spp=2, frame=1)
+    plain = shakehead.render_pose(**common)
+    assert plain.shape == (12, 16, 3) and plain.dtype == np.float32
+    with_passes = shakehead.render_pose(passes="normal,albedo,depth", **common)
+    np.testing.assert_array_equal(with_passes, plain)  # the passes change no pixel of the picture
+    alpha = shakehead.render_pose(alpha=True, **common)
+    assert alpha.shape == (12, 16, 3) and np.all(np.isfinite(alpha))

@@ -49,7 +49,9 @@ def render_views(plan, size: int = VIEW_SIZE, spp: int = VIEW_SPP) -> list[Path]
     r = plan.scene.render
     k = size / max(r.width, r.height)
     w, h = max(1, round(r.width * k)), max(1, round(r.height * k))
-    scene = replace(plan.scene, render=replace(r, width=w, height=h, spp=spp, sampler="independent"))
+    # RGB only: the job's passes and alpha would add channels that a PNG view cannot hold (or means wrongly)
+    scene = replace(plan.scene, render=replace(r, width=w, height=h, spp=spp, sampler="independent", passes=(),
+                                               alpha=False))
     renderer = Renderer(scene, plan.mesh, plan.choice)
     m0 = np.asarray(plan.track.matrix[0], dtype=np.float64)
     ensure_dir(Path(plan.out_dir) / "review")

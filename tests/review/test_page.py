@@ -4,6 +4,7 @@ import json
 import shutil
 from pathlib import Path
 
+import numpy as np
 import pytest
 from assets import write_figure
 
@@ -102,3 +103,36 @@ def test_in_chromium_the_video_plays_and_steps_to_the_right_frame(turntable):
         finally:
             browser.close()
     assert errors == []
+
+
+def _png_channels(path: Path) -> int:
+    import OpenImageIO as oiio
+
+    inp = oiio.ImageInput.open(str(path))
+    assert inp is not None, oiio.geterror()
+    try:
+        return inp.spec().nchannels
+    finally:
+        inp.close()
+
+
+def test_views_are_rgb_whatever_the_jobs_passes_and_alpha(tiny_scene, tmp_path):
+    """The six views are the same RGB pictures for a plain job, one with passes and one with alpha."""
+    from shakehead.output.frames import read_png
+
+    scene = tiny_scene()
+    views = {}
+    for name, extra in (("plain", ()), ("passes", ("--passes", "normal,albedo")), ("alpha", ("--alpha",))):
+        out = tmp_path / name
+        r = run_module("shakehead.render", str(scene), "--out", str(out), "--only", "0", "--no-progress",
+                       "--no-video", *extra)
+        assert r.returncode == 0, r.stderr
+        assert "orientation views not rendered" not in r.stderr, r.stderr
+        paths = sorted((out / "review").glob("view_*.png"))
+        assert len(paths) == 6, name
+        assert [_png_channels(p) for p in paths] == [3] * 6, name
+        views[name] = [read_png(p) for p in paths]
+    for name in ("passes", "alpha"):
+        for a, b in zip(views["plain"], views[name], strict=True):
+            np.testing.assert_array_equal(a, b)
+    assert max(np.ptp(v) for v in views["plain"]) > 50  # the head is there, not a flat picture
