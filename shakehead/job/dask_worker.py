@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import socket
+import threading
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -18,6 +19,9 @@ FAULT_ENV = "SHAKEHEAD_FAULT_EXIT_ONCE"
 
 _JOBS: dict[str, tuple[dict[str, Any], Any]] = {}  # per worker process: job id -> (spec, mesh), by the plugin
 _WORKER: dict[str, Any] = {}  # per worker process: the one job whose scene it has built
+# One Mitsuba scene per worker process, and a frame is set_pose + render on it: a worker with several
+# threads would interleave two tasks' poses (wrong pixels under right records). Chunks take turns.
+_LOCK = threading.Lock()
 
 
 class JobPlugin(WorkerPlugin):
@@ -65,17 +69,21 @@ def _maybe_fail(index: int) -> None:
 
 
 def render_chunk(job_id: str, indices: Sequence[int]) -> list[tuple[FrameRecord, Any]]:
-    """Dask task: render ``indices`` of the job; (record, FrameResult or None if written here) per frame."""
-    spec, p, renderer = _worker_job(job_id)
+    """Dask task: render ``indices`` of the job; (record, FrameResult or None if written here) per frame.
+
+    Serialized per worker process (any number of worker threads): one chunk renders at a time.
+    """
     who = f"{socket.gethostname()}:{os.getpid()}"
     out = []
-    for result in renderer.render_frames(p.track, list(indices), p.golden_batches):
-        _maybe_fail(result.index)
-        rec = FrameRecord(index=result.index, render_seconds=round(result.seconds, 6),
-                          kernels_compiled=result.kernels_compiled, worker=who, spp=result.spp)
-        if spec["shared_output"]:
-            p.write_frame(result)
-            out.append((rec, None))
-        else:
-            out.append((rec, result))
+    with _LOCK:  # the scene build too: two first tasks would build two scenes, one of them lost
+        spec, p, renderer = _worker_job(job_id)
+        for result in renderer.render_frames(p.track, list(indices), p.golden_batches):
+            _maybe_fail(result.index)
+            rec = FrameRecord(index=result.index, render_seconds=round(result.seconds, 6),
+                              kernels_compiled=result.kernels_compiled, worker=who, spp=result.spp)
+            if spec["shared_output"]:
+                p.write_frame(result)
+                out.append((rec, None))
+            else:
+                out.append((rec, result))
     return out

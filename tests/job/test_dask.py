@@ -164,3 +164,31 @@ def test_textured_asset_reaches_workers_without_a_shared_disk(tmp_path, isolated
         np.testing.assert_array_equal(a, b)
         if i == 0:  # facing the camera: the texture's colours, not one flat material
             assert np.ptp(a[..., 0]) > 0.1 and np.ptp(a[..., 2]) > 0.1
+
+
+def test_a_worker_with_two_threads_renders_the_right_poses(tiny_scene, tmp_path, monkeypatch):
+    """Two threads of one worker share its one Mitsuba scene: their frames still equal one process's
+    (unserialized, the two tasks' poses interleave: wrong frames, or a crashed or hung worker)."""
+    import logging
+
+    from distributed import LocalCluster
+
+    monkeypatch.setenv("PYTHONPATH", str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    scene = tiny_scene(fpk=3)  # 12 frames
+    local, remote = tmp_path / "local", tmp_path / "remote"
+    r = run_module("shakehead.render", str(scene), "--out", str(local), "--no-progress", "--no-video")
+    assert r.returncode == 0, r.stderr
+    with LocalCluster(n_workers=1, threads_per_worker=2, processes=True, dashboard_address=None,
+                      silence_logs=logging.ERROR) as cluster:
+        try:
+            r = run_module("shakehead.render", str(scene), "--out", str(remote), "--no-progress", "--no-video",
+                           "--scheduler", cluster.scheduler_address, "--chunk", "1", "--retries", "0", timeout=150)
+        except subprocess.TimeoutExpired:
+            pytest.fail("the two-thread worker hung")
+    assert r.returncode == 0, r.stderr
+    rep = json.loads((remote / "report.json").read_text())
+    assert rep["failed_frames"] == [] and sorted(f["index"] for f in rep["frames"]) == list(range(12))
+    for i in range(12):
+        a, _ = frames.read_exr(local / "frames" / f"{i:04d}.exr")
+        b, _ = frames.read_exr(remote / "frames" / f"{i:04d}.exr")
+        np.testing.assert_array_equal(a, b, err_msg=f"frame {i}")
