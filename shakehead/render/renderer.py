@@ -23,7 +23,7 @@ import numpy as np
 
 from ..errors import RenderError
 from ..mesh.load import NormalizedMesh
-from ..motion.track import Track, frame_seeds, matrix_sampler
+from ..motion.track import Track, frame_seeds
 from ..scene.camera import pinhole
 from ..scene.model import Scene
 from . import fastpath, integrator, passes as geometry, shutter as blur, variant as variant_mod
@@ -171,24 +171,27 @@ class Renderer:
     def _poses(self, track: Track) -> tuple[int, object]:
         """(sub-frame poses per frame, the pose sampler) of ``track`` for motion blur, once per track."""
         if self._blur is None or self._blur[0] != track.content_hash:
-            r, c = self.scene.render, self.scene.camera
-            sample = matrix_sampler(track.animation)
-            n = blur.pose_count(sample, track.index.astype(np.float64), r.shutter, self.camera, c.fov, c.margin,
-                                self.spp, r.sampler)
-            self._blur = (track.content_hash, n, sample)
+            self._blur = (track.content_hash, *blur.job_poses(self.scene, track))
         return self._blur[1], self._blur[2]
 
-    def _beauty(self, track: Track, i: int, seed: int) -> np.ndarray:
-        """Frame ``i``'s channels: one render, or with a shutter the mean over its sub-frame poses."""
+    def _taken(self) -> int:
+        """Samples per pixel the last render took (the sampler rounds what it is asked for)."""
+        return int(self.mi_scene.sensors()[0].sampler().sample_count())
+
+    def _beauty(self, track: Track, i: int, seed: int) -> tuple[np.ndarray, int]:
+        """Frame ``i``'s channels and the samples per pixel taken: one render, or with a shutter the mean
+        over its sub-frame poses (each pose's samples as its sampler took them, summed)."""
         n, sample = self._poses(track)
         if n == 1:
-            return self.render(track.matrix[i], seed)
-        mats = sample(i + blur.offsets(n, self.scene.render.shutter))
+            return self.render(track.matrix[i], seed), self.spp
+        mats = blur.sub_frame_matrices(sample, i, n, self.scene.render.shutter)
         seeds = frame_seeds(seed, np.arange(n))
-        total = sum(self.render(m, int(s), spp=self.spp // n).astype(np.float64)
-                    for m, s in zip(mats, seeds, strict=True))
+        total, taken = 0.0, 0
+        for m, s, k in zip(mats, seeds, blur.pose_spp(n, self.spp, self.scene.render.sampler), strict=True):
+            total = total + self.render(m, int(s), spp=k).astype(np.float64)
+            taken += self._taken()
         self.set_pose(track.matrix[i])
-        return (total / n).astype(np.float32)
+        return (total / n).astype(np.float32), taken
 
     def _geometry_passes(self, track: Track, i: int) -> dict[str, np.ndarray]:
         """depth, mask and flow of frame ``i`` (exact, at the frame's own pose)."""
@@ -245,10 +248,11 @@ class Renderer:
         for i in frames:
             t0 = time.perf_counter()
             var = raw = None
+            spp = self.spp
             if golden_batches > 1:
                 stack, var = self.render_golden(track.matrix[i], int(track.seed[i]), golden_batches)
             else:
-                stack = self._beauty(track, int(i), int(track.seed[i]))
+                stack, spp = self._beauty(track, int(i), int(track.seed[i]))
             rgb, alpha, passes = self._split(stack)
             raw = None
             if self._denoiser is not None:  # the picture denoised, the render kept beside it
@@ -257,6 +261,6 @@ class Renderer:
                 passes.update(self._geometry_passes(track, int(i)))
             passes = {c: passes[c] for name in self.scene.render.passes for c in PASS_CHANNELS[name]}
             seconds = time.perf_counter() - t0
-            yield FrameResult(int(i), rgb, seconds, self.spp, self._compiled(), var, alpha, passes,
+            yield FrameResult(int(i), rgb, seconds, spp, self._compiled(), var, alpha, passes,
                               blur.interval(int(i), track.animation.fps, shutter) if shutter > 0 else None,
                               self.background, raw)

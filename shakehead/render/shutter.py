@@ -14,10 +14,14 @@ blurred frame takes about the samples of a sharp one plus ``n`` pose updates.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 
-from ..scene.camera import PinholeCamera, camera_distance
+from ..motion.track import Track, matrix_sampler
+from ..scene.camera import PinholeCamera, camera_distance, pinhole
+from ..scene.model import Scene
+from .samples import taken_spp
 
 MAX_POSES = 64
 _ARC_STEPS = 8  # pieces of the shutter interval over which the swept angle is summed
@@ -49,6 +53,35 @@ def pose_count(sample, frames: np.ndarray, shutter: float, camera: PinholeCamera
             cap *= 4
         n = min(up, cap)
     return n
+
+
+def job_poses(scene: Scene, track: Track) -> tuple[int, Callable[[np.ndarray], np.ndarray]]:
+    """(sub-frame poses per frame, the pose sampler) of a job: numpy only, so the renderer and the
+    frame hash of the plan (resume) use this one function and agree on ``n``.
+
+    The spp that bounds ``n`` is what the scene's sampler takes for ``render.spp`` (:mod:`.samples`).
+    """
+    r, c = scene.render, scene.camera
+    sample = matrix_sampler(track.animation)
+    n = pose_count(sample, track.index.astype(np.float64), r.shutter, pinhole(scene), c.fov, c.margin,
+                   taken_spp(r.sampler, r.spp), r.sampler)
+    return n, sample
+
+
+def sub_frame_matrices(sample: Callable[[np.ndarray], np.ndarray], index: int, n: int,
+                       shutter: float) -> np.ndarray:
+    """(n, 4, 4) row-major to-world matrices of frame ``index``'s sub-frame poses."""
+    return sample(index + offsets(n, shutter))
+
+
+def pose_spp(n: int, spp: int, sampler: str) -> list[int]:
+    """Samples per pixel for each of ``n`` poses, each a count that ``sampler`` takes as it is.
+
+    ``spp`` is split as evenly as whole numbers go (the first ``spp % n`` poses one more), then each
+    share is what the sampler makes of it (:func:`.samples.taken_spp`): ``independent`` takes exactly
+    ``spp`` in all; the others round each share up, and the frame records the sum.
+    """
+    return [taken_spp(sampler, spp // n + (k < spp % n)) for k in range(n)]
 
 
 def offsets(n: int, shutter: float) -> np.ndarray:

@@ -167,7 +167,11 @@ def test_motion_blur_integrates_the_shutter(tmp_path):
     assert n >= 4
     sharp = next(sharp_r.render_frames(p.track, [2])).rgb
     res = next(blur_r.render_frames(pb.track, [2]))
-    assert res.spp == 64 and res.shutter == pytest.approx(((2 - 0.25) / 30, (2 + 0.25) / 30))
+    from shakehead.render.samples import taken_spp
+
+    shares = [64 // n + (k < 64 % n) for k in range(n)]  # 64 spp split over the poses, as the sampler takes each
+    assert res.spp == sum(taken_spp(pb.scene.render.sampler, k) for k in shares)
+    assert res.shutter == pytest.approx(((2 - 0.25) / 30, (2 + 0.25) / 30))
     sample = matrix_sampler(p.track.animation)
     mats = sample(2 + (np.arange(32) + 0.5) / 32 * 0.5 - 0.25)
     ref = np.mean([sharp_r.render(m, 1000 + k) for k, m in enumerate(mats)], axis=0)  # 32 poses x 64 spp
@@ -242,3 +246,36 @@ def test_flow_against_warping_the_albedo_pass(tmp_path):
         assert ok.sum() > 2000 and np.nanmax(np.hypot(fu, fv)) > 2.0
         print(f"frame {i}: albedo error warped by the flow {warped:.4f}, unwarped {still:.4f}")
         assert warped < 0.35 * still, (warped, still)
+
+
+@pytest.mark.parametrize("sampler", ["orthogonal", "independent"])
+def test_motion_blur_records_the_samples_it_took(tmp_path, sampler):
+    """A blurred frame's header spp is the sum over its poses of what the sampler really took (orthogonal
+    rounds each pose's share up to a prime square: 64 spp are 121 for a sharp frame, more when split)."""
+    bar = tmp_path / "bar.ply"
+    trimesh.creation.box(extents=(1.0, 0.25, 0.25)).export(bar)
+    scene, p, r = _renderer(tmp_path, bar, size=[40, 30], spp=64, turntable=True, frames=12, shutter=0.5,
+                            sampler=sampler)
+    n, _ = r._poses(p.track)
+    assert n > 1
+    taken = []  # what the sensor's sampler holds after each render of the frame
+    render = r.render
+
+    def spy(*args, **kwargs):
+        img = render(*args, **kwargs)
+        taken.append(int(r.mi_scene.sensors()[0].sampler().sample_count()))
+        return img
+
+    r.render = spy
+    res = next(r.render_frames(p.track, [2]))
+    assert len(taken) == n and res.spp == sum(taken)
+    if sampler == "independent":
+        assert res.spp == 64
+    else:  # each pose's count is one the sampler takes as it is
+        check = r.mi.load_dict({"type": sampler})
+        for k in taken:
+            check.set_sample_count(k)
+            assert check.sample_count() == k
+    (tmp_path / "o" / "frames").mkdir(parents=True)
+    p.write_frame(res)
+    assert frames.read_attrs(p.stem(2).with_suffix(".exr"))["spp"] == sum(taken)
