@@ -12,6 +12,7 @@ from __future__ import annotations
 import contextlib
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 from typing import Any
 
@@ -23,7 +24,7 @@ from ..files import ensure_dir, json_digest
 from ..mesh.load import NormalizedMesh, load_mesh
 from ..motion.track import Track, build_track
 from ..output import frames as frames_io
-from ..render import variant
+from ..render import shutter as blur, variant
 from ..scene.model import Scene
 
 
@@ -43,9 +44,32 @@ def render_key(scene: Scene, mesh: NormalizedMesh, variant_name: str, golden_bat
                         "version": __version__})
 
 
-def frame_hash(key: str, track: Track, i: int) -> str:
-    """sha256 (hex) of one frame's record: the render key, its transform and its seed."""
-    return json_digest({"key": key, "matrix": track.matrix[i].tolist(), "seed": int(track.seed[i])})
+def frame_hash(key: str, track: Track, i: int, motion: dict[str, Any] | None = None) -> str:
+    """sha256 (hex) of one frame's record: the render key, its transform and its seed, and ``motion``
+    (what else of the track its pixels depend on, see :func:`frame_motion`) when there is any."""
+    record = {"key": key, "matrix": track.matrix[i].tolist(), "seed": int(track.seed[i])}
+    return json_digest({**record, **motion} if motion else record)
+
+
+def frame_motion(scene: Scene, track: Track, i: int, poses: tuple[int, Any] | None = None) -> dict[str, Any]:
+    """What of the track beyond frame ``i``'s own matrix its pixels depend on; {} for a sharp frame
+    without flow (so such frames keep the records they always had).
+
+    - ``render.shutter``: the sub-frame poses' (n, 4, 4) matrices and ``n`` (chosen from the whole track);
+    - ``flow`` among the passes: the next and previous frames' matrices (wrapping on loops; None off
+      an open track's ends), as the renderer's forward and backward flow use them.
+
+    ``poses`` is :func:`shakehead.render.shutter.job_poses` of the job, when computed already.
+    """
+    out: dict[str, Any] = {}
+    r = scene.render
+    if r.shutter > 0:
+        n, sample = poses if poses is not None else blur.job_poses(scene, track)
+        out["shutter_poses"] = {"n": n, "matrices": blur.sub_frame_matrices(sample, i, n, r.shutter).tolist()}
+    if "flow" in r.passes:
+        n, loop = len(track), track.animation.loop or track.animation.turntable
+        out["flow"] = [track.matrix[j % n].tolist() if loop or 0 <= j < n else None for j in (i + 1, i - 1)]
+    return out
 
 
 @dataclass(frozen=True, eq=False)
@@ -70,6 +94,15 @@ class Plan:
     def video_path(self) -> Path:
         return self.out_dir / f"{self.scene.name}.mp4"
 
+    @cached_property
+    def _poses(self) -> tuple[int, Any] | None:
+        """Motion blur's (poses per frame, pose sampler), worked out once per job; None without blur."""
+        return blur.job_poses(self.scene, self.track) if self.scene.render.shutter > 0 else None
+
+    def frame_hash(self, i: int) -> str:
+        """:func:`frame_hash` of frame ``i`` in this job, covering all the motion its pixels depend on."""
+        return frame_hash(self.key, self.track, i, frame_motion(self.scene, self.track, i, self._poses))
+
     def stem(self, i: int) -> Path:
         """frames/NNNN (no suffix) of frame ``i``."""
         return self.out_dir / "frames" / frames_io.frame_stem(i, self.digits)
@@ -79,7 +112,7 @@ class Plan:
         tr = self.track
         return {"frame": i, "time": float(tr.time[i]), "euler": tr.euler[i], "quaternion": tr.quaternion[i],
                 "matrix": tr.matrix[i], "seed": int(tr.seed[i]), "spp": spp, "variant": self.choice.variant,
-                "scene": self.scene.name, "track_hash": tr.content_hash, "frame_hash": frame_hash(self.key, tr, i),
+                "scene": self.scene.name, "track_hash": tr.content_hash, "frame_hash": self.frame_hash(i),
                 "golden_batches": self.golden_batches, "version": __version__}
 
     def is_done(self, i: int) -> bool:
@@ -88,7 +121,7 @@ class Plan:
         if not stem.with_suffix(".png").is_file() or not stem.with_suffix(".exr").is_file():
             return False
         attrs = frames_io.read_attrs(stem.with_suffix(".exr"))
-        return attrs is not None and attrs.get("frame_hash") == frame_hash(self.key, self.track, i)
+        return attrs is not None and attrs.get("frame_hash") == self.frame_hash(i)
 
     def video_frame(self, i: int) -> np.ndarray:
         """Frame ``i`` on disk as the video shows it: (H, W, 3) uint8 sRGB (RGBA frames over the backdrop)."""

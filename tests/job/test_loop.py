@@ -7,6 +7,9 @@ import subprocess
 import sys
 import time
 
+import numpy as np
+import pytest
+
 from conftest import ROOT, run_module
 from shakehead.output import frames
 from shakehead.output.video import count_frames
@@ -125,3 +128,46 @@ def test_video_and_report_never_mix_in_frames_of_other_settings(tiny_scene, tmp_
     rep = render(scene, out, "--spp", "8", "--only", "0-1")  # other settings, half the frames
     assert rep["frames_reused"] == 0 and rep["outputs"]["video"] is None
     assert not (out / "tiny.mp4").exists()
+
+
+KEYS = "[animation]\nkeyframes = [[3.141592653589793, 0, 0], [3.141592653589793, 0.9, 0.5], " \
+       "[3.141592653589793, {k2}, 0], [3.141592653589793, -0.9, -0.5]]\n"
+
+
+def _key_scene(scene, k2):
+    """Make ``scene`` (tiny, a keyframe a frame: a 4-frame loop) have these keyframes, keyframe 2's beta ``k2``."""
+    import re
+
+    text = re.sub(r"keyframes = \[.*\]\n", "", scene.read_text())
+    scene.write_text(text.replace("[animation]\n", KEYS.format(k2=k2)))
+
+
+def _rerendered(rep):
+    return sorted(f["index"] for f in rep["frames"] if not f.get("reused"))
+
+
+def _same_frame(a, b, i):
+    ca, _ = frames.read_channels(a / "frames" / f"{i:04d}.exr")
+    cb, _ = frames.read_channels(b / "frames" / f"{i:04d}.exr")
+    assert set(ca) == set(cb)
+    for c in ca:
+        assert np.array_equal(ca[c], cb[c], equal_nan=True), (i, c)
+
+
+@pytest.mark.parametrize("flags, kept", [(("--passes", "flow"), [0]), (("--shutter", "0.5", "--passes", "flow"), [])])
+def test_a_keyframe_edit_rerenders_the_frames_whose_motion_changed(tiny_scene, tmp_path, flags, kept):
+    """Keyframe 2 moves: frame 2's own pose changes; the flow of frames 1 and 3 (its neighbours) and every
+    blurred frame (the spline's sub-frame poses all move, as may the pose count) change too. Exactly
+    those are rendered again, and the kept ones equal a fresh render of the edited scene bit for bit."""
+    out, fresh = tmp_path / "o", tmp_path / "fresh"
+    scene = tiny_scene(fpk=1)
+    _key_scene(scene, 0.3)
+    render(scene, out, "--no-video", *flags)
+    again = render(scene, out, "--no-video", *flags)  # nothing changed: nothing to render
+    assert _rerendered(again) == [] and again["frames_reused"] == 4
+    _key_scene(scene, -0.2)  # the edit
+    rep = render(scene, out, "--no-video", *flags)
+    assert _rerendered(rep) == sorted(set(range(4)) - set(kept)) and rep["frames_reused"] == len(kept)
+    render(scene, fresh, "--no-video", *flags)
+    for i in range(4):
+        _same_frame(out, fresh, i)
