@@ -15,6 +15,7 @@ same seed gives bit-identical frames on one machine and variant.
 
 from __future__ import annotations
 
+import contextlib
 import time
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field, replace
@@ -109,13 +110,29 @@ class Renderer:
                           if {"depth", "mask", "flow"} & set(r.passes) else None)
         self.background = scene.backdrop()
         self._blur: tuple[str, int, object] | None = None  # (track hash, poses per frame, pose sampler)
-        dr.set_flag(dr.JitFlag.KernelHistory, True)
         self._denoiser = None
         if scene.render.denoise == "oidn":
             from .denoise import Denoiser
 
             self._denoiser = Denoiser(mi, scene.render.denoise_quality)
-        dr.kernel_history()  # drop what the scene build and the self-check launched
+
+    def _use(self) -> None:
+        """Make this renderer's variant the active one: Mitsuba holds one per process, and a Renderer of
+        another variant built since (a library user's) switched it; this one's scene still works then."""
+        if self.mi.variant() != self.variant:
+            self.mi.set_variant(self.variant)
+
+    @contextlib.contextmanager
+    def _kernel_history(self):
+        """Dr.Jit's kernel history on while one frame renders (to count its compiles), as found after."""
+        dr, flag = self._dr, self._dr.JitFlag.KernelHistory
+        was = dr.flag(flag)
+        dr.set_flag(flag, True)
+        dr.kernel_history()  # drop what was launched before this frame
+        try:
+            yield
+        finally:
+            dr.set_flag(flag, was)
 
     def _tiny_scene(self, scene: Scene, mesh: NormalizedMesh):
         """The job's scene at 16x16, 4 spp, no passes, with every k-th face of the mesh in the scene's
@@ -136,6 +153,7 @@ class Renderer:
     def set_pose(self, matrix: np.ndarray) -> None:
         """Move the object (the instance, and any emissive part by its vertices) to the (4, 4) row-major
         to-world ``matrix``."""
+        self._use()
         matrix = np.asarray(matrix, dtype=np.float64)
         if self._fast is not None:
             self._fast(matrix)
@@ -246,21 +264,28 @@ class Renderer:
         """
         shutter = self.scene.render.shutter
         for i in frames:
-            t0 = time.perf_counter()
-            var = raw = None
-            spp = self.spp
-            if golden_batches > 1:
-                stack, var = self.render_golden(track.matrix[i], int(track.seed[i]), golden_batches)
-            else:
-                stack, spp = self._beauty(track, int(i), int(track.seed[i]))
-            rgb, alpha, passes = self._split(stack)
-            raw = None
-            if self._denoiser is not None:  # the picture denoised, the render kept beside it
-                rgb, raw = self._denoiser(self.mi_scene, rgb, int(track.seed[i])), rgb
-            if self._geometry is not None:
-                passes.update(self._geometry_passes(track, int(i)))
-            passes = {c: passes[c] for name in self.scene.render.passes for c in PASS_CHANNELS[name]}
-            seconds = time.perf_counter() - t0
-            yield FrameResult(int(i), rgb, seconds, spp, self._compiled(), var, alpha, passes,
-                              blur.interval(int(i), track.animation.fps, shutter) if shutter > 0 else None,
-                              self.background, raw)
+            self._use()
+            with self._kernel_history():
+                result = self._frame(track, int(i), golden_batches, shutter)
+            yield result
+
+    def _frame(self, track: Track, i: int, golden_batches: int, shutter: float) -> FrameResult:
+        """Frame ``i`` of ``track``, rendered (see :meth:`render_frames`)."""
+        t0 = time.perf_counter()
+        var = raw = None
+        spp = self.spp
+        if golden_batches > 1:
+            stack, var = self.render_golden(track.matrix[i], int(track.seed[i]), golden_batches)
+        else:
+            stack, spp = self._beauty(track, int(i), int(track.seed[i]))
+        rgb, alpha, passes = self._split(stack)
+        raw = None
+        if self._denoiser is not None:  # the picture denoised, the render kept beside it
+            rgb, raw = self._denoiser(self.mi_scene, rgb, int(track.seed[i])), rgb
+        if self._geometry is not None:
+            passes.update(self._geometry_passes(track, int(i)))
+        passes = {c: passes[c] for name in self.scene.render.passes for c in PASS_CHANNELS[name]}
+        seconds = time.perf_counter() - t0
+        return FrameResult(int(i), rgb, seconds, spp, self._compiled(), var, alpha, passes,
+                           blur.interval(int(i), track.animation.fps, shutter) if shutter > 0 else None,
+                           self.background, raw)

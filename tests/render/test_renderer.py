@@ -205,3 +205,46 @@ def test_scalar_rgb_renders_end_to_end(tiny_scene, tmp_path):
         assert np.corrcoef(img.mean(axis=2).ravel(), ref.mean(axis=2).ravel())[0, 1] > 0.6
     (f0, _), (f1, _) = runs["scalar_rgb"]
     assert np.mean(np.abs(f0 - f1)) > 0.005  # frame 1 is turned: the pose reached the scalar scene
+
+
+def _tiny_job(tmp_path):
+    from shakehead import api
+    from shakehead.job.plan import plan
+
+    scene = api.load_scene(size=[16, 12], spp=2, frames=1)
+    return scene, plan(scene, tmp_path / "o", make_output=False)
+
+
+def test_a_renderer_of_another_variant_leaves_the_first_working(tmp_path):
+    """Mitsuba holds one variant per process: a scalar_rgb Renderer built after the job's one switched it
+    (the first then failed in Mitsuba with a bare AssertionError); each Renderer now renders its own."""
+    from shakehead.render import variant
+    from shakehead.render.renderer import Renderer
+
+    scene, p = _tiny_job(tmp_path)
+    if p.choice.variant == "scalar_rgb":
+        pytest.skip("needs a JIT variant beside scalar_rgb")
+    first = Renderer(scene, p.mesh, p.choice)
+    before = next(first.render_frames(p.track, [1])).rgb
+    second = Renderer(scene, p.mesh, variant.Choice("scalar_rgb", "test"))
+    sharp = second.render(p.track.matrix[1], int(p.track.seed[1]))
+    after = next(first.render_frames(p.track, [1])).rgb
+    np.testing.assert_array_equal(after, before)
+    np.testing.assert_array_equal(second.render(p.track.matrix[1], int(p.track.seed[1])), sharp)
+    assert first.render(p.track.matrix[1], int(p.track.seed[1])).shape == (12, 16, 3)
+
+
+def test_kernel_history_is_left_as_found(tmp_path):
+    """Dr.Jit's KernelHistory is on only while a frame renders (its compiles are still counted)."""
+    import drjit as dr
+
+    from shakehead.render.renderer import Renderer
+
+    scene, p = _tiny_job(tmp_path)
+    dr.set_flag(dr.JitFlag.KernelHistory, False)
+    r = Renderer(scene, p.mesh, p.choice)
+    assert dr.flag(dr.JitFlag.KernelHistory) is False
+    res = next(r.render_frames(p.track, [0]))
+    assert dr.flag(dr.JitFlag.KernelHistory) is False
+    if p.choice.variant != "scalar_rgb":
+        assert res.index == 0 and next(r.render_frames(p.track, [1])).kernels_compiled == 0
