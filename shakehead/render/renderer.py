@@ -15,6 +15,7 @@ same seed gives bit-identical frames on one machine and variant.
 
 from __future__ import annotations
 
+import contextlib
 import time
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field, replace
@@ -23,7 +24,7 @@ import numpy as np
 
 from ..errors import RenderError
 from ..mesh.load import NormalizedMesh
-from ..motion.track import Track, build_track, frame_seeds, matrix_sampler
+from ..motion.track import Track, build_track, frame_seeds
 from ..scene.camera import pinhole
 from ..scene.model import Scene
 from . import composite, fastpath, integrator, passes as geometry, shutter as blur, variant as variant_mod
@@ -127,13 +128,29 @@ class Renderer:
         if e is not None and e.follow == "object":
             self._env = (mi.traverse(self.mi_scene.environment()), self._track.matrix[0])
         self._blur: tuple[str, int, object] | None = None  # (track hash, poses per frame, pose sampler)
-        dr.set_flag(dr.JitFlag.KernelHistory, True)
         self._denoiser = None
         if scene.render.denoise == "oidn":
             from .denoise import Denoiser
 
             self._denoiser = Denoiser(mi, scene.render.denoise_quality)
-        dr.kernel_history()  # drop what the scene build and the self-check launched
+
+    def _use(self) -> None:
+        """Make this renderer's variant the active one: Mitsuba holds one per process, and a Renderer of
+        another variant built since (a library user's) switched it; this one's scene still works then."""
+        if self.mi.variant() != self.variant:
+            self.mi.set_variant(self.variant)
+
+    @contextlib.contextmanager
+    def _kernel_history(self):
+        """Dr.Jit's kernel history on while one frame renders (to count its compiles), as found after."""
+        dr, flag = self._dr, self._dr.JitFlag.KernelHistory
+        was = dr.flag(flag)
+        dr.set_flag(flag, True)
+        dr.kernel_history()  # drop what was launched before this frame
+        try:
+            yield
+        finally:
+            dr.set_flag(flag, was)
 
     def _tiny_scene(self, scene: Scene, mesh: NormalizedMesh):
         """The job's scene at 16x16, 4 spp, no passes, with every k-th face of the mesh in the scene's
@@ -154,6 +171,7 @@ class Renderer:
     def set_pose(self, matrix: np.ndarray) -> None:
         """Move the object (the instance, and any emissive part by its vertices) to the (4, 4) row-major
         to-world ``matrix``."""
+        self._use()
         matrix = np.asarray(matrix, dtype=np.float64)
         if self._env is not None:  # the lighting turns with the object (its warp is not rebuilt)
             params, first = self._env
@@ -200,24 +218,27 @@ class Renderer:
     def _poses(self, track: Track) -> tuple[int, object]:
         """(sub-frame poses per frame, the pose sampler) of ``track`` for motion blur, once per track."""
         if self._blur is None or self._blur[0] != track.content_hash:
-            r, c = self.scene.render, self.scene.camera
-            sample = matrix_sampler(track.animation)
-            n = blur.pose_count(sample, track.index.astype(np.float64), r.shutter, self.camera, c.fov, c.margin,
-                                self.spp, r.sampler)
-            self._blur = (track.content_hash, n, sample)
+            self._blur = (track.content_hash, *blur.job_poses(self.scene, track))
         return self._blur[1], self._blur[2]
 
-    def _beauty(self, track: Track, i: int, seed: int) -> np.ndarray:
-        """Frame ``i``'s channels: one render, or with a shutter the mean over its sub-frame poses."""
+    def _taken(self) -> int:
+        """Samples per pixel the last render took (the sampler rounds what it is asked for)."""
+        return int(self.mi_scene.sensors()[0].sampler().sample_count())
+
+    def _beauty(self, track: Track, i: int, seed: int) -> tuple[np.ndarray, int]:
+        """Frame ``i``'s channels and the samples per pixel taken: one render, or with a shutter the mean
+        over its sub-frame poses (each pose's samples as its sampler took them, summed)."""
         n, sample = self._poses(track)
         if n == 1:
-            return self.render(track.matrix[i], seed)
-        mats = sample(i + blur.offsets(n, self.scene.render.shutter))
+            return self.render(track.matrix[i], seed), self.spp
+        mats = blur.sub_frame_matrices(sample, i, n, self.scene.render.shutter)
         seeds = frame_seeds(seed, np.arange(n))
-        total = sum(self.render(m, int(s), spp=self.spp // n).astype(np.float64)
-                    for m, s in zip(mats, seeds, strict=True))
+        total, taken = 0.0, 0
+        for m, s, k in zip(mats, seeds, blur.pose_spp(n, self.spp, self.scene.render.sampler), strict=True):
+            total = total + self.render(m, int(s), spp=k).astype(np.float64)
+            taken += self._taken()
         self.set_pose(track.matrix[i])
-        return (total / n).astype(np.float32)
+        return (total / n).astype(np.float32), taken
 
     def _geometry_passes(self, track: Track, i: int) -> dict[str, np.ndarray]:
         """depth, mask and flow of frame ``i`` (exact, at the frame's own pose)."""
@@ -279,20 +300,28 @@ class Renderer:
         """
         shutter = self.scene.render.shutter
         for i in frames:
-            t0 = time.perf_counter()
-            var = raw = None
-            if golden_batches > 1:
-                stack, var = self.render_golden(track.matrix[i], int(track.seed[i]), golden_batches)
-            else:
-                stack = self._beauty(track, int(i), int(track.seed[i]))
-            rgb, alpha, passes = self._split(stack, track.matrix[i])
-            raw = None
-            if self._denoiser is not None:  # the picture denoised, the render kept beside it
-                rgb, raw = self._denoiser(self.mi_scene, rgb, int(track.seed[i])), rgb
-            if self._geometry is not None:
-                passes.update(self._geometry_passes(track, int(i)))
-            passes = {c: passes[c] for name in self.scene.render.passes for c in PASS_CHANNELS[name]}
-            seconds = time.perf_counter() - t0
-            yield FrameResult(int(i), rgb, seconds, self.spp, self._compiled(), var, alpha, passes,
-                              blur.interval(int(i), track.animation.fps, shutter) if shutter > 0 else None,
-                              self.background, raw)
+            self._use()
+            with self._kernel_history():
+                result = self._frame(track, int(i), golden_batches, shutter)
+            yield result
+
+    def _frame(self, track: Track, i: int, golden_batches: int, shutter: float) -> FrameResult:
+        """Frame ``i`` of ``track``, rendered (see :meth:`render_frames`)."""
+        t0 = time.perf_counter()
+        var = raw = None
+        spp = self.spp
+        if golden_batches > 1:
+            stack, var = self.render_golden(track.matrix[i], int(track.seed[i]), golden_batches)
+        else:
+            stack, spp = self._beauty(track, int(i), int(track.seed[i]))
+        rgb, alpha, passes = self._split(stack, track.matrix[i])
+        raw = None
+        if self._denoiser is not None:  # the picture denoised, the render kept beside it
+            rgb, raw = self._denoiser(self.mi_scene, rgb, int(track.seed[i])), rgb
+        if self._geometry is not None:
+            passes.update(self._geometry_passes(track, int(i)))
+        passes = {c: passes[c] for name in self.scene.render.passes for c in PASS_CHANNELS[name]}
+        seconds = time.perf_counter() - t0
+        return FrameResult(int(i), rgb, seconds, spp, self._compiled(), var, alpha, passes,
+                           blur.interval(int(i), track.animation.fps, shutter) if shutter > 0 else None,
+                           self.background, raw)

@@ -7,6 +7,9 @@ import subprocess
 import sys
 import time
 
+import numpy as np
+import pytest
+
 from conftest import ROOT, run_module
 from shakehead.output import frames
 from shakehead.output.video import count_frames
@@ -52,6 +55,39 @@ def test_changed_settings_rerender(tiny_scene, tmp_path):
 def test_only_outside_the_job_is_an_error(tiny_scene, tmp_path):
     r = run_module("shakehead.render", str(tiny_scene()), "--out", str(tmp_path / "o"), "--only", "5-99")
     assert r.returncode == 2 and "--only" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_a_huge_only_range_is_an_error_at_once_in_little_memory(tiny_scene, tmp_path):
+    """--only 0-999999999 is checked against the job's 8 frames before it is expanded (a set of a
+    billion frames needs tens of GB): under a 2.5 GiB address-space limit it is still the one-line error."""
+    import resource
+
+    def limit():
+        resource.setrlimit(resource.RLIMIT_AS, (5 << 29, 5 << 29))
+
+    t0 = time.monotonic()
+    r = subprocess.run([sys.executable, "-m", "shakehead.render", str(tiny_scene()), "--out", str(tmp_path / "o"),
+                        "--only", "3,0-999999999", "--no-progress"], env=dict(os.environ, PYTHONPATH=str(ROOT)),
+                       capture_output=True, text=True, timeout=120, preexec_fn=limit)
+    assert r.returncode == 2, r.stderr
+    assert r.stderr.strip().splitlines()[-1] == \
+        "shakehead: error: argument --only: frame 8 is outside this job's frames 0-7"
+    assert "Traceback" not in r.stderr and time.monotonic() - t0 < 60
+    assert not list((tmp_path / "o" / "frames").glob("*.exr"))
+
+
+def test_only_is_checked_range_by_range():
+    import pytest
+
+    from shakehead.api import frame_ranges, parse_frames
+    from shakehead.errors import UsageError
+
+    assert frame_ranges("0-2, 5 ,7-7") == [(0, 2), (5, 5), (7, 7)]
+    assert parse_frames("5,0-2,2", count=8) == [0, 1, 2, 5]
+    with pytest.raises(UsageError, match=r"frame 8 is outside this job's frames 0-7"):
+        parse_frames("9,3-999999999999", count=8)
+    with pytest.raises(UsageError, match=r"frame 12 is outside this job's frames 0-7"):
+        parse_frames("1,12-20", count=8)
 
 
 def test_sigkill_leaves_no_truncated_frame_and_resume_finishes(tiny_scene, tmp_path):
@@ -102,3 +138,46 @@ def test_video_and_report_never_mix_in_frames_of_other_settings(tiny_scene, tmp_
     assert not (out / "tiny.mp4").exists()
     rep = render(scene, out, "--no-video", "--seed", "5")  # another track (seeds): no refusal, rendered anew
     assert rep["frame_count"] == 4 and rep["frames_reused"] == 0
+
+
+KEYS = "[animation]\nkeyframes = [[3.141592653589793, 0, 0], [3.141592653589793, 0.9, 0.5], " \
+       "[3.141592653589793, {k2}, 0], [3.141592653589793, -0.9, -0.5]]\n"
+
+
+def _key_scene(scene, k2):
+    """Make ``scene`` (tiny, a keyframe a frame: a 4-frame loop) have these keyframes, keyframe 2's beta ``k2``."""
+    import re
+
+    text = re.sub(r"keyframes = \[.*\]\n", "", scene.read_text())
+    scene.write_text(text.replace("[animation]\n", KEYS.format(k2=k2)))
+
+
+def _rerendered(rep):
+    return sorted(f["index"] for f in rep["frames"] if not f.get("reused"))
+
+
+def _same_frame(a, b, i):
+    ca, _ = frames.read_channels(a / "frames" / f"{i:04d}.exr")
+    cb, _ = frames.read_channels(b / "frames" / f"{i:04d}.exr")
+    assert set(ca) == set(cb)
+    for c in ca:
+        assert np.array_equal(ca[c], cb[c], equal_nan=True), (i, c)
+
+
+@pytest.mark.parametrize("flags, kept", [(("--passes", "flow"), [0]), (("--shutter", "0.5", "--passes", "flow"), [])])
+def test_a_keyframe_edit_rerenders_the_frames_whose_motion_changed(tiny_scene, tmp_path, flags, kept):
+    """Keyframe 2 moves: frame 2's own pose changes; the flow of frames 1 and 3 (its neighbours) and every
+    blurred frame (the spline's sub-frame poses all move, as may the pose count) change too. Exactly
+    those are rendered again, and the kept ones equal a fresh render of the edited scene bit for bit."""
+    out, fresh = tmp_path / "o", tmp_path / "fresh"
+    scene = tiny_scene(fpk=1)
+    _key_scene(scene, 0.3)
+    render(scene, out, "--no-video", *flags)
+    again = render(scene, out, "--no-video", *flags)  # nothing changed: nothing to render
+    assert _rerendered(again) == [] and again["frames_reused"] == 4
+    _key_scene(scene, -0.2)  # the edit
+    rep = render(scene, out, "--no-video", *flags)
+    assert _rerendered(rep) == sorted(set(range(4)) - set(kept)) and rep["frames_reused"] == len(kept)
+    render(scene, fresh, "--no-video", *flags)
+    for i in range(4):
+        _same_frame(out, fresh, i)
