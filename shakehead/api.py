@@ -22,7 +22,8 @@ from typing import Any
 import numpy as np
 
 from .errors import UsageError
-from .scene.model import DEFAULT_MESH_LOOK, ENVIRONMENT_PRESETS, Scene
+from .scene.look import DEFAULT_MESH_LOOK, ENVIRONMENT_PRESETS
+from .scene.model import Scene
 
 #: The command-line options that set scene keys, by their Python name.
 OPTION_KEYS = {

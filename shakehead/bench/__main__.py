@@ -36,6 +36,9 @@ def build_parser() -> cli.ArgumentParser:
                    help="--quality: samples per pixel of the reference (default 4096)")
     p.add_argument("--threads", type=cli.nonnegative_int, default=0, metavar="N",
                    help="--quality: render threads, 0 = all cores")
+    p.add_argument("--looks", metavar="LIST",
+                   help="--quality under these looks instead (e.g. rig,studio,product,outdoor): each look's error "
+                        "and the seconds and spp at the first one's error (see shakehead.bench.looks)")
     return p
 
 
@@ -86,6 +89,24 @@ def _quality(args) -> int:
 
     over = {"render.size": args.size, "render.variant": args.variant, "render.threads": args.threads}
     scene = load_scene(ROOT / "scenes" / "shakehead.toml", over)
+    if args.looks:
+        from ..scene.look import LOOKS
+        from .looks import bench_looks, format_looks
+
+        looks = [x for x in args.looks.split(",") if x]
+        bad = [x for x in looks if x not in LOOKS]
+        if bad or not looks:
+            raise cli.UsageError(f"argument --looks: {bad[0] if bad else args.looks!r} is not a look; valid: "
+                                 f"{', '.join(LOOKS)}")
+        res = bench_looks(scene, looks, rounds=args.rounds, ref_spp=args.reference_spp,
+                          log=lambda s: print(s, flush=True))
+        print(format_looks(res))
+        if args.json:
+            from ..files import ensure_dir, write_text
+
+            ensure_dir(args.json.parent)
+            write_text(args.json, json.dumps(res, indent=1) + "\n")
+        return 0
     res = bench_quality(scene, rounds=args.rounds, ref_spp=args.reference_spp, log=lambda s: print(s, flush=True))
     print(f"shakehead.bench --quality: {res['settings']}")
     print(format_quality(res))

@@ -138,7 +138,7 @@ def _reference(scene, mesh, choice, matrix, seed: int, ref_spp: int, log) -> tup
     total = np.zeros((scene.render.height, scene.render.width, 3))
     t0 = time.perf_counter()
     for k, s in enumerate(frame_seeds(seed + 1, np.arange(n))):
-        total += r.render(matrix, int(s))
+        total += r.picture(matrix, int(s))
         if k == 0:
             log(f"shakehead.bench: reference {n * batch} spp, about {n * (time.perf_counter() - t0):.0f} s")
     ref = (total / n).astype(np.float32)
@@ -147,7 +147,7 @@ def _reference(scene, mesh, choice, matrix, seed: int, ref_spp: int, log) -> tup
 
 
 def bench_quality(scene, rounds: int = 3, ref_spp: int = 4096, options: list[Option] | None = None,
-                  log=print) -> dict[str, Any]:
+                  log=print, base_option: Option = OLD_DEFAULT) -> dict[str, Any]:
     """Every option's seconds per frame, error and flicker against a converged reference (see module doc)."""
     from ..mesh.load import load_mesh
     from ..motion.track import build_track, frame_seeds
@@ -155,7 +155,8 @@ def bench_quality(scene, rounds: int = 3, ref_spp: int = 4096, options: list[Opt
     from ..render.renderer import Renderer
 
     options = options or default_options()
-    mesh = load_mesh(scene.mesh.path, scene.mesh.orientation, scene.animation.euler_order, scene.mesh.smooth)
+    mesh = load_mesh(scene.mesh.path, scene.mesh.orientation, scene.animation.euler_order, scene.mesh.smooth,
+                     scene.mesh.up, scene.mesh.front, materials=scene.material.source == "asset")
     track = build_track(scene.name, scene.animation, scene.render.seed)
     choice = variant.choose(scene.render.variant)
     matrix = track.matrix[0]
@@ -174,20 +175,20 @@ def bench_quality(scene, rounds: int = 3, ref_spp: int = 4096, options: list[Opt
                          denoise_quality=o.quality)
             r = Renderer(replace(scene, render=rs), mesh, choice)
             spp[o] = r.spp
-            r.render(matrix, 1)  # untimed: the first render after a load (a compile in round 0)
+            r.picture(matrix, 1)  # untimed: the first render after a load (a compile in round 0)
             c0, t0 = time.process_time(), time.perf_counter()
-            img = r.render(matrix, int(seeds[k]))
+            img = r.picture(matrix, int(seeds[k]))
             acc[o]["s"].append(time.perf_counter() - t0)
             acc[o]["cpu"].append(time.process_time() - c0)
             acc[o]["rel"].append(relrmse(img, ref))
             acc[o]["f30"].append(flip(img, ref, 30))
             acc[o]["f67"].append(flip(img, ref, 67))
             if k == 0:
-                turns[o] = [r.render(m, int(s)) for m, s in zip(turn, turn_seeds, strict=True)]
+                turns[o] = [r.picture(m, int(s)) for m, s in zip(turn, turn_seeds, strict=True)]
             del r
             gc.collect()
     rows = []
-    base_s = np.asarray(acc[OLD_DEFAULT]["s"])
+    base_s = np.asarray(acc[base_option]["s"])
     for o in options:
         frames = turns[o]
         a = acc[o]
@@ -201,7 +202,7 @@ def bench_quality(scene, rounds: int = 3, ref_spp: int = 4096, options: list[Opt
                      "relrmse": round(float(np.mean(a["rel"])), 5),
                      "flip30": round(float(np.mean(a["f30"])), 5), "flip67": round(float(np.mean(a["f67"])), 5),
                      "flicker": round(flicker(frames, ref), 5)})
-    base = next(x for x in rows if x["label"] == OLD_DEFAULT.label)
+    base = next(x for x in rows if x["label"] == base_option.label)
     speedups = []
     for fam in dict.fromkeys(x["family"] for x in rows):
         pts = [x for x in rows if x["family"] == fam]

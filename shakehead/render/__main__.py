@@ -13,18 +13,8 @@ import sys  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 from .. import api, cli  # noqa: E402
-from ..scene.model import (  # noqa: E402
-    BACKGROUNDS,
-    DENOISE_QUALITIES,
-    DENOISERS,
-    ENVIRONMENT_PRESETS,
-    GROUND_MODES,
-    INTEGRATORS,
-    LOOKS,
-    SAMPLERS,
-    VARIANTS,
-    VIEWS,
-)
+from ..scene.look import BACKGROUNDS, ENVIRONMENT_PRESETS, GROUND_MODES, LOOKS  # noqa: E402
+from ..scene.model import DENOISE_QUALITIES, DENOISERS, INTEGRATORS, SAMPLERS, VARIANTS, VIEWS  # noqa: E402
 
 
 def build_parser() -> cli.ArgumentParser:

@@ -68,6 +68,38 @@ class Background:
         return out
 
 
+class Look:
+    """A job's look at render time: turns the map with the object (follow = "object") and lays the
+    background (and the catcher's shadow) into each rendered frame."""
+
+    def __init__(self, mi, mi_scene, scene: Scene, camera: PinholeCamera, first: np.ndarray):
+        from .integrator import CATCHER_CHANNELS
+        from .mitsuba_scene import environment_to_world
+
+        self.scene, self.background = scene, Background(scene, camera)
+        self._catcher = len(CATCHER_CHANNELS) if scene.ground.mode == "shadow" else 0
+        e = scene.environment
+        self._follow = None  # the envmap's parameters, the first pose and the to_world maker
+        if e is not None and e.follow == "object":
+            self._follow = (mi.traverse(mi_scene.environment()), np.asarray(first, np.float64),
+                            lambda yaw: environment_to_world(mi, e.rotation, yaw))
+
+    def yaw(self, matrix: np.ndarray) -> float:
+        return 0.0 if self._follow is None else env.object_yaw(np.asarray(matrix, np.float64), self._follow[1])
+
+    def turn(self, matrix: np.ndarray) -> None:
+        """Before a render at ``matrix``: the lighting turns with the object (its warp is not rebuilt)."""
+        if self._follow is not None:
+            params, _, to_world = self._follow
+            params["to_world"] = to_world(self.yaw(matrix))
+            params.update()
+
+    def compose(self, rgb, alpha, rest, matrix) -> tuple[np.ndarray, np.ndarray | None]:
+        """(rgb, alpha or None) of a frame rendered at ``matrix``; ``rest`` the channels after the passes'."""
+        catcher = rest[..., :self._catcher] if self._catcher else None
+        return compose(rgb, alpha, catcher, self.background.image(self.yaw(matrix)), self.scene.render.alpha)
+
+
 def compose(rgb: np.ndarray, alpha: np.ndarray, catcher: np.ndarray | None, background: np.ndarray | None,
             keep_alpha: bool) -> tuple[np.ndarray, np.ndarray | None]:
     """(rgb, alpha or None) of a frame from the render's premultiplied ``rgb`` (H, W, 3), its coverage

@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 
 from ..mesh.load import NormalizedMesh
+from ..motion.track import Track
 from ..scene.camera import clip_range, eye_position, look_at_up
 from ..scene.model import Light, Scene
 from .materials import asset_bsdf, emitter_dict, mitsuba_uv
@@ -126,11 +127,20 @@ def environment_dict(mi, scene: Scene, yaw: float = 0.0) -> dict[str, Any]:
     e = scene.environment
     img = load(e.preset, None if e.file is None else str(e.file))
     return {"type": "envmap", "bitmap": mi.Bitmap(np.array(img, dtype=np.float32)), "scale": e.strength,
-            "to_world": environment_to_world(mi, e.rotation, yaw)}
+            "to_world": environment_to_world(mi, e.rotation, yaw), "mis_compensation": e.mis_compensation}
 
 
 def environment_to_world(mi, rotation_degrees: float, yaw: float = 0.0):
     return mi.ScalarTransform4f().rotate([0.0, 1.0, 0.0], rotation_degrees + np.degrees(yaw))
+
+
+def lowest_point(mesh: NormalizedMesh, track: Track) -> float:
+    """The lowest y the normalized mesh reaches over every pose of ``track`` (where the ground goes)."""
+    v = np.asarray(mesh.vertices, np.float64)
+    low = np.inf
+    for m in track.matrix:  # y of every vertex: (row 1 of the rotation) . v + t_y
+        low = min(low, float((v @ m[1, :3]).min() + m[1, 3]))
+    return low
 
 
 def ground_dict(mi, scene: Scene, height: float) -> dict[str, Any]:
@@ -184,3 +194,16 @@ def scene_dict(mi, scene: Scene, mesh_shape, emitting: dict[str, Any] | None = N
     if scene.environment is not None:  # after the lights: their order stays the rig's
         d["environment"] = environment_dict(mi, scene)
     return d
+
+
+def check_scene(mi, scene: Scene, mesh: NormalizedMesh, ground_height: float, size: int, spp: int, faces: int):
+    """The fast path's self-check scene: the job's at ``size`` squared and ``spp``, no passes, with every
+    k-th face of the mesh (at most ``faces``) in the scene's material (the check is about geometry)."""
+    from dataclasses import replace
+
+    step = max(1, -(-len(mesh.faces) // faces))
+    r = replace(scene.render, width=size, height=size, spp=spp, passes=(), alpha=False)
+    small = replace(mesh, faces=np.ascontiguousarray(mesh.faces[::step]), parts=())
+    group, emitting = object_shapes(mi, small, scene)
+    return mi.load_dict(scene_dict(mi, replace(scene, render=r), group, emitting, ground_height), parallel=False,
+                        optimize=False)

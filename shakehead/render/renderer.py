@@ -18,7 +18,7 @@ from __future__ import annotations
 import contextlib
 import time
 from collections.abc import Iterable, Iterator
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -28,8 +28,7 @@ from ..motion.track import Track, build_track, frame_seeds
 from ..scene.camera import pinhole
 from ..scene.model import Scene
 from . import composite, fastpath, integrator, passes as geometry, shutter as blur, variant as variant_mod
-from .environment import object_yaw
-from .mitsuba_scene import AOV_PASSES, environment_to_world, object_shapes, scene_dict
+from .mitsuba_scene import AOV_PASSES, check_scene, lowest_point, object_shapes, scene_dict
 
 #: EXR channel names of each pass
 PASS_CHANNELS = {"depth": ("Z",), "normal": ("N.X", "N.Y", "N.Z"), "mask": ("mask",),
@@ -52,15 +51,6 @@ class FrameResult:
     shutter: tuple[float, float] | None = None  # motion blur: the (open, close) times in seconds
     background: tuple[float, float, float] = (0.0, 0.0, 0.0)  # what shows through where alpha < 1
     raw: np.ndarray | None = None  # denoised frames: (H, W, 3) the render before denoising
-
-
-def lowest_point(mesh: NormalizedMesh, track: Track) -> float:
-    """The lowest y the normalized mesh reaches over every pose of ``track`` (where the ground goes)."""
-    v = np.asarray(mesh.vertices, np.float64)
-    low = np.inf
-    for m in track.matrix:  # y of every vertex: (row 1 of the rotation) . v + t_y
-        low = min(low, float((v @ m[1, :3]).min() + m[1, 3]))
-    return low
 
 
 class Renderer:
@@ -110,8 +100,9 @@ class Renderer:
             self._fast, self.instance_update = None, fastpath.Decision("standard", "no instance to move")
         else:
             try:
+                tiny = (self.ground_height, self.CHECK_SIZE, self.CHECK_SPP, self.CHECK_FACES)
                 self._fast, self.instance_update = fastpath.choose(
-                    mi, self.mi_scene, lambda: self._tiny_scene(scene, mesh), instance_update)
+                    mi, self.mi_scene, lambda: check_scene(mi, scene, mesh, *tiny), instance_update)
             except ValueError as err:
                 raise RenderError(str(err)) from None
         self._unverified = self._fast is not None
@@ -122,11 +113,8 @@ class Renderer:
         self._geometry = (geometry.GeometryPasses(mi, self.mi_scene, self.camera)
                           if {"depth", "mask", "flow"} & set(r.passes) else None)
         self.background = scene.backdrop()
-        self._backdrop = composite.Background(scene, self.camera) if scene.composited else None
-        e = scene.environment
-        self._env = None  # follow = "object": the envmap's parameters and the yaw of frame 0's pose
-        if e is not None and e.follow == "object":
-            self._env = (mi.traverse(self.mi_scene.environment()), self._track.matrix[0])
+        self._look = composite.Look(mi, self.mi_scene, scene, self.camera, self._track.matrix[0]) \
+            if scene.composited else None
         self._blur: tuple[str, int, object] | None = None  # (track hash, poses per frame, pose sampler)
         self._denoiser = None
         if scene.render.denoise == "oidn":
@@ -152,16 +140,6 @@ class Renderer:
         finally:
             dr.set_flag(flag, was)
 
-    def _tiny_scene(self, scene: Scene, mesh: NormalizedMesh):
-        """The job's scene at 16x16, 4 spp, no passes, with every k-th face of the mesh in the scene's
-        material (the self-check is about geometry)."""
-        mi, step = self.mi, max(1, -(-len(mesh.faces) // self.CHECK_FACES))
-        r = replace(scene.render, width=self.CHECK_SIZE, height=self.CHECK_SIZE, spp=self.CHECK_SPP, passes=(),
-                    alpha=False)
-        small = replace(mesh, faces=np.ascontiguousarray(mesh.faces[::step]), parts=())
-        group, emitting = object_shapes(mi, small, scene)
-        return mi.load_dict(scene_dict(mi, replace(scene, render=r), group, emitting, self.ground_height),
-                            parallel=False, optimize=False)
 
     def _compiled(self) -> int:
         """JIT kernels compiled (not found in Dr.Jit's cache) since the last call; drains the history."""
@@ -173,11 +151,8 @@ class Renderer:
         to-world ``matrix``."""
         self._use()
         matrix = np.asarray(matrix, dtype=np.float64)
-        if self._env is not None:  # the lighting turns with the object (its warp is not rebuilt)
-            params, first = self._env
-            params["to_world"] = environment_to_world(self.mi, self.scene.environment.rotation,
-                                                      object_yaw(matrix, first))
-            params.update()
+        if self._look is not None:
+            self._look.turn(matrix)
         if self._fast is not None:
             self._fast(matrix)
             if not self._unverified:
@@ -274,10 +249,7 @@ class Renderer:
                 out[channel] = stack[..., k + c]
             k += AOV_PASSES[name][1]
         if composited:
-            catcher = stack[..., k:k + len(integrator.CATCHER_CHANNELS)] if self.scene.ground.mode == "shadow" \
-                else None
-            yaw = 0.0 if self._env is None else object_yaw(matrix, self._env[1])
-            rgb, alpha = composite.compose(rgb, alpha, catcher, self._backdrop.image(yaw), self.scene.render.alpha)
+            rgb, alpha = self._look.compose(rgb, alpha, stack[..., k:], matrix)
         return rgb, alpha, out
 
     def render_golden(self, matrix: np.ndarray, seed: int, batches: int) -> tuple[np.ndarray, np.ndarray]:

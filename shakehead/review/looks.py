@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..scene.model import LOOKS
+from ..scene.look import LOOKS
 
 LOOK_SIZE = 160  # pixels, the larger side
 LOOK_SPP = 16

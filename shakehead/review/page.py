@@ -21,7 +21,7 @@ import numpy as np
 from ..errors import UsageError
 from ..files import write_text
 from ..output.frames import png_thumbnail
-from ..scene.model import LOOKS
+from ..scene.look import LOOKS
 from .looks import look_path
 from .previews import previews
 from .views import VIEWS, view_path

@@ -9,7 +9,7 @@ numpy: nothing here imports Mitsuba.
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -17,6 +17,8 @@ import numpy as np
 
 from ..motion.rotation import EULER_ORDERS
 from ..output.view import EXPOSURE_RANGE, VIEWS
+from .look import Environment, Ground
+from .values import _ByValue, frozen_array  # noqa: F401  (frozen_array: part of this module's interface)
 
 #: The four keyframes of the original shake_head program, verbatim (radians).
 ORIGINAL_KEYFRAMES = (
@@ -45,26 +47,6 @@ SAMPLERS = ("ldsampler", "independent", "stratified", "multijitter", "orthogonal
 INTEGRATORS = ("lights", "path")  # lights: every emitter sampled at each vertex; path: Mitsuba's, one picked
 DENOISERS = ("none", "oidn")
 DENOISE_QUALITIES = ("fast", "balanced", "high")
-ENV_FOLLOW = ("camera", "object")
-BACKGROUNDS = ("color", "environment", "blurred", "transparent")
-GROUND_MODES = ("shadow", "visible", "none")
-#: bundled environment maps: procedural (studio, product: soft boxes on a gradient; flat: even light), the
-#: sky baked from Mitsuba's sunsky with a sun (outdoor), and CC0 photographs from Blender's studio lights
-ENVIRONMENT_PRESETS = ("studio", "product", "flat", "outdoor", "forest", "city", "courtyard", "sunset")
-#: --look NAME: environment, ground, background and view together; the scene file's and the flags' keys win
-LOOKS: dict[str, dict[str, dict[str, Any]]] = {
-    "studio": {"environment": {"preset": "studio", "background": "color", "color": [0.045, 0.045, 0.05]},
-               "ground": {"mode": "shadow"}, "render": {"view": "neutral"}},
-    "product": {"environment": {"preset": "product", "background": "color", "color": [0.8, 0.8, 0.8]},
-                "ground": {"mode": "shadow"}, "render": {"view": "neutral"}},
-    "outdoor": {"environment": {"preset": "outdoor", "background": "blurred"},
-                "ground": {"mode": "shadow"}, "render": {"view": "agx"}},
-    "flat": {"environment": {"preset": "flat", "background": "color", "color": [0.5, 0.5, 0.5]},
-             "ground": {"mode": "none"}, "render": {"view": "standard"}},
-    "rig": {},  # no environment: the scene's lights (the default key, fill and rim rig), as before looks
-}
-#: what a bare ``--mesh FILE`` (no scene file) is rendered with (see README "Looks")
-DEFAULT_MESH_LOOK = "studio"
 #: x264's speed presets, fastest first (veryfast, the default: a third of medium's CPU, 0.1 dB PSNR less)
 X264_PRESETS = ("ultrafast", "superfast", "veryfast", "faster", "fast", "medium", "slow", "slower", "veryslow")
 __all__ = ["EULER_ORDERS", "EXPOSURE_RANGE", "VIEWS",
@@ -79,49 +61,6 @@ DEFAULT_LIGHTS = (  # key, fill, rim and a dim studio backdrop; positions in nor
     {"type": "area", "position": [1.0, 3.5, -4.0], "size": 2.0, "radiance": 8.0},
     {"type": "constant", "radiance": 0.04},
 )
-
-
-def frozen_array(a: Any, shape: tuple[int, ...], what: str = "array") -> np.ndarray:
-    """A read-only float64 copy of ``a`` with ``shape`` (-1 allowed), every value finite.
-
-    Raises
-    ------
-    ValueError
-        On another shape or a NaN or infinite value, naming ``what``.
-    """
-    arr = np.array(a, dtype=np.float64)
-    try:
-        arr = arr.reshape(shape)
-    except ValueError as err:
-        raise ValueError(f"{what}: need shape {shape}, got {arr.shape}") from err
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{what}: values must be finite")
-    arr.setflags(write=False)
-    return arr
-
-
-def _key(v: Any) -> Any:
-    """A hashable, comparable stand-in for a field value (arrays by shape and bytes)."""
-    if isinstance(v, np.ndarray):
-        return ("ndarray", v.dtype.str, v.shape, v.tobytes())
-    if isinstance(v, tuple):
-        return tuple(_key(x) for x in v)
-    return v
-
-
-class _ByValue:
-    """Equality and hashing by field content, for frozen dataclasses that hold arrays."""
-
-    def _fields_key(self) -> tuple:
-        return tuple(_key(getattr(self, f.name)) for f in fields(self))
-
-    def __eq__(self, other: object) -> bool:
-        if other.__class__ is not self.__class__:
-            return NotImplemented
-        return self._fields_key() == other._fields_key()
-
-    def __hash__(self) -> int:
-        return hash((self.__class__.__name__, self._fields_key()))
 
 
 @dataclass(frozen=True, eq=False)
@@ -253,41 +192,6 @@ class RenderSettings:
         if not (isinstance(self.exposure, (int, float)) and math.isfinite(self.exposure)
                 and lo <= self.exposure <= hi):
             raise ValueError(f"render.exposure: {self.exposure!r} must be a finite number of EV from {lo:g} to {hi:g}")
-
-
-@dataclass(frozen=True)
-class Environment:
-    """Image-based lighting: a lat-long map (a bundled preset or a file) around the object.
-
-    ``rotation`` is degrees of yaw about the up axis (+Y); ``follow`` "camera" keeps the map fixed to
-    the camera (the object turns through the light), "object" turns it with the object's yaw.
-    ``background`` is what the camera sees behind the object: ``color``, the map itself
-    (``environment``), the map blurred (``blurred``) or nothing (``transparent``, alpha).
-    """
-
-    preset: str | None = "studio"  # a bundled map (ENVIRONMENT_PRESETS); None when file is given
-    file: Path | None = None  # a lat-long .exr / .hdr, relative to the scene file
-    rotation: float = 0.0  # degrees
-    strength: float = 1.0
-    follow: str = "camera"
-    background: str = "color"
-    color: tuple[float, float, float] = (0.05, 0.05, 0.05)  # linear RGB of background = "color"
-
-    def __post_init__(self) -> None:
-        if (self.preset is None) == (self.file is None):
-            raise ValueError("environment: give one of preset or file")
-
-    def describe(self) -> str:
-        return f"environment {self.preset or self.file}"
-
-
-@dataclass(frozen=True)
-class Ground:
-    """A plane under the object's lowest point over the whole track: ``shadow`` (a shadow catcher:
-    only the object's shadow and contact darkening show), ``visible`` (a floor of ``color``), ``none``."""
-
-    mode: str = "none"
-    color: tuple[float, float, float] = (0.5, 0.5, 0.5)  # linear albedo of a visible floor
 
 
 @dataclass(frozen=True)

@@ -18,7 +18,6 @@ from .checks import (
     boolean,
     check_keys,
     choice,
-    finite,
     integer,
     is_number,
     number,
@@ -29,34 +28,19 @@ from .checks import (
     triple,
 )
 from .model import (
-    BACKGROUNDS,
-    BOUNDARIES,
     DEFAULT_LIGHTS,
     DEFAULT_MESH,
     DENOISE_QUALITIES,
     DENOISERS,
-    EASES,
-    ENV_FOLLOW,
-    ENVIRONMENT_PRESETS,
-    EULER_ORDERS,
-    GROUND_MODES,
     INTEGRATORS,
-    INTERPOLATIONS,
     LIGHT_TYPES,
-    LOOKS,
     MATERIAL_SOURCES,
     MATERIALS,
-    ORIGINAL_KEYFRAMES,
     PASSES,
-    RELATIVE_KEYFRAMES,
-    ROTATIONS,
     SAMPLERS,
     VARIANTS,
     X264_PRESETS,
-    Animation,
     Camera,
-    Environment,
-    Ground,
     Light,
     Material,
     MeshSettings,
@@ -65,6 +49,8 @@ from .model import (
     VideoSettings,
     frozen_array,
 )
+from .parse_animation import parse_animation
+from .parse_look import apply_look, parse_environment, parse_ground
 
 # --------------------------------------------------------------------------
 # sections
@@ -87,82 +73,6 @@ def _parse_mesh(ctx: Ctx, t: dict[str, Any], base: Path | None) -> MeshSettings:
                         smooth=boolean(ctx, "smooth", t.get("smooth", True)),
                         up=axis(ctx, "up", t.get("up", "auto"), degrees=False),
                         front=axis(ctx, "front", t.get("front", "auto"), degrees=True))
-
-
-def _parse_keyframes(ctx: Ctx, v: Any, fps: float, fpk: int, default_interp: str):
-    """Keys as [alpha, beta, gamma] or {euler = [...], time = s | frame = n, interpolation = ...}."""
-    what = "must be a list of at least 2 keyframes, each 3 finite numbers [alpha, beta, gamma] in radians"
-    if not isinstance(v, list) or len(v) < 2:
-        raise ctx.fail("keyframes", v, what)
-    eulers, times, interps = [], [], []
-    for i, k in enumerate(v):
-        name = f"keyframes[{i}]"
-        table = k if isinstance(k, dict) else {"euler": k}
-        check_keys(Ctx(ctx.file, f"{ctx.section}.{name}"), table, ("euler", "time", "frame", "interpolation"))
-        e = table.get("euler")
-        if not (isinstance(e, list) and len(e) == 3 and all(finite(x) for x in e)):
-            raise ctx.fail(name, k, "each keyframe must be 3 finite numbers [alpha, beta, gamma] in radians "
-                                    "(or a table with euler = [alpha, beta, gamma])")
-        if "time" in table and "frame" in table:
-            raise ctx.fail(name, k, "give time (seconds) or frame, not both")
-        t = None
-        if "time" in table:
-            t = number(ctx, f"{name}.time", table["time"], lo=0.0)
-        elif "frame" in table:
-            t = integer(ctx, f"{name}.frame", table["frame"], lo=0, hi=10**9) / fps
-        eulers.append(e)
-        times.append(t)
-        interps.append(choice(ctx, f"{name}.interpolation", table.get("interpolation", default_interp),
-                               INTERPOLATIONS))
-    key_times = None
-    if any(t is not None for t in times):
-        key_times = []
-        for i, t in enumerate(times):  # unspecified keys follow the previous one by frames_per_key
-            t = (0.0 if i == 0 else key_times[-1] + fpk / fps) if t is None else t
-            if i and not t > key_times[-1]:
-                raise ctx.fail(f"keyframes[{i}]", v[i], f"its time {t:g} s must come after keyframes[{i - 1}]'s "
-                                                        f"{key_times[-1]:g} s")
-            key_times.append(t)
-        key_times = frozen_array(key_times, (len(key_times),))
-    return frozen_array(eulers, (len(eulers), 3)), key_times, tuple(interps)
-
-
-def _parse_animation(ctx: Ctx, t: dict[str, Any], relative: bool = False) -> Animation:
-    """``relative``: default to :data:`RELATIVE_KEYFRAMES` (frame 0 upright) instead of the original's."""
-    check_keys(ctx, t, ("keyframes", "frames_per_key", "loop", "loops", "boundary", "euler_order", "fps",
-                         "end_slopes", "rotation", "interpolation", "ease", "turntable", "turns"))
-    fps = number(ctx, "fps", t.get("fps", 30), lo=0.0, hi=1000.0, lo_open=True)
-    fpk = integer(ctx, "frames_per_key", t.get("frames_per_key", 50), lo=1, hi=10**6)
-    default_interp = choice(ctx, "interpolation", t.get("interpolation", "cubic"), INTERPOLATIONS)
-    keys, key_times, interps = _parse_keyframes(
-        ctx, t.get("keyframes", [list(k) for k in (RELATIVE_KEYFRAMES if relative else ORIGINAL_KEYFRAMES)]),
-        fps, fpk, default_interp)
-    loop = boolean(ctx, "loop", t.get("loop", True))
-    boundary = choice(ctx, "boundary", t.get("boundary", "periodic" if loop else "natural"), BOUNDARIES)
-    if boundary == "periodic" and not loop and not (keys[0] == keys[-1]).all():
-        raise ctx.fail("boundary", boundary, "a periodic open track needs its last keyframe equal to "
-                       "its first; set loop = true or use natural or clamped")
-    slopes = t.get("end_slopes", [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
-    if not (isinstance(slopes, list) and len(slopes) == 2):
-        raise ctx.fail("end_slopes", slopes, "must be [[start slopes x3], [end slopes x3]] in radians per second")
-    slopes = [triple(ctx, f"end_slopes[{i}]", s) for i, s in enumerate(slopes)]
-    ease = choice(ctx, "ease", t.get("ease", "none"), EASES)
-    if ease != "none" and loop:
-        raise ctx.fail("ease", ease, "easing applies to the ends of an open track; set loop = false")
-    rotation = choice(ctx, "rotation", t.get("rotation", "euler"), ROTATIONS)
-    if ease != "none" and rotation == "quaternion":
-        raise ctx.fail("ease", ease, "easing is for rotation = \"euler\"; quaternion tracks end at their "
-                       "end segments' rates")
-    return Animation(
-        keyframes=keys, frames_per_key=fpk, loop=loop,
-        loops=integer(ctx, "loops", t.get("loops", 1), lo=1, hi=10**5),
-        boundary=boundary,
-        euler_order=choice(ctx, "euler_order", t.get("euler_order", "xyz"), EULER_ORDERS),
-        fps=fps, end_slopes=frozen_array(slopes, (2, 3)), key_times=key_times, interpolation=interps,
-        rotation=rotation, ease=ease,
-        turntable=boolean(ctx, "turntable", t.get("turntable", False)),
-        turns=integer(ctx, "turns", t.get("turns", 1), lo=1, hi=10**4),
-    )
 
 
 def _parse_camera(ctx: Ctx, t: dict[str, Any]) -> Camera:
@@ -242,58 +152,6 @@ def _parse_video(ctx: Ctx, t: dict[str, Any]) -> VideoSettings:
                          preset=choice(ctx, "preset", t.get("preset", d.preset), X264_PRESETS))
 
 
-def _parse_environment(ctx: Ctx, t: dict[str, Any], base: Path | None) -> Environment | None:
-    """The [environment] table; None when it is empty (the lights alone light the object)."""
-    check_keys(ctx, t, ("preset", "file", "rotation", "strength", "follow", "background", "color"))
-    if not t:
-        return None
-    d = Environment()
-    if "preset" in t and "file" in t:
-        raise ctx.fail("file", t["file"], "give preset or file, not both")
-    path = None
-    if "file" in t:
-        if not isinstance(t["file"], str) or not t["file"]:
-            raise ctx.fail("file", t["file"], "must be the path of a lat-long .exr or .hdr (relative to the scene "
-                                              "file)")
-        path = Path(t["file"]).expanduser()
-        if not path.is_absolute() and base is not None:
-            path = base / path
-        if path.suffix.lower() not in (".exr", ".hdr"):
-            raise ctx.fail("file", t["file"], "must be a lat-long .exr or .hdr image")
-        if not path.is_file():
-            raise ctx.fail("file", t["file"], f"environment file not found ({path})")
-    preset = None if path is not None else choice(ctx, "preset", t.get("preset", d.preset), ENVIRONMENT_PRESETS)
-    return Environment(
-        preset=preset, file=path,
-        rotation=number(ctx, "rotation", t.get("rotation", d.rotation), lo=-3600.0, hi=3600.0),
-        strength=number(ctx, "strength", t.get("strength", d.strength), lo=0.0, hi=1e6, lo_open=True),
-        follow=choice(ctx, "follow", t.get("follow", d.follow), ENV_FOLLOW),
-        background=choice(ctx, "background", t.get("background", d.background), BACKGROUNDS),
-        color=triple(ctx, "color", t.get("color", list(d.color)), lo=0.0),
-    )
-
-
-def _parse_ground(ctx: Ctx, t: dict[str, Any]) -> Ground:
-    check_keys(ctx, t, ("mode", "color"))
-    d = Ground()
-    return Ground(mode=choice(ctx, "mode", t.get("mode", d.mode), GROUND_MODES),
-                  color=triple(ctx, "color", t.get("color", list(d.color)), lo=0.0))
-
-
-def _apply_look(top: Ctx, raw: dict[str, Any]) -> str | None:
-    """Fill what ``raw["look"]`` sets (environment, ground, background, view) where raw says nothing."""
-    look = raw.get("look")
-    if look is None:
-        return None
-    look = choice(top, "look", look, tuple(LOOKS))
-    for section, values in LOOKS[look].items():
-        table = section_table(top, raw, section)
-        if section == "environment" and "file" in table:  # a file of one's own replaces the preset's map
-            values = {k: v for k, v in values.items() if k != "preset"}
-        raw[section] = {**values, **table}
-    return look
-
-
 def parse_scene(raw: Mapping[str, Any], source: Path | None = None,
                 overrides: Mapping[str, Any] | None = None) -> Scene:
     """Validate a scene mapping (as read from TOML) into a :class:`Scene`.
@@ -322,7 +180,7 @@ def parse_scene(raw: Mapping[str, Any], source: Path | None = None,
     for given, other in (("environment.file", "preset"), ("environment.preset", "file")):
         if given in (overrides or {}) and isinstance(env_raw, dict):
             env_raw.pop(other, None)  # --env replaces the scene file's map, whichever way it was given
-    look = _apply_look(top, raw)
+    look = apply_look(top, raw)
     mesh_raw = section_table(top, raw, "mesh")
     stem = Path(mesh_raw["path"]).stem if isinstance(mesh_raw.get("path"), str) else ""
     name = raw.get("name", source.stem if source is not None else (stem if stem and stem[0] != "." else "scene"))
@@ -333,9 +191,9 @@ def parse_scene(raw: Mapping[str, Any], source: Path | None = None,
     orient = mesh_raw.get("orientation", [0.0, 0.0, 0.0])
     turned = not (isinstance(orient, list) and all(is_number(x) and x == 0 for x in orient))
     relative = "path" in mesh_raw and not turned and "keyframes" not in anim_raw
-    animation = _parse_animation(Ctx(fname, "animation"), anim_raw, relative)
+    animation = parse_animation(Ctx(fname, "animation"), anim_raw, relative)
     base = source.resolve().parent if source is not None else None
-    environment = _parse_environment(Ctx(fname, "environment"), section_table(top, raw, "environment"), base)
+    environment = parse_environment(Ctx(fname, "environment"), section_table(top, raw, "environment"), base)
     # with an environment, the map lights the object: no default rig (a scene's own lights stay, but for
     # constant ones: Mitsuba has one environment per scene)
     lights_raw = raw.get("lights", [dict(x) for x in DEFAULT_LIGHTS] if environment is None else [])
@@ -355,7 +213,7 @@ def parse_scene(raw: Mapping[str, Any], source: Path | None = None,
         render=_parse_render(Ctx(fname, "render"), section_table(top, raw, "render")),
         video=_parse_video(Ctx(fname, "video"), section_table(top, raw, "video")),
         environment=environment,
-        ground=_parse_ground(Ctx(fname, "ground"), section_table(top, raw, "ground")),
+        ground=parse_ground(Ctx(fname, "ground"), section_table(top, raw, "ground")),
         look=look,
     )
 

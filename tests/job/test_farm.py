@@ -202,7 +202,7 @@ def test_a_live_jobs_claim_is_respected_and_a_dead_ones_taken_over(folder_plan):
     p = folder_plan
     other = sleeper()
     try:
-        write_record(p, claims.host_name(), other.pid, claims._pid_start(other.pid))
+        write_record(p, claims.host_name(), other.pid, claims.pid_start(other.pid))
         write_claim(p, 2, claims.host_name(), other.pid)
         f = claims.Folder(p)
         f.join()

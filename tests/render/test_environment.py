@@ -131,3 +131,29 @@ def test_lowest_point_puts_the_ground_under_every_pose():
     p, r = renderer_for(scene)
     ys = [(p.mesh.vertices @ m[:3, :3].T + m[:3, 3])[:, 1].min() for m in p.track.matrix]
     assert r.ground_height == pytest.approx(min(ys))
+
+
+def test_a_look_job_writes_its_look_and_the_look_sheet(tmp_path):
+    """--look studio through the command line: the look's settings in report.json and review.html, the look
+    sheet (frame 0 under every look), the frames through the look's view."""
+    import json
+
+    from shakehead.output import view
+    from shakehead.scene.look import LOOKS
+
+    out = tmp_path / "o"
+    r = run_module("shakehead.render", "--mesh", HEAD, "--look", "studio", "--turntable", "--frames", "4",
+                   "--size", "40x32", "--spp", "4", "--out", str(out), "--no-progress")
+    assert r.returncode == 0, r.stderr
+    rep = json.loads((out / "report.json").read_text())
+    s = rep["settings"]
+    assert s["look"] == "studio" and s["environment"]["preset"] == "studio" and s["ground"]["mode"] == "shadow"
+    assert s["render"]["view"] == "neutral" and s["lights"] == []
+    page = (out / "review.html").read_text()
+    assert "<h2>Look</h2>" in page and page.count("alt='look ") == len(LOOKS)
+    for name in LOOKS:
+        assert frames.read_png(out / "review" / f"look_{name}.png").shape == (128, 160, 3)  # 160 px wide
+    rgb, _ = frames.read_exr(out / "frames" / "0000.exr")
+    png = frames.read_png(out / "frames" / "0000.png")
+    assert np.abs(png.astype(int) - view.display8(rgb, "neutral", 0.0)).max() <= 1
+    assert np.allclose(rgb[0, 0], [0.045, 0.045, 0.05], atol=1e-6)  # the look's background colour, in the corner

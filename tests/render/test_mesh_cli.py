@@ -23,7 +23,7 @@ def symmetry(m):
 def test_bare_z_up_stl_renders_upright_in_out_stem(tmp_path, motion):
     mesh = write_figure(tmp_path / "robot.stl", up="+z", front="-y")  # CAD: Z up, front view along +y
     r = run_module("shakehead.render", "--mesh", "robot.stl", *motion, "--frames", "4", "--size", "40x40",
-                   "--spp", "4", "--no-progress", "--no-video", cwd=tmp_path)
+                   "--spp", "4", "--ground", "none", "--no-progress", "--no-video", cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     out = tmp_path / "out" / "robot"  # named after the mesh
     assert "mesh robot.stl: up +Z, front -Y (STL comes from CAD" in r.stderr
@@ -41,7 +41,7 @@ def test_bare_z_up_stl_renders_upright_in_out_stem(tmp_path, motion):
 def test_up_and_front_flags_override_the_format(tmp_path):
     write_figure(tmp_path / "lying.ply", up="-x", front="+y")
     r = run_module("shakehead.render", "--mesh", str(tmp_path / "lying.ply"), "--up", "-x", "--front", "+y",
-                   "--frames", "1", "--size", "40x40", "--spp", "4", "--no-progress", "--no-video",
+                   "--frames", "1", "--size", "40x40", "--spp", "4", "--ground", "none", "--no-progress", "--no-video",
                    "--only", "0", "--out", str(tmp_path / "o"))
     assert r.returncode == 0, r.stderr
     front = silhouette(tmp_path / "o" / "frames" / "0000.png")

@@ -34,7 +34,9 @@ def test_every_output_is_there(rendered):
     assert names == [f"{i:04d}.{ext}" for i in range(8) for ext in ("exr", "png")]
     for name in ("transforms.json", "euler.csv", "euler.png", "tiny.mp4", "report.json"):
         assert (out / name).stat().st_size > 0, name
-    assert not [p for p in out.rglob(".*")]  # no temporary left behind
+    assert not [p for p in out.rglob(".*") if p.name != ".shakehead"]  # no temporary left behind
+    # the folder's coordination (.shakehead/): its lock file, no claim or job record left
+    assert sorted(p.name for p in (out / ".shakehead").rglob("*") if p.is_file()) == ["lock"]
     assert "8 frames in" in r.stdout and "fps" in r.stdout and "tiny.mp4" in r.stdout
     assert re.search(r"^shakehead: variant (cuda_ad_rgb|llvm_ad_rgb|scalar_rgb) ", r.stderr, re.M), r.stderr
 

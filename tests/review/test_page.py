@@ -10,6 +10,7 @@ from assets import write_figure
 
 from conftest import ROOT, require, require_module, run_module
 from shakehead.review.page import build_page, ranges, sheet_frames
+from shakehead.scene.look import LOOKS
 
 CHROMIUM = Path("/usr/bin/chromium")
 
@@ -35,7 +36,8 @@ def test_ranges_and_sheet_frames():
 def test_every_render_writes_a_self_contained_page(turntable):
     page = (turntable / "review.html").read_text()
     assert "src='figure.mp4'" in page  # the one outside file, beside the page
-    assert page.count("data:image/png;base64,") == 12 + 6 + 2  # contact sheet, six views, two plots
+    # contact sheet, six views, the look sheet (a bare mesh gets the studio look), two plots
+    assert page.count("data:image/png;base64,") == 12 + 6 + len(LOOKS) + 2
     for needle in ("watertight", "boundary edges", "non-manifold edges", "degenerate faces", "bounds (file units)",
                    "glTF is +Y up", "start-up", "llvm_ad_rgb" if "llvm" in page else "variant"):
         assert needle in page, needle
@@ -95,7 +97,7 @@ def test_in_chromium_the_video_plays_and_steps_to_the_right_frame(turntable):
             page.wait_for_timeout(100)
             assert page.evaluate("document.getElementById('readout').dataset.frame") == "4"
             loaded = page.evaluate("Array.from(document.images).map(i => i.complete && i.naturalWidth > 0)")
-            assert len(loaded) == 20 and all(loaded)
+            assert len(loaded) == 12 + 6 + len(LOOKS) + 2 and all(loaded)
             assert "watertight" in page.text_content("#stats") and "24" in page.text_content("#stats")
             shot = ROOT / "out" / "review-test" / "review.png"
             shot.parent.mkdir(parents=True, exist_ok=True)

@@ -1,0 +1,96 @@
+"""Equal quality under each look (``python -m shakehead.bench --quality --looks rig,studio,...``).
+
+Each look is the default scene's frame 0 under that look (``look = NAME``),
+measured as :mod:`.quality` measures the default scene: against its own
+converged reference, at several spp of the default integrator and sampler,
+with the denoiser, and (for maps) with Mitsuba's ``mis_compensation``. The
+figure a user compares is the seconds per frame at which a look reaches the
+error of today's rig at its default (``lights`` 16 spp), and the spp that
+take it there, both interpolated log-log between the nearest measured spp.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from .quality import Option, at_error, bench_quality
+
+MJ = "multijitter"
+RIG_DEFAULT = Option("lights 16", "lights", MJ, 16)
+
+
+def look_options(has_map: bool) -> list[Option]:
+    opts = [Option(f"lights {n}", "lights", MJ, n) for n in (4, 16, 64)]
+    opts.append(Option("lights 16 oidn fast", "lights", MJ, 16, "oidn", "fast"))
+    if has_map:
+        opts.append(Option("lights 16 mis_compensation", "lights", MJ, 16, "none", "mis"))
+    return opts
+
+
+def _look_scene(scene, look: str, mis: bool = False):
+    from ..scene.parse import parse_scene
+
+    raw = scene.to_dict()
+    raw.pop("lights")
+    for key in ("environment", "ground"):
+        raw.pop(key, None)
+    raw["look"] = look
+    raw["render"].pop("view", None)
+    if mis:
+        raw["environment"] = {"mis_compensation": True}
+    if scene.animation.key_times is None:
+        for k in raw["animation"]["keyframes"]:
+            del k["time"]
+    return parse_scene(raw, source=scene.source)
+
+
+def bench_looks(scene, looks: list[str], rounds: int = 2, ref_spp: int = 1024, log=print) -> dict[str, Any]:
+    """Per look: its rows (see :func:`.quality.bench_quality`), and the seconds and spp at the rig's error."""
+    out: dict[str, Any] = {"looks": {}}
+    target = None
+    for look in looks:
+        s = _look_scene(scene, look)
+        opts = look_options(s.environment is not None)
+        plain = [o for o in opts if o.quality != "mis"]
+        res = bench_quality(s, rounds=rounds, ref_spp=ref_spp, options=plain, log=log, base_option=RIG_DEFAULT)
+        mis = [o for o in opts if o.quality == "mis"]
+        if mis:  # the same map, its warp built without the mean: another scene (the reference is the same picture)
+            m = bench_quality(_look_scene(scene, look, mis=True), rounds=rounds, ref_spp=ref_spp,
+                              options=[Option("lights 16", "lights", MJ, 16)], log=log, base_option=RIG_DEFAULT)
+            row = dict(m["rows"][0], label=mis[0].label)
+            res["rows"].append(row)
+        rows = {r["label"]: r for r in res["rows"]}
+        if target is None:  # the first look is the yardstick: the rig at its default
+            target = {"relrmse": rows[RIG_DEFAULT.label]["relrmse"], "flip67": rows[RIG_DEFAULT.label]["flip67"],
+                      "seconds": rows[RIG_DEFAULT.label]["seconds"], "look": look}
+        family = [r for r in res["rows"] if r["denoise"] == "none" and r["label"].startswith("lights ")
+                  and "mis" not in r["label"]]
+        entry = {"rows": res["rows"], "settings": res["settings"]}
+        for metric in ("relrmse", "flip67"):
+            sec, extra = at_error([(r["seconds"], r[metric]) for r in family], target[metric])
+            spp, _ = at_error([(float(r["spp"]), r[metric]) for r in family], target[metric])
+            entry[f"at_rig_{metric}"] = {"seconds": round(sec, 4), "spp": round(spp, 1),
+                                         "time_ratio": round(sec / target["seconds"], 3), "extrapolated": extra}
+        out["looks"][look] = entry
+    out["target"] = target
+    return out
+
+
+def format_looks(res: dict[str, Any]) -> str:
+    t = res["target"]
+    lines = [f"yardstick: {t['look']} at lights 16 spp: relRMSE {t['relrmse']:.4f}, FLIP67 {t['flip67']:.4f}, "
+             f"{t['seconds']:.3f} s a frame", "",
+             f"{'look':<10}{'option':<28}{'spp':>5}{'s/frame':>9}{'relRMSE':>9}{'FLIP67':>8}{'flicker':>9}"]
+    for look, e in res["looks"].items():
+        for r in e["rows"]:
+            lines.append(f"{look:<10}{r['label']:<28}{r['spp']:>5}{r['seconds']:>9.3f}{r['relrmse']:>9.4f}"
+                         f"{r['flip67']:>8.4f}{r['flicker']:>9.4f}")
+    lines += ["", "at the yardstick's error (lights, multijitter; * = extrapolated):"]
+    for look, e in res["looks"].items():
+        parts = []
+        for m in ("relrmse", "flip67"):
+            a = e[f"at_rig_{m}"]
+            parts.append(f"{m} {a['spp']:.0f} spp, {a['seconds']:.3f} s ({a['time_ratio']:.2f}x the rig)"
+                         f"{'*' if a['extrapolated'] else ''}")
+        lines.append(f"  {look:<10}" + "; ".join(parts))
+    return "\n".join(lines)
