@@ -186,9 +186,10 @@ class Renderer:
 
     def picture(self, matrix: np.ndarray, seed: int) -> np.ndarray:
         """The object under ``matrix`` as the frames show it: (H, W, 3) float32 linear RGB with the look's
-        background laid in (premultiplied where the background is transparent), no passes."""
+        background laid in (premultiplied where the background is transparent), denoised as the frames are,
+        no passes."""
         rgb, _, _ = self._split(self.render(matrix, seed), np.asarray(matrix, np.float64))
-        return rgb
+        return rgb if self._denoiser is None else self._denoiser(self.mi_scene, rgb, int(seed))
 
     def _poses(self, track: Track) -> tuple[int, object]:
         """(sub-frame poses per frame, the pose sampler) of ``track`` for motion blur, once per track."""

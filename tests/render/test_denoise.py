@@ -51,3 +51,17 @@ def test_denoised_reruns_are_bit_identical(tiny_scene, tmp_path):
         assert r.returncode == 0, r.stderr
         pics.append([frames.read_exr(out / "frames" / f"000{i}.exr")[0] for i in (0, 1)])
     assert all(np.array_equal(a, b) for a, b in zip(*pics, strict=True))
+
+
+def test_the_picture_is_denoised_as_the_frames_are(tmp_path):
+    """Renderer.picture (the bench's and the review's picture) goes through the denoiser like a frame."""
+    from shakehead import api
+    from shakehead.job.plan import plan
+    from shakehead.render.renderer import Renderer
+
+    scene = api.load_scene(size=[32, 32], spp=4, frames=1, denoise="oidn")
+    p = plan(scene, tmp_path, make_output=False)
+    r = Renderer(scene, p.mesh, p.choice)
+    frame = next(r.render_frames(p.track, [0]))
+    np.testing.assert_array_equal(r.picture(p.track.matrix[0], int(p.track.seed[0])), frame.rgb)
+    assert not np.array_equal(frame.rgb, frame.raw)
