@@ -20,9 +20,13 @@ loads): one kernel per render, the same for every frame of a job.
 from __future__ import annotations
 
 NAME = "lights"
-#: light samples per emitter at a camera ray's hit on the shadow catcher (the shadow is a ratio of their means:
-#: at 16 spp, 4 of them bring its noise at a soft edge from about 0.12 to 0.06)
-CATCHER_SAMPLES = 4
+#: light samples per emitter at a camera ray's hit on the shadow catcher (the shadow is a ratio of their means);
+#: measured on the studio look at 160x160, 16 spp: 1 sample leaves the ground's relRMSE at 0.015, 4 at 0.008 for
+#: 40% more time a frame; 2 is the middle
+CATCHER_SAMPLES = 2
+#: light samples of an environment map at every vertex (see the NEE loop): on the studio look, 4 bring the
+#: object's relRMSE from 0.085 to 0.061 for 35% more time a frame (error x sqrt(time) 0.022 against 0.025)
+ENV_SAMPLES = 4
 #: the channels the shadow catcher adds: its coverage, and the shadowed and unshadowed light samples' means
 CATCHER_CHANNELS = ("catcher.cov", "catcher.S.R", "catcher.S.G", "catcher.S.B", "catcher.U.R", "catcher.U.G",
                     "catcher.U.B")
@@ -50,6 +54,10 @@ def _sample(self, scene, sampler, ray, medium=None, active=True):
     # sphere samples, and it saves a shadow ray per vertex (weight 1 for those hits: nothing competes)
     emitters = [e for e in scene.emitters() if not _constant_environment(e)]
     env_by_bsdf_only = any(_constant_environment(e) for e in scene.emitters())
+    # an environment map (a look) is sampled several times a vertex: with one sample, which of its soft boxes
+    # or its sun the sample lands on is most of the noise, as picking one light of a rig is
+    env_n = [ENV_SAMPLES if e.is_environment() else 1 for e in emitters]
+    env_sampled = any(e.is_environment() for e in emitters)
     ray = mi.Ray3f(ray)
     depth = mi.UInt32(0)
     L = mi.Spectrum(0.0)
@@ -66,6 +74,21 @@ def _sample(self, scene, sampler, ray, medium=None, active=True):
     on_catcher = mi.Bool(False)
     S = mi.Spectrum(0.0)
     U = mi.Spectrum(0.0)
+    if dr.hint(len(catcher) > 0, mode="scalar"):  # before the loop: in it, every vertex would pay for it
+        si = scene.ray_intersect(ray, ray_flags=mi.RayFlags.All, coherent=True)
+        on_catcher = active & si.is_valid() & (si.shape == mi.ShapePtr(catcher[0]))
+        bsdf = si.bsdf(ray)
+        # plain light sampling (the ratio needs no MIS), several samples: its noise is a fraction's
+        for _ in range(CATCHER_SAMPLES):
+            for emitter in scene.emitters():
+                d_s, em_w = emitter.sample_direction(si, sampler.next_2d(on_catcher), on_catcher)
+                u = bsdf.eval(ctx, si, si.to_local(d_s.d), on_catcher) * em_w
+                lit = on_catcher & (d_s.pdf != 0.0) & (dr.max(u) > 0.0)
+                U = dr.select(lit, U + u, U)
+                lit &= ~scene.ray_test(si.spawn_ray_to(d_s.p), lit)
+                S = dr.select(lit, S + u, S)
+        valid = mi.Bool(on_catcher)  # the camera saw something there (alpha); the catcher is not shaded
+        active &= ~on_catcher
 
     while dr.hint(active, max_iterations=self.max_depth, label="shakehead lights"):
         si = scene.ray_intersect(ray, ray_flags=mi.RayFlags.All, coherent=depth == 0)
@@ -73,6 +96,8 @@ def _sample(self, scene, sampler, ray, medium=None, active=True):
         # emission reached by BSDF sampling (or the camera ray), MIS against that emitter's own pdf
         ds = mi.DirectionSample3f(scene, si=si, ref=prev_si)
         em_pdf = ds.emitter.pdf_direction(prev_si, ds, active & ~prev_delta)
+        if env_sampled:  # a miss finds the map, whose light strategy took ENV_SAMPLES samples
+            em_pdf = dr.select(si.is_valid(), em_pdf, em_pdf * ENV_SAMPLES)
         w_bsdf = dr.select(prev_delta, 1.0, _mis(prev_pdf, em_pdf))
         if env_by_bsdf_only:
             w_bsdf = dr.select(si.is_valid(), w_bsdf, 1.0)
@@ -84,30 +109,18 @@ def _sample(self, scene, sampler, ray, medium=None, active=True):
 
         active_next = (depth + 1 < self.max_depth) & si.is_valid()
         bsdf = si.bsdf(ray)
-        if dr.hint(len(catcher) > 0, mode="scalar"):
-            hit_catcher = (depth == 0) & si.is_valid() & (si.shape == mi.ShapePtr(catcher[0]))
-            on_catcher |= hit_catcher
-            # plain light sampling (the ratio needs no MIS), several samples: its noise is a fraction's
-            for _ in range(CATCHER_SAMPLES):
-                for emitter in scene.emitters():
-                    d_s, em_w = emitter.sample_direction(si, sampler.next_2d(hit_catcher), hit_catcher)
-                    u = bsdf.eval(ctx, si, si.to_local(d_s.d), hit_catcher) * em_w
-                    lit = hit_catcher & (d_s.pdf != 0.0) & (dr.max(u) > 0.0)
-                    U = dr.select(lit, U + u, U)
-                    lit &= ~scene.ray_test(si.spawn_ray_to(d_s.p), lit)
-                    S = dr.select(lit, S + u, S)
-            active_next &= ~hit_catcher  # the catcher itself is not shaded: only its shadow is kept
 
         # next-event estimation: one sample from every emitter (unrolled: the list is fixed at load)
         smooth = active_next & mi.has_flag(bsdf.flags(), mi.BSDFFlags.Smooth)
-        for emitter in emitters:
-            d_s, em_w = emitter.sample_direction(si, sampler.next_2d(smooth), smooth)
-            bsdf_val, bsdf_pdf = bsdf.eval_pdf(ctx, si, si.to_local(d_s.d), smooth)
-            contrib = beta * dr.select(d_s.delta, 1.0, _mis(d_s.pdf, bsdf_pdf)) * bsdf_val * em_w
-            # a shadow ray only where the sample carries light (not behind the surface, not off the light)
-            vis = smooth & (d_s.pdf != 0.0) & (dr.max(contrib) > 0.0)
-            vis &= ~scene.ray_test(si.spawn_ray_to(d_s.p), vis)
-            L = dr.select(vis, L + contrib, L)
+        for emitter, n in zip(emitters, env_n, strict=True):
+            for _ in range(n):  # n samples: each weighs 1/n, and competes with BSDF sampling as n times its pdf
+                d_s, em_w = emitter.sample_direction(si, sampler.next_2d(smooth), smooth)
+                bsdf_val, bsdf_pdf = bsdf.eval_pdf(ctx, si, si.to_local(d_s.d), smooth)
+                contrib = beta * dr.select(d_s.delta, 1.0, _mis(n * d_s.pdf, bsdf_pdf)) * bsdf_val * em_w / n
+                # a shadow ray only where the sample carries light (not behind the surface, not off the light)
+                vis = smooth & (d_s.pdf != 0.0) & (dr.max(contrib) > 0.0)
+                vis &= ~scene.ray_test(si.spawn_ray_to(d_s.p), vis)
+                L = dr.select(vis, L + contrib, L)
 
         # BSDF sampling: the path's next direction
         bs, bsdf_w = bsdf.sample(ctx, si, sampler.next_1d(active_next), sampler.next_2d(active_next), active_next)

@@ -82,3 +82,30 @@ def test_lights_converges_to_path_with_delta_lights():
     (ml, vl), (mp, vp) = means
     z_all = np.sum(ml - mp) / np.sqrt(np.sum((vl + vp) / 8))
     assert abs(z_all) < 4.0, z_all
+
+
+def test_lights_converges_to_path_under_an_environment_map(setup):
+    """With an environment map sampled ENV_SAMPLES times a vertex (multi-sample MIS), lights is still
+    unbiased: it converges to path (ground none: path has no shadow catcher), and it is less noisy."""
+    from shakehead.scene.parse import parse_scene
+
+    scene, mesh, track, choice = setup
+    raw = scene.to_dict()
+    raw.pop("lights")
+    raw["environment"] = {"preset": "studio", "background": "environment"}
+    raw["render"].update(size=[24, 18], max_depth=3, sampler="independent")
+    for k in raw["animation"]["keyframes"]:
+        del k["time"]
+    env_scene = parse_scene(raw, source=scene.source)
+    env = (env_scene, mesh, track, choice)
+    batches, m = 16, track.matrix[7]
+    mean_l, var_l = _renderer(env, integrator="lights", spp=128).render_golden(m, 11, batches)
+    mean_p, var_p = _renderer(env, integrator="path", spp=512).render_golden(m, 12, batches)
+    mean_l, mean_p = mean_l[..., :3], mean_p[..., :3]  # the light reaching the camera (the map itself hidden)
+    sigma2 = (var_l + var_p) / batches
+    covered = sigma2 > 1e-10
+    z = (mean_l - mean_p) / np.sqrt(np.maximum(sigma2, 1e-12))
+    assert np.mean(np.abs(z[covered]) > 4.0) < 0.01
+    z_all = np.sum(mean_l - mean_p) / np.sqrt(np.sum(sigma2))
+    assert abs(z_all) < 4.0, z_all
+    assert np.mean(var_l[covered]) * 128 < np.mean(var_p[covered]) * 512
