@@ -24,13 +24,18 @@ def usage() -> str:
     width = max(map(len, COMMANDS))
     rows = "\n".join(f"  {name:<{width}}  {help_}" for name, (_, help_) in COMMANDS.items())
     return (f"usage: shakehead COMMAND [ARGS...]   (or python -m shakehead COMMAND ...)\n\ncommands:\n{rows}\n\n"
-            f"shakehead COMMAND --help shows a command's options.")
+            f"shakehead COMMAND --help shows a command's options; shakehead --version the version.")
 
 
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     if not argv or argv[0] in ("-h", "--help", "help"):
         print(usage())
+        return 0
+    if argv[0] in ("-V", "--version"):
+        from . import __version__
+
+        print(f"shakehead {__version__}")
         return 0
     name, rest = argv[0], argv[1:]
     if name not in COMMANDS:

@@ -39,11 +39,12 @@ OPTION_KEYS = {
     "view": "render.view", "exposure": "render.exposure",
 }
 
-DEFAULT_SCENE = Path(__file__).resolve().parent.parent / "scenes" / "shakehead.toml"
+#: the default scene, package data (scenes/shakehead.toml in a checkout is the same file)
+DEFAULT_SCENE = Path(__file__).resolve().parent / "data" / "scenes" / "shakehead.toml"
 
 
 def default_scene() -> Path:
-    """scenes/shakehead.toml in the working folder, else the one beside the package."""
+    """scenes/shakehead.toml in the working folder, else the one installed with the package."""
     here = Path("scenes") / DEFAULT_SCENE.name
     return here if here.is_file() else DEFAULT_SCENE
 

@@ -43,6 +43,15 @@ def test_python_m_shakehead_lists_the_commands():
     assert listed == ["render", "spline", "diff", "review", "bench", "headmesh"], r.stdout
 
 
+def test_version_from_both_entry_points():
+    import shakehead
+    from shakehead.__main__ import main
+
+    r = run_module("shakehead", "--version")
+    assert r.returncode == 0 and r.stdout == f"shakehead {shakehead.__version__}\n", r.stdout + r.stderr
+    assert main(["-V"]) == 0
+
+
 def test_subcommand_is_the_module_command():
     via = run_module("shakehead", "spline", "--frames", "3", "--stdout")
     direct = run_module("shakehead.spline", "--frames", "3", "--stdout")

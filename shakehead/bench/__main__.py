@@ -12,8 +12,9 @@ from pathlib import Path
 from typing import Any
 
 from .. import cli
-from ..scene.model import VARIANTS
-from .measure import ROOT, bench_dask, bench_mesh, child_report, format_table, memory_record
+from ..api import DEFAULT_SCENE
+from ..scene.model import DEFAULT_MESH, VARIANTS
+from .measure import bench_dask, bench_mesh, child_report, format_table, memory_record
 
 
 def build_parser() -> cli.ArgumentParser:
@@ -54,11 +55,11 @@ def _main(argv: list[str] | None) -> int:
         raise cli.UsageError(f"--meshes must be small, large or small,large, got {args.meshes!r}")
     over = {"render.size": args.size, "render.spp": args.spp, "render.sampler": "independent",
             "render.variant": args.variant}
-    scene = load_scene(ROOT / "scenes" / "shakehead.toml", over)
+    scene = load_scene(DEFAULT_SCENE, over)
     extra: dict[str, Any] = {}
     with tempfile.TemporaryDirectory(prefix="shakehead-bench-") as tmp:
         work = Path(tmp)
-        meshes = {"small": ROOT / "scenes" / "head.ply"}
+        meshes = {"small": DEFAULT_MESH}
         if "large" in labels:
             meshes["large"] = work / "head-large.ply"
             make_head(subdivisions=7).export(meshes["large"])
@@ -88,7 +89,7 @@ def _quality(args) -> int:
     from .quality import bench_quality, format_quality
 
     over = {"render.size": args.size, "render.variant": args.variant, "render.threads": args.threads}
-    scene = load_scene(ROOT / "scenes" / "shakehead.toml", over)
+    scene = load_scene(DEFAULT_SCENE, over)
     if args.looks:
         from ..scene.look import LOOKS
         from .looks import bench_looks, format_looks

@@ -5,7 +5,10 @@ skull, jaw and chin, nose, brow, eye sockets with eyes, lips and ears. It is
 stored y up, facing +z, in metres, with its origin at the base of the skull
 (the scene's auto-framing takes care of units and origin).
 
-    python -m shakehead.headmesh scenes/head.ply
+    python -m shakehead.headmesh [FILE]
+
+Without FILE it rewrites the package's copy (shakehead/data/scenes/head.ply)
+and, in a checkout, scenes/head.ply beside it: the two stay the same file.
 """
 
 from __future__ import annotations
@@ -15,7 +18,9 @@ from pathlib import Path
 
 import numpy as np
 
-DEFAULT_PATH = Path(__file__).resolve().parent.parent.parent / "scenes" / "head.ply"
+_PACKAGE = Path(__file__).resolve().parent.parent
+DEFAULT_PATH = _PACKAGE / "data" / "scenes" / "head.ply"  # the package's copy, what the default scene renders
+CHECKOUT_PATH = _PACKAGE.parent / "scenes" / "head.ply"  # a checkout's user-facing copy
 
 
 
@@ -63,9 +68,11 @@ def make_head(subdivisions: int = 4):
 
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
-    out = Path(argv[0]) if argv else DEFAULT_PATH
-    make_head().export(out)
-    print(f"wrote {out}")
+    outs = [Path(argv[0])] if argv else [DEFAULT_PATH, *([CHECKOUT_PATH] if CHECKOUT_PATH.parent.is_dir() else [])]
+    head = make_head()
+    for out in outs:
+        head.export(out)
+        print(f"wrote {out}")
     return 0
 
 

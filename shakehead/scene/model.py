@@ -54,7 +54,8 @@ __all__ = ["EULER_ORDERS", "EXPOSURE_RANGE", "VIEWS",
            "Light",
            "Material", "RenderSettings", "VideoSettings", "Environment", "Ground"]
 
-DEFAULT_MESH = Path(__file__).resolve().parent.parent.parent / "scenes" / "head.ply"
+#: the default scene's head mesh, package data (scenes/head.ply in a checkout is the same file)
+DEFAULT_MESH = Path(__file__).resolve().parent.parent / "data" / "scenes" / "head.ply"
 DEFAULT_LIGHTS = (  # key, fill, rim and a dim studio backdrop; positions in normalized units
     {"type": "area", "position": [-2.5, 2.0, 4.0], "size": 2.5, "radiance": 9.0},
     {"type": "area", "position": [4.0, 0.0, 2.0], "size": 2.5, "radiance": 2.0},
