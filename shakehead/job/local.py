@@ -24,9 +24,17 @@ class LocalBackend:
         return {"instance_update": self._update.to_json()} if self._update else {}
 
     def start(self, plan: Plan, todo: Sequence[int], log: Callable[[str], None]) -> None:
+        from ..render import kernel_cache, variant
         from ..render.renderer import Renderer
 
-        self._renderer = Renderer(plan.scene, plan.mesh, plan.choice)
+        line = kernel_cache.first_run_line(plan.choice.variant)  # said before the seconds of compiling
+        if line:
+            log(line)
+        variant.activate(plan.choice, plan.scene.render.threads)  # as the Renderer does; Dr.Jit first set up
+        with kernel_cache.watch() as compiled:
+            self._renderer = Renderer(plan.scene, plan.mesh, plan.choice)
+        if line is None and compiled.count:  # a cache that held other kernels: an upgrade, or new settings
+            log(kernel_cache.compiled_line(compiled.count))
         self._update = self._renderer.instance_update
         if self._update.path != "fast":
             log(f"shakehead: standard instance update ({self._update.reason})")
