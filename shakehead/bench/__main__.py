@@ -14,7 +14,7 @@ from typing import Any
 from .. import cli
 from ..api import DEFAULT_SCENE
 from ..scene.model import DEFAULT_MESH, VARIANTS
-from .measure import bench_dask, bench_mesh, child_report, format_table, memory_record
+from .measure import bench_dask, bench_mesh, child_report, format_table, memory_record, startup_record
 
 
 def build_parser() -> cli.ArgumentParser:
@@ -65,8 +65,7 @@ def _main(argv: list[str] | None) -> int:
             make_head(subdivisions=7).export(meshes["large"])
         if not args.no_memory:
             common = ["--size", "64x64", "--spp", "4", "--variant", args.variant]
-            rep, _ = child_report(["--frames", "1", "--no-video", *common], work / "startup")
-            extra["startup_seconds"] = rep["startup_seconds"]
+            extra["startup_seconds"] = startup_record(["--frames", "1", "--no-video", *common], work)
             extra["peak_rss_mib"] = memory_record(child_report(["--frames", "5", *common], work / "mem-short"),
                                                   child_report(["--frames", "100", *common], work / "mem-long"))
         if not args.no_dask:

@@ -48,13 +48,14 @@ def _stats(seconds: list[float]) -> dict[str, float]:
             "total": round(float(np.sum(steady)), 4)}
 
 
-def child_report(args: list[str], out: Path) -> tuple[dict[str, Any], int]:
-    """Run ``python -m shakehead.render args --out out``; (its report, peak RSS in KiB).
+def child_report(args: list[str], out: Path, env: dict[str, str] | None = None) -> tuple[dict[str, Any], int]:
+    """Run ``python -m shakehead.render args --out out`` (``env`` added to the environment); (its report,
+    peak RSS in KiB).
 
     The child's stderr goes to a file, not a pipe: a pipe nobody reads while
     waiting for the child blocks it once 64 KiB are written.
     """
-    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    env = dict(os.environ, **(env or {}), PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
     with tempfile.TemporaryFile() as err:
         proc = subprocess.Popen([sys.executable, "-m", "shakehead.render", *args, "--out", str(out),
                                  "--no-progress"], env=env, stdout=subprocess.DEVNULL, stderr=err)
@@ -64,6 +65,15 @@ def child_report(args: list[str], out: Path) -> tuple[dict[str, Any], int]:
     if os.waitstatus_to_exitcode(status) != 0:
         raise RuntimeError(f"child render failed: {text.strip().splitlines()[-1:]}")
     return json.loads((out / "report.json").read_text()), usage.ru_maxrss
+
+
+def startup_record(args: list[str], work: Path) -> dict[str, float]:
+    """Start-up before frame 0 with an empty kernel cache (a new cache folder: Dr.Jit compiles every kernel)
+    and then with that cache warm, each in a fresh process."""
+    env = {"DRJIT_CACHE_DIR": str(work / "kernel-cache")}
+    cold, _ = child_report(args, work / "startup-cold", env)
+    warm, _ = child_report(args, work / "startup-warm", env)
+    return {"cold": cold["startup_seconds"], "warm": warm["startup_seconds"]}
 
 
 def memory_record(short: tuple[dict[str, Any], int], long: tuple[dict[str, Any], int]) -> dict[str, Any]:
@@ -264,7 +274,9 @@ def format_table(results: list[dict[str, Any]], extra: dict[str, Any]) -> str:
                     + (f"{fast:.2f} ms fast" if fast is not None else "no fast path")
                     + f" ({r['instance_update']['reason']})")
     if "startup_seconds" in extra:
-        rows.append(f"start-up before frame 0 (default scene, fresh process): {extra['startup_seconds']:.2f} s")
+        st = extra["startup_seconds"]
+        rows.append(f"start-up before frame 0 (default scene, fresh process): {st['cold']:.2f} s cold (an empty "
+                    f"kernel cache: Dr.Jit compiles the kernels), {st['warm']:.2f} s warm")
     if extra.get("dask"):
         d = extra["dask"]
         rows.append(f"Dask (1 local worker, chunks of 4) vs one process, {d['frames']} frames: "

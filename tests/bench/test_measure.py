@@ -4,11 +4,12 @@ import json
 import os
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
 from conftest import ROOT
-from shakehead.bench import __main__ as bench_main
+from shakehead.bench import __main__ as bench_main, measure
 from shakehead.bench.measure import memory_record
 
 #: a sitecustomize that makes every Python started with it write 200 KB to stderr first
@@ -66,14 +67,37 @@ def _fake_result(label):
 
 def test_bench_writes_the_memory_runs_real_frame_counts(tmp_path, monkeypatch, capsys):
     """A scene whose track is not 4 keys long: the record follows the reports, not 20 and 400."""
-    def child_report(args, out):  # 7 frames per --frames, as a 7-key loop would have
+    def child_report(args, out, env=None):  # 7 frames per --frames, as a 7-key loop would have
         n = int(args[args.index("--frames") + 1])
         return {"startup_seconds": 0.5, "track_frames": 7 * n, "frame_count": 7 * n}, 1024 * (100 + n)
 
     monkeypatch.setattr(bench_main, "child_report", child_report)
+    monkeypatch.setattr(measure, "child_report", child_report)
     monkeypatch.setattr(bench_main, "bench_mesh", lambda label, *a, **k: _fake_result(label))
     out = tmp_path / "bench.json"
     assert bench_main.main(["--meshes", "small", "--no-dask", "--json", str(out)]) == 0
     doc = json.loads(out.read_text())
     assert doc["peak_rss_mib"] == {"short_frames": 35, "short": 105.0, "long_frames": 700, "long": 200.0}
     assert "peak RSS: 35 frames 105 MiB, 700 frames 200 MiB" in capsys.readouterr().out
+
+
+def test_startup_is_measured_cold_then_warm_in_one_new_kernel_cache(tmp_path, monkeypatch, capsys):
+    """Cold: a kernel cache folder of its own, still empty; warm: the same folder after the cold run."""
+    runs = []
+
+    def child_report(args, out, env=None):
+        if env:
+            cache = Path(env["DRJIT_CACHE_DIR"])
+            runs.append((out.name, cache, cache.exists()))
+            cache.mkdir(exist_ok=True)  # what the child's Dr.Jit does
+        return {"startup_seconds": 3.0 if len(runs) == 1 else 1.5, "track_frames": 4, "frame_count": 4}, 1024
+
+    monkeypatch.setattr(measure, "child_report", child_report)
+    assert measure.startup_record(["--frames", "1"], tmp_path) == {"cold": 3.0, "warm": 1.5}
+    assert [(name, existed) for name, _, existed in runs] == [("startup-cold", False), ("startup-warm", True)]
+    assert runs[0][1] == runs[1][1] and runs[0][1].is_relative_to(tmp_path)
+    monkeypatch.setattr(bench_main, "child_report", child_report)
+    monkeypatch.setattr(bench_main, "bench_mesh", lambda label, *a, **k: _fake_result(label))
+    runs.clear()
+    assert bench_main.main(["--meshes", "small", "--no-dask"]) == 0
+    assert "3.00 s cold (an empty kernel cache" in capsys.readouterr().out
