@@ -33,7 +33,7 @@ class LocalBackend:
         variant.activate(plan.choice, plan.scene.render.threads)  # as the Renderer does; Dr.Jit first set up
         with kernel_cache.watch() as compiled:
             self._renderer = Renderer(plan.scene, plan.mesh, plan.choice)
-        if line is None and compiled.count:  # a cache that held other kernels: an upgrade, or new settings
+        if line is None and compiled.none_cached:  # a cache that held other kernels only: an upgrade
             log(kernel_cache.compiled_line(compiled.count))
         self._update = self._renderer.instance_update
         if self._update.path != "fast":

@@ -54,14 +54,22 @@ def first_run_line(variant: str, environ: os._Environ | dict | None = None) -> s
 
 def compiled_line(count: int) -> str:
     """The line after a start-up that compiled ``count`` kernels the cache did not have."""
-    return (f"shakehead: compiled {count} render kernel{'s' if count != 1 else ''} not in Dr.Jit's cache "
-            f"(new settings, or an upgrade); later runs start faster")
+    return (f"shakehead: compiled {count} render kernel{'s' if count != 1 else ''}, none of them in Dr.Jit's "
+            f"cache (after an upgrade); later runs start faster")
 
 
 class Compiles:
-    """The JIT kernels compiled (not found in the cache) while a :func:`watch` block ran."""
+    """The JIT kernels compiled (not found in the cache), and those loaded from the disk cache, while a
+    :func:`watch` block ran."""
 
     count = 0
+    hits = 0
+
+    @property
+    def none_cached(self) -> bool:
+        """Every kernel compiled, none found: a cache of other versions' kernels (an upgrade). New settings
+        (a frame size, a pass) compile a kernel or two beside ones found, and are not worth a line."""
+        return self.count > 0 and self.hits == 0
 
 
 @contextlib.contextmanager
@@ -76,6 +84,7 @@ def watch() -> Iterator[Compiles]:
     try:
         yield out
     finally:
-        out.count = sum(1 for k in dr.kernel_history()
-                        if k.get("type") == dr.KernelType.JIT and not k.get("cache_hit"))
+        jit = [k for k in dr.kernel_history() if k.get("type") == dr.KernelType.JIT]
+        out.count = sum(1 for k in jit if not k.get("cache_hit"))
+        out.hits = sum(1 for k in jit if k.get("cache_disk"))  # not the ones found in memory, compiled before
         dr.set_flag(flag, was)

@@ -50,4 +50,13 @@ def test_a_cache_of_other_kernels_says_what_it_compiled(tmp_path, tiny_scene, mo
                    "--no-progress")
     assert r.returncode == 0, r.stderr
     require("variant llvm" in r.stderr, f"not the llvm variant here: {r.stderr}")
-    assert kc.FIRST_RUN not in r.stderr and "render kernels not in Dr.Jit's cache" in r.stderr, r.stderr
+    assert kc.FIRST_RUN not in r.stderr and "none of them in Dr.Jit's cache" in r.stderr, r.stderr
+
+
+def test_new_settings_beside_a_warm_cache_are_not_a_first_run(tmp_path, tiny_scene, monkeypatch):
+    """A frame size not rendered before compiles a kernel beside the ones found: no line."""
+    monkeypatch.setenv("DRJIT_CACHE_DIR", str(tmp_path / "kernels"))
+    for k, size in enumerate(("32x24", "40x30")):
+        r = run_module("shakehead.render", str(tiny_scene(fpk=1)), "--size", size, "--out", str(tmp_path / f"{k}"),
+                       "--no-video", "--no-progress")
+        assert r.returncode == 0 and ("compil" in r.stderr) == (k == 0), r.stderr
