@@ -31,6 +31,19 @@ def require_module(name: str):
         require(False, f"needs the Python module {name} ({err})")
 
 
+DOCS = ROOT / "docs" / "pages"
+
+
+def docs_example(name: str) -> str:
+    """The Python example of the docs marked ``<!-- NAME example -->`` (exactly one, in docs/pages/)."""
+    import re
+
+    found = [m.group(1) for page in sorted(DOCS.glob("*.md"))
+             for m in re.finditer(rf"<!-- {name} example -->\n```python\n(.*?)```", page.read_text(), re.S)]
+    assert len(found) == 1, f"{len(found)} docs examples marked <!-- {name} example --> in {DOCS}"
+    return found[0]
+
+
 def run_module(module: str, *args: str, cwd: Path | None = None, timeout: float = 600):
     """Run ``python -m module args`` and return the CompletedProcess (text)."""
     env = dict(os.environ)

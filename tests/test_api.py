@@ -1,21 +1,14 @@
-"""The README's Python API example runs, and prints what its comments say."""
+"""The docs' Python API example (docs/pages/api.md) runs, and prints what its comments say."""
 
 import os
-import re
 import subprocess
 import sys
 
-from conftest import ROOT
+from conftest import ROOT, docs_example
 
 
-def readme_example() -> str:
-    text = (ROOT / "README.md").read_text()
-    section = text[text.index("## Python API"):]
-    return re.search(r"```python\n(.*?)```", section, re.S).group(1)
-
-
-def test_readme_api_example(tmp_path):
-    code = readme_example()
+def test_docs_api_example(tmp_path):
+    code = docs_example("api")
     expected = [line.split("#", 1)[1].strip() for line in code.splitlines() if line.startswith("print(")]
     assert len(expected) >= 5
     r = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, timeout=600,

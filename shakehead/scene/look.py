@@ -28,7 +28,7 @@ LOOKS: dict[str, dict[str, dict[str, Any]]] = {
              "ground": {"mode": "none"}, "render": {"view": "standard"}},
     "rig": {},  # no environment: the scene's lights (the default key, fill and rim rig), as before looks
 }
-#: what a bare ``--mesh FILE`` (no scene file) is rendered with (see README "Looks")
+#: what a bare ``--mesh FILE`` (no scene file) is rendered with (see docs/pages/looks.md)
 DEFAULT_MESH_LOOK = "studio"
 
 

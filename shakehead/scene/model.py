@@ -41,7 +41,7 @@ MATERIALS = ("diffuse", "plastic", "roughplastic", "principled")
 MATERIAL_SOURCES = ("asset", "scene")  # the mesh file's own materials where it has them, or the scene's always
 UP_AXES = ("auto", "+x", "-x", "+y", "-y", "+z", "-z")
 LIGHT_TYPES = ("area", "point", "constant", "directional")
-#: extra per-frame channels (see README "Passes"), in their canonical order
+#: extra per-frame channels (see docs/pages/passes-camera.md), in their canonical order
 PASSES = ("depth", "normal", "mask", "flow", "albedo", "uv")
 SAMPLERS = ("ldsampler", "independent", "stratified", "multijitter", "orthogonal")
 INTEGRATORS = ("lights", "path")  # lights: every emitter sampled at each vertex; path: Mitsuba's, one picked

@@ -1,6 +1,6 @@
 """Scene files: TOML in, a validated, frozen :class:`~shakehead.scene.model.Scene` out.
 
-Every key has a default (the README lists them all); an unknown key, a value of the wrong type or out
+Every key has a default (docs/pages/scene-file.md lists them all); an unknown key, a value of the wrong type or out
 of range raises :class:`~shakehead.errors.SceneError` naming the file, section, key and what would be valid.
 Pure Python and numpy: nothing here imports Mitsuba.
 """

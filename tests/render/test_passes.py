@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from conftest import ROOT, run_module
+from conftest import docs_example, run_module
 from shakehead import api
 from shakehead.job.plan import plan
 from shakehead.output import frames
@@ -216,14 +216,11 @@ def test_no_flags_no_new_channels(tmp_path, tiny_scene):
     assert set(ch) == {"R", "G", "B"} and "shutter" not in attrs
 
 
-def test_readme_camera_example(tmp_path, tiny_scene):
-    import re
-
+def test_docs_camera_example(tmp_path, tiny_scene):
     out = tmp_path / "o"
     r = run_module("shakehead.spline", str(tiny_scene(fpk=2)), "--out", str(out))
     assert r.returncode == 0, r.stderr
-    text = (ROOT / "README.md").read_text()
-    code = re.search(r"<!-- camera example -->\n```python\n(.*?)```", text, re.S).group(1)
+    code = docs_example("camera")  # docs/pages/passes-camera.md
     env = {"PATH_TO_TRANSFORMS": str(out / "transforms.json"), "k": 3}
     exec(code.replace('"out/shakehead/transforms.json"', "PATH_TO_TRANSFORMS"), env)
     # against what the snippet claims, computed another way: the frame's Euler angles (scipy) seen from
