@@ -3,7 +3,7 @@ run from an empty folder with no checkout in sight; and the package data that ma
 
 The fresh environment has no pip and no copies of the dependencies: a .pth file puts this interpreter's
 site-packages (numpy, Mitsuba, ...) after its own, so that only shakehead comes from the wheel. The test
-takes about 25 s on 2 busy cores (building 6 s, the three renders the rest); it runs in CI, where
+takes about 15 s on 2 busy cores (the sdist and the wheel 6 s, the two renders most of the rest); it runs in CI, where
 ``build`` comes with the test extra.
 """
 
