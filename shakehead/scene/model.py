@@ -41,7 +41,7 @@ MATERIALS = ("diffuse", "plastic", "roughplastic", "principled")
 MATERIAL_SOURCES = ("asset", "scene")  # the mesh file's own materials where it has them, or the scene's always
 UP_AXES = ("auto", "+x", "-x", "+y", "-y", "+z", "-z")
 LIGHT_TYPES = ("area", "point", "constant", "directional")
-#: extra per-frame channels (see README "Passes"), in their canonical order
+#: extra per-frame channels (see docs/pages/passes-camera.md), in their canonical order
 PASSES = ("depth", "normal", "mask", "flow", "albedo", "uv")
 SAMPLERS = ("ldsampler", "independent", "stratified", "multijitter", "orthogonal")
 INTEGRATORS = ("lights", "path")  # lights: every emitter sampled at each vertex; path: Mitsuba's, one picked
@@ -54,7 +54,8 @@ __all__ = ["EULER_ORDERS", "EXPOSURE_RANGE", "VIEWS",
            "Light",
            "Material", "RenderSettings", "VideoSettings", "Environment", "Ground"]
 
-DEFAULT_MESH = Path(__file__).resolve().parent.parent.parent / "scenes" / "head.ply"
+#: the default scene's head mesh, package data (scenes/head.ply in a checkout is the same file)
+DEFAULT_MESH = Path(__file__).resolve().parent.parent / "data" / "scenes" / "head.ply"
 DEFAULT_LIGHTS = (  # key, fill, rim and a dim studio backdrop; positions in normalized units
     {"type": "area", "position": [-2.5, 2.0, 4.0], "size": 2.5, "radiance": 9.0},
     {"type": "area", "position": [4.0, 0.0, 2.0], "size": 2.5, "radiance": 2.0},
