@@ -4,6 +4,10 @@
 shakehead says itself (a sampler rounding the sample count: see
 :mod:`.samples`) and passes any other warning or error on as one plain line,
 ``shakehead: Mitsuba: <message>``, on stderr.
+
+Only in shakehead's own process (a command line: :func:`own_process`, called by
+:func:`shakehead.cli.run`): a program that uses the Python API keeps Mitsuba's
+logger as it set it up, appenders and level alike.
 """
 
 from __future__ import annotations
@@ -17,6 +21,12 @@ _SAID_ELSEWHERE = (re.compile(r"Sample count should be"), re.compile(r"rounding 
 _PREFIX = re.compile(r"^\S+ \S+ (WARN|ERROR|INFO|DEBUG|TRACE)\s+\[[^\]]*\]\s*")
 _ANSI = re.compile(r"\x1b\[[0-9;]*m")
 _INSTALLED: dict[int, object] = {}  # logger id -> its appender, kept alive here
+_OWN = {"process": False}  # set by own_process(): the log is shakehead's to route
+
+
+def own_process() -> None:
+    """The process is a shakehead command line: Mitsuba's log is routed through shakehead from now on."""
+    _OWN["process"] = True
 
 
 def plain(text: str) -> str:
@@ -25,7 +35,10 @@ def plain(text: str) -> str:
 
 
 def install(mi, stream=None) -> None:
-    """Route Mitsuba's log for the active variant through shakehead (idempotent per logger)."""
+    """Route Mitsuba's log for the active variant through shakehead (idempotent per logger), in
+    shakehead's own process only."""
+    if not _OWN["process"]:
+        return
     logger = mi.logger() if hasattr(mi, "logger") else mi.Thread.thread().logger()
     if id(logger) in _INSTALLED:
         return

@@ -9,7 +9,7 @@ import sys
 import numpy as np
 import pytest
 
-from conftest import require, run_module
+from conftest import ROOT, require, run_module
 from shakehead.output import frames
 from shakehead.output.video import count_frames
 
@@ -279,3 +279,32 @@ def test_kernel_history_is_left_as_found(tmp_path):
     assert dr.flag(dr.JitFlag.KernelHistory) is False
     if p.choice.variant != "scalar_rgb":
         assert res.index == 0 and next(r.render_frames(p.track, [1])).kernels_compiled == 0
+
+
+def test_a_library_users_mitsuba_log_is_left_as_found(tmp_path):
+    """In a program of one's own (the Python API, no command line), Mitsuba's logger keeps its appenders and
+    level: shakehead routes Mitsuba's lines only in its own process."""
+    script = tmp_path / "host.py"
+    script.write_text(
+        "import mitsuba as mi\n"
+        "mi.set_variant('scalar_rgb')  # the host's own Mitsuba set-up, before shakehead's\n"
+        "import shakehead\n"
+        "scene = shakehead.load_scene(size=[16, 12], spp=2, frames=1, variant='scalar_rgb')\n"
+        "logger = mi.logger() if hasattr(mi, 'logger') else mi.Thread.thread().logger()\n"
+        "seen = []\n"
+        "class Mine(mi.Appender):\n"
+        "    def append(self, level, text): seen.append(text)\n"
+        "    def log_progress(self, *a, **k): pass\n"
+        "mine = Mine()\n"
+        "logger.add_appender(mine)\n"
+        "before = logger.appender_count(), logger.log_level()\n"
+        "img = shakehead.render_pose(scene, frame=0)\n"
+        "after = logger.appender_count(), logger.log_level()\n"
+        "assert before == after, (before, after)\n"
+        "assert any(logger.appender(i) is mine for i in range(logger.appender_count()))\n"
+        "mi.Log(mi.LogLevel.Warn, 'host warning')\n"
+        "assert any('host warning' in t for t in seen), seen\n"
+        "print('ok', img.shape)\n")
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    r = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, env=env, timeout=300)
+    assert r.returncode == 0 and "ok (12, 16, 3)" in r.stdout, r.stdout + r.stderr
