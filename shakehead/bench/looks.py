@@ -3,7 +3,7 @@
 Each look is the default scene's frame 0 under that look (``look = NAME``),
 measured as :mod:`.quality` measures the default scene: against its own
 converged reference, at several spp of the default integrator and sampler,
-with the denoiser, and (for maps) with Mitsuba's ``mis_compensation``. The
+with the denoiser, and (for maps) without Mitsuba's ``mis_compensation`` (on by default). The
 figure a user compares is the seconds per frame at which a look reaches the
 error of today's rig at its default (``lights`` 16 spp), and the spp that
 take it there, both interpolated log-log between the nearest measured spp.
@@ -23,7 +23,7 @@ def look_options(has_map: bool) -> list[Option]:
     opts = [Option(f"lights {n}", "lights", MJ, n) for n in (4, 16, 64)]
     opts.append(Option("lights 16 oidn fast", "lights", MJ, 16, "oidn", "fast"))
     if has_map:
-        opts.append(Option("lights 16 mis_compensation", "lights", MJ, 16, "none", "mis"))
+        opts.append(Option("lights 16 no mis_compensation", "lights", MJ, 16, "none", "mis"))
     return opts
 
 
@@ -36,8 +36,8 @@ def _look_scene(scene, look: str, mis: bool = False):
         raw.pop(key, None)
     raw["look"] = look
     raw["render"].pop("view", None)
-    if mis:
-        raw["environment"] = {"mis_compensation": True}
+    if mis:  # the other way from the default
+        raw["environment"] = {"mis_compensation": False}
     if scene.animation.key_times is None:
         for k in raw["animation"]["keyframes"]:
             del k["time"]
@@ -54,7 +54,7 @@ def bench_looks(scene, looks: list[str], rounds: int = 2, ref_spp: int = 1024, l
         plain = [o for o in opts if o.quality != "mis"]
         res = bench_quality(s, rounds=rounds, ref_spp=ref_spp, options=plain, log=log, base_option=RIG_DEFAULT)
         mis = [o for o in opts if o.quality == "mis"]
-        if mis:  # the same map, its warp built without the mean: another scene (the reference is the same picture)
+        if mis:  # the same map, its warp built with the mean: another scene (the reference is the same picture)
             m = bench_quality(_look_scene(scene, look, mis=True), rounds=rounds, ref_spp=ref_spp,
                               options=[Option("lights 16", "lights", MJ, 16)], log=log, base_option=RIG_DEFAULT)
             row = dict(m["rows"][0], label=mis[0].label)

@@ -80,7 +80,7 @@ class Look:
         self._catcher = len(CATCHER_CHANNELS) if scene.ground.mode == "shadow" else 0
         e = scene.environment
         self._follow = None  # the envmap's parameters, the first pose and the to_world maker
-        if e is not None and e.follow == "object":
+        if e is not None and e.follow == "object" and e.preset != "flat":  # flat: nothing to turn
             self._follow = (mi.traverse(mi_scene.environment()), np.asarray(first, np.float64),
                             lambda yaw: environment_to_world(mi, e.rotation, yaw))
 

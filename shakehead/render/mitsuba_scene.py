@@ -125,6 +125,8 @@ def environment_dict(mi, scene: Scene, yaw: float = 0.0) -> dict[str, Any]:
     from .environment import load
 
     e = scene.environment
+    if e.preset == "flat":  # even light: Mitsuba's constant emitter, found by BSDF sampling (a uniform map's
+        return {"type": "constant", "radiance": _rgb([e.strength] * 3)}  # warp has nothing to importance-sample)
     img = load(e.preset, None if e.file is None else str(e.file))
     return {"type": "envmap", "bitmap": mi.Bitmap(np.array(img, dtype=np.float32)), "scale": e.strength,
             "to_world": environment_to_world(mi, e.rotation, yaw), "mis_compensation": e.mis_compensation}

@@ -190,7 +190,7 @@ def _look_section(out_dir: Path, settings: dict) -> list[str]:
             ("strength", env.get("strength")), ("follow", env.get("follow")), ("background", env.get("background")),
             ("ground", settings.get("ground", {}).get("mode")), ("view", render.get("view", "standard")),
             ("exposure", f"{render.get('exposure', 0):+g} EV")]
-    out = ["<h2>Look</h2><div id='look'>" + _table(rows) + "</div>",
+    out = ["<h2>Look</h2><div id='look-settings'>" + _table(rows) + "</div>",
            "<h3>Look sheet: frame 0 under each look</h3><div class='grid' id='looks'>"]
     for name in LOOKS:
         p = look_path(out_dir, name)

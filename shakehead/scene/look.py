@@ -49,7 +49,9 @@ class Environment:
     follow: str = "camera"
     background: str = "color"
     color: tuple[float, float, float] = (0.05, 0.05, 0.05)  # linear RGB of background = "color"
-    mis_compensation: bool = False  # Mitsuba's envmap warp without its mean (fewer light samples of the dim parts)
+    # Mitsuba's envmap warp built without the map's mean (light samples go to the bright parts, BSDF samples
+    # find the rest): on every look measured, less error in less time (docs/pages/quality.md, bench --looks)
+    mis_compensation: bool = True
 
     def __post_init__(self) -> None:
         if (self.preset is None) == (self.file is None):
