@@ -12,7 +12,7 @@ import time
 import numpy as np
 import pytest
 
-from conftest import ROOT
+from conftest import ROOT, TINY
 from shakehead.errors import RenderError
 from shakehead.job import claims, plan as planning
 from shakehead.output import frames
@@ -69,24 +69,13 @@ def reference(tmp_path_factory):
     """A plain render of the 24-frame job, for bit-for-bit comparisons."""
     tmp = tmp_path_factory.mktemp("ref")
     scene = tmp / "farm.toml"
-    scene.write_text(FARM.format(mesh=(ROOT / "scenes" / "head.ply").as_posix()))
+    scene.write_text(TINY.format(name="farm", mesh=(ROOT / "scenes" / "head.ply").as_posix(), fpk=6, w=64, h=48)
+                     .replace("spp = 4", "spp = 8"))
     code, out, err = finish(start(scene, tmp / "o", "--no-video"))
     assert code == 0, err
     return scene, tmp / "o"
 
 
-FARM = """
-name = "farm"
-[mesh]
-path = "{mesh}"
-orientation = [3.141592653589793, 0, 0]
-[animation]
-frames_per_key = 6
-[render]
-size = [64, 48]
-spp = 8
-max_depth = 3
-"""
 N = 24
 
 

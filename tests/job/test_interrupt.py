@@ -13,24 +13,12 @@ import numpy as np
 import pytest
 from test_farm import finish, leftovers, start, wait_for
 
-from conftest import ROOT, require
+from conftest import ROOT, TINY, require
 from shakehead.job import loop, plan as planning
 from shakehead.job.local import LocalBackend
 from shakehead.output import frames
 from shakehead.scene.parse import load_scene
 
-SLOW = """
-name = "slow"
-[mesh]
-path = "{mesh}"
-orientation = [3.141592653589793, 0, 0]
-[animation]
-frames_per_key = 15
-[render]
-size = [96, 72]
-spp = 16
-max_depth = 3
-"""
 N = 60
 
 
@@ -39,7 +27,8 @@ def slow(tmp_path_factory):
     """The 60-frame job's scene, its plain render and that render's stderr lines."""
     tmp = tmp_path_factory.mktemp("slow")
     scene = tmp / "slow.toml"
-    scene.write_text(SLOW.format(mesh=(ROOT / "scenes" / "head.ply").as_posix()))
+    scene.write_text(TINY.format(name="slow", mesh=(ROOT / "scenes" / "head.ply").as_posix(), fpk=15, w=96, h=72)
+                     .replace("spp = 4", "spp = 16"))
     code, _, err = finish(start(scene, tmp / "ref", "--no-video"))
     assert code == 0, err
     return scene, tmp / "ref", err.splitlines()
