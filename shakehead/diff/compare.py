@@ -147,7 +147,7 @@ def diff(golden: Folder, test: Folder, only: list[int] | None = None, allow_new:
             d.failures += st.failures
             d.fail_fraction, d.max_block_z = st.pixel_fail_fraction, st.max_block_z
             d.global_z = max(st.global_z, key=abs)
-            d.images["fail"] = st.pixel_fail_mask
+            d.images.update(fail=st.pixel_fail_mask, z=st.pixel_z)
             d._stats = st
             if prev is not None and prev._stats is not None and prev.index == i - 1:
                 d.temporal_z = stats.temporal_z(prev._stats, st)

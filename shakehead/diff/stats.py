@@ -60,6 +60,8 @@ class FrameStats:
     global_z_crit: float
     residual_sum: np.ndarray  # (3,) sum of x - mu per channel
     variance_sum: np.ndarray  # (3,) sum of the variance of x - mu per channel
+    pixel_z: np.ndarray | None = None  # (H, W) float32, the worst channel's |z| per pixel (the report's map)
+    blocks_tested: int = 0  # blocks of all sizes (each tested on 3 channels)
 
     @property
     def failures(self) -> list[str]:
@@ -101,13 +103,14 @@ def frame_stats(x: np.ndarray, mu: np.ndarray, var: np.ndarray, batches: int, sp
         max_block_z = float(zb.max())
         allowed = int(math.floor((1 - PASS_FRACTION) * len(zb)))
     else:
-        block_fails, max_block_z, allowed = 0, 0.0, 0
+        zb, block_fails, max_block_z, allowed = np.zeros((0, 3)), 0, 0.0, 0
     rsum, vsum = r.sum(axis=(0, 1)), tot.sum(axis=(0, 1))
     gz = tuple(float(v) for v in rsum / np.sqrt(vsum))
     return FrameStats(
         pixel_fail_fraction=float(np.mean(fail)), pixel_fail_mask=fail, block_fails=block_fails,
         block_allowed=allowed, max_block_z=max_block_z, global_z=gz,
-        global_z_crit=critical_z(sidak(ALPHA, 3 * frames_tested)), residual_sum=rsum, variance_sum=vsum)
+        global_z_crit=critical_z(sidak(ALPHA, 3 * frames_tested)), residual_sum=rsum, variance_sum=vsum,
+        pixel_z=np.abs(z).max(axis=2).astype(np.float32), blocks_tested=len(zb))
 
 
 def temporal_z(prev: FrameStats, cur: FrameStats) -> float:
