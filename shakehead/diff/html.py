@@ -1,91 +1,123 @@
-"""The diff's self-contained HTML report: every image inlined as a PNG data URI.
+"""The diff's self-contained HTML report: one file, every image inlined as a PNG data URI.
 
-Per frame, failures first: golden, test, |difference| x16, the FLIP map and
-the z-test failure mask side by side; hovering over golden or test swaps the
-two, so that a change blinks.
+It opens on a strip of every frame's score (click: jump to the frame), a
+filter (all / failing / passing) and the command that accepts every failing
+frame; then per frame, failures first: the reasons, the command that
+accepts it, the calibrated figures (:mod:`shakehead.diff.report`) and the
+views: side by side (hover to swap), a slider wipe, blink, |test - golden|
+with an exposure control, the FLIP map and the z-test map, with the mask
+drawn over each when the frame has one.
 """
 
 from __future__ import annotations
 
-import base64
 import html
+import json
+import math
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from ..files import write_text
-from ..output.frames import png_bytes, to_srgb8
+from .report import page_data
+from .report_js import CSS, JS
+
+_VIEWS = (("side", "side by side"), ("wipe", "wipe"), ("blink", "blink"), ("diff", "difference"),
+          ("flip", "FLIP"), ("z", "z-test"))
+_e = html.escape
 
 
-def _uri(rgb8: np.ndarray) -> str:
-    return "data:image/png;base64," + base64.b64encode(png_bytes(np.ascontiguousarray(rgb8))).decode()
+def _pic(key: str, f: dict[str, Any], cls: str = "", extra: str = "") -> str:
+    mask = "<img class='mask' data-img='mask' alt='mask'>" if "mask" in f["images"] else ""
+    return f"<div class='pic {cls}'><img data-img='{key}' alt='{key}'>{extra}{mask}</div>"
 
 
-def _heat(v: np.ndarray) -> np.ndarray:
-    """[0, 1] -> a black-red-yellow-white ramp, (H, W, 3) uint8."""
-    v = np.clip(v, 0.0, 1.0)
-    rgb = np.stack([np.clip(3 * v, 0, 1), np.clip(3 * v - 1, 0, 1), np.clip(3 * v - 2, 0, 1)], axis=-1)
-    return (rgb * 255 + 0.5).astype(np.uint8)
+def _fig(inner: str, caption: str) -> str:
+    return f"<figure>{inner}<figcaption>{_e(caption)}</figcaption></figure>"
 
 
-def _panels(d) -> list[tuple[str, str]]:
-    g, t = d.images["golden"], d.images["test"]
-    mask = d.images.get("fail")
-    fail = to_srgb8(g) // 3
-    if mask is not None:
-        fail[mask] = (255, 40, 40)
-    return [("golden", _uri(to_srgb8(g))), ("test", _uri(to_srgb8(t))),
-            ("|difference| x16", _uri(to_srgb8(np.abs(t - g) * 16))),
-            (f"FLIP (mean {d.flip_mean:.4f})", _uri(_heat(d.images["flip"]))),
-            ("z-test failures", _uri(fail))]
+def _views(f: dict[str, Any]) -> str:
+    has = f["images"]
+    tabs = "".join(f"<button data-view='{v}' class='{'on' if v == 'side' else ''}'>{name}</button>"
+                   for v, name in _VIEWS if v != "z" or "z" in has or "fail" in has)
+    side = _fig(_pic("golden", f), "golden") + _fig(_pic("test", f), "test (hover: golden)")
+    wipe = ("<div class='pic wipe'><img data-img='golden' alt='golden'><img class='top' data-img='test' alt='test' "
+            "style='clip-path:inset(0 0 0 50%)'><div class='bar' style='left:50%'></div>"
+            + ("<img class='mask' data-img='mask' alt='mask'>" if "mask" in has else "") + "</div>")
+    wipe = _fig(wipe + "<br><input class='wiper' type='range' min='0' max='100' value='50' step='0.5'>",
+                "left of the split: golden, right: test")
+    top = "<img class='top' data-img='test' alt='test'>"
+    blink = f"<figure>{_pic('golden', f, extra=top)}<figcaption class='blinklabel'>golden</figcaption></figure>"
+    ev = f.get("ev", 0)
+    diff = _fig("<div class='pic'><canvas class='diff'></canvas>"
+                + ("<img class='mask' data-img='mask' alt='mask'>" if "mask" in has else "") + "</div>",
+                "|test - golden| x 2^EV") + (
+        f"<div><label>exposure <input class='ev' type='range' min='-8' max='20' step='0.5' value='{ev}'></label> "
+        f"<span class='evlabel'></span></div>")
+    flip = _fig(_pic("flip", f), "FLIP (black: none, white: 1)")
+    z = (_fig(_pic("z", f), "per-pixel |z| (log; white: 4x the limit)") if "z" in has else "") + (
+        _fig(_pic("fail", f), "pixels outside the noise (red)") if "fail" in has else "")
+    body = {"side": side, "wipe": wipe, "blink": blink, "diff": diff, "flip": flip, "z": z}
+    views = "".join(f"<div class='view{' on' if v == 'side' else ''}' data-view='{v}'><div class='row'>{body[v]}"
+                    f"</div></div>" for v, _ in _VIEWS)
+    mask = ("<label><input class='showmask' type='checkbox' checked> mask "
+            f"({100 * f['masked_fraction']:.1f}% of the frame ignored)</label>" if "mask" in has else "")
+    return f"<div class='tabs'>{tabs} {mask}</div>{views}"
 
 
-_CSS = """
-body{font:14px system-ui,sans-serif;margin:1.5em;background:#f6f6f6;color:#222}
-.frame{background:#fff;border-radius:6px;padding:.8em 1em;margin:0 0 1em;box-shadow:0 1px 3px #0002}
-.fail h2{color:#b00}.pass h2{color:#070}h2{font-size:15px;margin:.2em 0 .5em}
-.row{display:flex;gap:.8em;flex-wrap:wrap}figure{margin:0;text-align:center}
-img{image-rendering:pixelated;width:var(--w);border:1px solid #ccc}figcaption{font-size:12px;color:#555}
-table{border-collapse:collapse;font-size:12px;margin-top:.4em}td{padding:0 .8em 0 0}
-"""
-_JS = """
-for (const img of document.querySelectorAll('img.swap')) {
-  img.addEventListener('mouseenter', () => { img.dataset.own = img.src; img.src = img.dataset.other; });
-  img.addEventListener('mouseleave', () => { img.src = img.dataset.own; });
-}
-"""
+def _figures(f: dict[str, Any]) -> str:
+    if not f["figures"]:
+        return ""
+    rows = "".join(f"<tr class='{'bad' if x['bad'] else ''}'><td>{_e(x['name'])}</td><td>{_e(x['value'])}</td>"
+                   f"<td>{_e(x['chance'])}</td><td>{_e(x['limit'])}</td></tr>" for x in f["figures"])
+    return ("<table class='figs'><tr><th>test</th><th>observed</th><th>expected by chance</th><th>allowed</th></tr>"
+            f"{rows}</table>")
+
+
+def _card(f: dict[str, Any]) -> str:
+    cls = "pass" if f["passed"] else "fail"
+    w = f.get("size", [1, 1])[0]
+    scale = max(1, min(8, 520 // max(w, 1)))
+    parts = [f"<div class='frame {cls}' id='f{f['index']}' data-frame='{f['index']}' style='--w:{w * scale}px'>",
+             f"<h2>frame {f['index']}: {'pass' if f['passed'] else 'FAIL'} ({f['mode']})</h2>"]
+    if f["failures"]:
+        parts.append("<ul>" + "".join(f"<li>{_e(x)}</li>" for x in f["failures"]) + "</ul>")
+    if f["accept"]:
+        parts.append(f"<div>accept this frame as the new golden:</div><pre class='accept'><code>{_e(f['accept'])}"
+                     "</code></pre>")
+    parts.append(_figures(f))
+    if f["images"]:
+        parts.append(_views(f))
+    parts.append("</div>")
+    return "\n".join(parts)
+
+
+def _strip(frames: list[dict[str, Any]]) -> str:
+    cells = []
+    for f in sorted(frames, key=lambda f: f["index"]):
+        h = 8 + 92 * min(1.0, math.log2(1 + f["score"]) / math.log2(101))  # log scale, 1 (the limit) at 23%
+        cells.append(f"<a href='#f{f['index']}' data-frame='{f['index']}' class='{'pass' if f['passed'] else 'fail'}'"
+                     f" title='frame {f['index']} ({'pass' if f['passed'] else 'FAIL'}), score {f['score']:.3g}'>"
+                     f"<span style='height:{h:.0f}%'></span></a>")
+    return "<div id='strip'>" + "".join(cells) + "</div>"
 
 
 def write_report(path: Path, summ: dict[str, Any], results: list) -> None:
     """Write the HTML report of a diff (``summ`` from :func:`shakehead.diff.compare.summary`)."""
-    verdict = "PASS" if summ["passed"] else f"FAIL: {len(summ['failed_frames'])} of {summ['frames']} frames"
-    parts = [f"<!doctype html><html><head><meta charset='utf-8'><title>shakehead diff: {verdict}</title>",
-             f"<style>{_CSS}</style></head><body>",
-             f"<h1>shakehead diff: {html.escape(verdict)}</h1>",
-             f"<p>GOLDEN <code>{html.escape(summ['golden'])}</code> vs TEST <code>{html.escape(summ['test'])}</code>."
-             " Hover over golden or test to swap them.</p>"]
-    for d in sorted(results, key=lambda d: -d.severity()):
-        cls = "pass" if d.passed else "fail"
-        parts.append(f"<div class='frame {cls}'><h2>frame {d.index}: {'pass' if d.passed else 'FAIL'} ({d.mode})</h2>")
-        if d.failures:
-            parts.append("<ul>" + "".join(f"<li>{html.escape(f)}</li>" for f in d.failures) + "</ul>")
-        if "golden" in d.images:
-            h, w = d.images["golden"].shape[:2]
-            scale = max(1, min(8, 1100 // (5 * max(w, 1))))  # five panels side by side
-            panels = _panels(d)
-            parts.append(f"<div class='row' style='--w:{w * scale}px'>")
-            for k, (name, uri) in enumerate(panels):
-                other = panels[1 - k][1] if k < 2 else ""
-                swap = f" class='swap' data-other='{other}'" if k < 2 else ""
-                parts.append(f"<figure><img src='{uri}'{swap} alt='{html.escape(name)}'>"
-                             f"<figcaption>{html.escape(name)}</figcaption></figure>")
-            parts.append("</div>")
-            c = d.compare
-            parts.append(f"<table><tr><td>pixels failing {100 * d.fail_fraction:.2f}%</td><td>max block z "
-                         f"{d.max_block_z:.1f}</td><td>mean z {d.global_z:+.1f}</td><td>flicker z {d.temporal_z:+.1f}"
-                         f"</td><td>RMS {c.get('rms', 0):.4g}</td><td>PSNR {c.get('psnr', 0):.1f} dB</td>"
-                         f"<td>max {c.get('max', 0):.4g}</td></tr></table>")
-        parts.append("</div>")
-    parts.append(f"<script>{_JS}</script></body></html>")
-    write_text(path, "\n".join(parts) + "\n")
+    data = page_data(summ, results)
+    n_fail, n = len(data["failed"]), len(data["frames"])
+    verdict = "PASS" if data["passed"] else f"FAIL: {n_fail} of {n} frames"
+    filt = "".join(f"<label><input type='radio' name='filter' id='filter-{v}' value='{v}'"
+                   f"{' checked' if v == 'all' else ''}> {v}</label>" for v in ("all", "failing", "passing"))
+    accept = (f"<div>accept every failing frame:</div><pre class='accept'><code>{_e(data['accept_all'])}</code></pre>"
+              if data["accept_all"] else "")
+    head = (f"<header><h1 class='verdict-{'pass' if data['passed'] else 'fail'}'>shakehead diff: {_e(verdict)}</h1>"
+            f"<div>GOLDEN <code>{_e(data['golden'])}</code> vs TEST <code>{_e(data['test'])}</code>. Score per frame "
+            "(the worst test's observed / allowed, log scale; red: failed), click to jump:</div>"
+            f"{_strip(data['frames'])}<div class='filter'>show: {filt}</div>{accept}</header>")
+    payload = json.dumps(data, separators=(",", ":")).replace("</", "<\\/")
+    page = (f"<!doctype html><html><head><meta charset='utf-8'><title>shakehead diff: {_e(verdict)}</title>"
+            f"<style>{CSS}</style></head><body>{head}<main>\n"
+            + "\n".join(_card(f) for f in data["frames"])
+            + f"\n</main><script id='shakehead-data' type='application/json'>{payload}</script>"
+            f"<script>{JS}</script></body></html>\n")
+    write_text(path, page)
