@@ -203,12 +203,10 @@ def render_job(scene: Scene | str | Path | Mapping[str, Any] | None = None, *, o
     Raises
     ------
     ShakeheadError
-        On bad input (scene, mesh, frames, variant, output folder), before any frame is written; a
-        RenderError also when another live job renders ``out`` with other settings, or frames of this
-        track on disk were rendered with other settings (unless ``force``).
+        On bad input, before any frame is written; also when a live job or this track's frames on disk
+        in ``out`` have other settings (unless ``force``).
     Interrupted
-        On SIGINT or SIGTERM (in the main thread) once the frames already rendered are written; a
-        KeyboardInterrupt, with ``exit_code`` 130 or 143.
+        On SIGINT or SIGTERM, once the frames rendered are written (a KeyboardInterrupt; exit_code 130, 143).
     """
     from .job import loop, plan as planning
 
