@@ -7,8 +7,7 @@
     report = shakehead.render_job(scene, out="out/demo", only=[0, 1, 2])
     result = shakehead.diff_folders("golden", "out/demo")
 
-Every error a user can cause raises a :class:`shakehead.errors.ShakeheadError`
-with a one-line message; the command lines print it and exit 2.
+Every error a user can cause raises a :class:`shakehead.errors.ShakeheadError` with a one-line message.
 """
 
 from __future__ import annotations
@@ -125,8 +124,7 @@ def build_track(scene: Scene):
 
 
 def frame_ranges(text: str) -> list[tuple[int, int]]:
-    """Render-farm frame tokens as inclusive (first, last) ranges, in the order given: '0-9,20' ->
-    [(0, 9), (20, 20)]. Nothing is expanded, so any range is cheap to check.
+    """Render-farm frame tokens as inclusive ranges, in order: '0-9,20' -> [(0, 9), (20, 20)]; none expanded.
 
     Raises
     ------
@@ -206,7 +204,7 @@ def render_job(scene: Scene | str | Path | Mapping[str, Any] | None = None, *, o
         On bad input, before any frame is written; also when a live job or this track's frames on disk
         in ``out`` have other settings (unless ``force``).
     Interrupted
-        On SIGINT or SIGTERM, once the frames rendered are written (a KeyboardInterrupt; exit_code 130, 143).
+        On SIGINT or SIGTERM, once the frames rendered are written (exit_code 130 or 143).
     """
     from .job import loop, plan as planning
 
