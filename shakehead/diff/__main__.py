@@ -6,6 +6,7 @@ Exit 0 when every frame passes, 1 on a regression, 2 on a usage or input error.
 from __future__ import annotations
 
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -20,13 +21,19 @@ def build_parser() -> cli.ArgumentParser:
     p.add_argument("test", type=Path, metavar="TEST", help="output folder to test")
     p.add_argument("--report", type=Path, metavar="DIR", help="write a self-contained HTML report and summary.json")
     p.add_argument("--json", type=Path, metavar="FILE", help="write the JSON summary")
-    p.add_argument("--update", action="store_true", help="rewrite only the golden frames that failed or are new")
+    p.add_argument("--junit", type=Path, metavar="FILE", help="write JUnit XML: a testcase per frame")
+    p.add_argument("--summary", type=Path, metavar="FILE",
+                   help="write a markdown summary (default: $GITHUB_STEP_SUMMARY when set)")
+    p.add_argument("--update", nargs="?", const="failed", choices=("failed", "all"), metavar="all",
+                   help="rewrite the golden frames that failed or are new; 'all': every frame; with --only: "
+                        "the frames it names")
     p.add_argument("--only", metavar="FRAMES", help="frames to compare, e.g. 0-9,20")
     return p
 
 
 def _main(argv: list[str] | None) -> int:
     from ..files import ensure_dir, write_text
+    from . import ci
     from .compare import diff_folders, format_ranges, update
 
     args = build_parser().parse_args(argv)
@@ -39,6 +46,21 @@ def _main(argv: list[str] | None) -> int:
         write_text(args.json, json.dumps(summ, indent=1) + "\n")
     if args.report:
         result.write_report(args.report)
+    if args.junit:
+        ensure_dir(args.junit.parent)
+        write_text(args.junit, ci.junit(result, args.report))
+    summary_to = args.summary or (Path(os.environ["GITHUB_STEP_SUMMARY"]) if os.environ.get("GITHUB_STEP_SUMMARY")
+                                  else None)
+    if summary_to:
+        ensure_dir(summary_to.parent)
+        if args.summary:
+            write_text(summary_to, ci.summary_markdown(result))
+        else:  # GitHub's file of the step: other steps' summaries stay
+            with open(summary_to, "a", encoding="utf-8") as f:
+                f.write(ci.summary_markdown(result))
+    if os.environ.get("GITHUB_ACTIONS") == "true":
+        for line in ci.annotations(result):
+            print(line)
     failed = result.failed_frames
     print(f"shakehead.diff: {len(result.frames) - len(failed)} of {len(result.frames)} frames pass"
           + (f"; failed: {format_ranges(failed)}" if failed else ""))

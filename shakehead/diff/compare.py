@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import math
 import shutil
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -33,6 +34,8 @@ from ..files import atomic_path
 from ..output import frames as frames_io
 from . import channels, stats
 from .folder import Folder, load_folder
+
+SCHEMA = 2  # of the JSON summary; 2 added schema and, per result, rule, masked_fraction and seconds
 
 
 @dataclass
@@ -46,6 +49,9 @@ class FrameDiff:
     temporal_z: float = 0.0
     flip_mean: float = 0.0
     compare: dict[str, float] = field(default_factory=dict)
+    rule: str = "default"  # the rule (diff.toml) whose thresholds judged the frame
+    masked_fraction: float = 0.0  # of the frame's pixels, ignored by a [[mask]]
+    seconds: float = 0.0  # the time the frame's diff took
     images: dict[str, np.ndarray] = field(default_factory=dict, repr=False)
     _stats: Any = field(default=None, repr=False)
 
@@ -60,7 +66,8 @@ class FrameDiff:
         return {"index": self.index, "passed": self.passed, "mode": self.mode, "failures": self.failures,
                 "pixel_fail_fraction": self.fail_fraction, "max_block_z": self.max_block_z,
                 "global_z": self.global_z, "temporal_z": self.temporal_z, "flip_mean": self.flip_mean,
-                "compare": self.compare}
+                "compare": self.compare, "rule": self.rule, "masked_fraction": self.masked_fraction,
+                "seconds": self.seconds}
 
 
 def _read(path: Path, role: str):
@@ -121,6 +128,7 @@ def diff(golden: Folder, test: Folder, only: list[int] | None = None, allow_new:
     prev: FrameDiff | None = None
     flicker_limit = stats.critical_z(stats.sidak(stats.ALPHA, 3 * len(indices)))
     for i in indices:
+        t0 = time.perf_counter()
         if i not in golden.frames:
             if not allow_new:
                 raise UsageError(f"GOLDEN {golden.path}: frame {i} is missing")
@@ -161,6 +169,7 @@ def diff(golden: Folder, test: Folder, only: list[int] | None = None, allow_new:
                 d.failures.append(f"motion: the object is turned {deg:.3f} degrees from GOLDEN's pose")
         d.flip_mean, d.compare, flip = _severity(mu, x)
         d.images.update(golden=mu, test=x, flip=flip)
+        d.seconds = time.perf_counter() - t0
         out.append(d)
         prev = d
     return out
@@ -189,7 +198,7 @@ def table(results: list[FrameDiff]) -> str:
 
 def summary(golden: Folder, test: Folder, results: list[FrameDiff]) -> dict[str, Any]:
     failed = [d.index for d in results if not d.passed]
-    return {"golden": str(golden.path), "test": str(test.path), "passed": not failed,
+    return {"schema": SCHEMA, "golden": str(golden.path), "test": str(test.path), "passed": not failed,
             "frames": len(results), "failed_frames": failed,
             "results": [d.to_json() for d in sorted(results, key=lambda d: -d.severity())]}
 
@@ -256,6 +265,9 @@ class DiffResult:
         summ = self.summary()
         write_text(folder / "summary.json", json.dumps(summ, indent=1) + "\n")
         write_report(folder / "index.html", summ, list(self.frames))
+        from .ci import write_frame_images
+
+        write_frame_images(folder, self.frames)
         return folder / "index.html"
 
 
