@@ -21,6 +21,8 @@ def build_parser() -> cli.ArgumentParser:
     p.add_argument("test", type=Path, metavar="TEST", help="output folder to test")
     p.add_argument("--report", type=Path, metavar="DIR", help="write a self-contained HTML report and summary.json")
     p.add_argument("--json", type=Path, metavar="FILE", help="write the JSON summary")
+    p.add_argument("--config", type=Path, metavar="FILE",
+                   help="masks and rules (TOML); default: diff.toml in GOLDEN when there is one")
     p.add_argument("--junit", type=Path, metavar="FILE", help="write JUnit XML: a testcase per frame")
     p.add_argument("--summary", type=Path, metavar="FILE",
                    help="write a markdown summary (default: $GITHUB_STEP_SUMMARY when set)")
@@ -34,11 +36,12 @@ def build_parser() -> cli.ArgumentParser:
 def _main(argv: list[str] | None) -> int:
     from ..files import ensure_dir, write_text
     from . import ci
-    from .compare import diff_folders, format_ranges, update
+    from .compare import diff_folders, format_ranges
+    from .update import update
 
     args = build_parser().parse_args(argv)
     only = parse_frames(args.only) if args.only else None
-    result = diff_folders(args.golden, args.test, only, allow_new=args.update)
+    result = diff_folders(args.golden, args.test, only, allow_new=bool(args.update), config=args.config)
     print(result.table())
     summ = result.summary()
     if args.json:
@@ -54,10 +57,10 @@ def _main(argv: list[str] | None) -> int:
     if summary_to:
         ensure_dir(summary_to.parent)
         if args.summary:
-            write_text(summary_to, ci.summary_markdown(result))
+            write_text(summary_to, ci.summary_markdown(result, result.config))
         else:  # GitHub's file of the step: other steps' summaries stay
             with open(summary_to, "a", encoding="utf-8") as f:
-                f.write(ci.summary_markdown(result))
+                f.write(ci.summary_markdown(result, result.config))
     if os.environ.get("GITHUB_ACTIONS") == "true":
         for line in ci.annotations(result):
             print(line)

@@ -27,8 +27,12 @@ def _exact(name: str) -> bool:
     return any(name == p or (p.endswith(".") and name.startswith(p)) for p in EXACT_PREFIXES)
 
 
-def compare(golden: dict[str, np.ndarray], test: dict[str, np.ndarray], identical: bool) -> list[str]:
-    """Failure messages for the extra channels of one frame (empty: they pass)."""
+def compare(golden: dict[str, np.ndarray], test: dict[str, np.ndarray], identical: bool,
+            mask=None) -> list[str]:
+    """Failure messages for the extra channels of one frame (empty: they pass).
+
+    ``mask(name)``: the (H, W) bool pixels of channel ``name`` that count for nothing.
+    """
     g, t = extra(golden), extra(test)
     if set(g) != set(t):
         return [f"channels differ: only in GOLDEN {sorted(set(g) - set(t)) or 'none'}, "
@@ -36,12 +40,15 @@ def compare(golden: dict[str, np.ndarray], test: dict[str, np.ndarray], identica
     out = []
     for name in sorted(g):
         a, b = g[name], t[name]
+        if mask is not None and a.shape == b.shape and a.ndim == 2:
+            keep = ~mask(name)
+            a, b = a[keep], b[keep]
         if identical or _exact(name):
             if not np.array_equal(a, b, equal_nan=True):
                 n = int(np.count_nonzero(~((a == b) | (np.isnan(a) & np.isnan(b)))))
                 out.append(f"channel {name}: {n} pixels differ (must match exactly)")
         else:
-            diff = float(np.nanmean(np.abs(a.astype(np.float64) - b)))
+            diff = float(np.nanmean(np.abs(a.astype(np.float64) - b))) if a.size else 0.0
             if diff > AOV_TOLERANCE:
                 out.append(f"channel {name}: mean difference {diff:.4f} (noise allows {AOV_TOLERANCE})")
     return out

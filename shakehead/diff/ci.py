@@ -84,7 +84,7 @@ def _cell(text: str, limit: int = 300) -> str:
 
 
 def summary_markdown(result, config: Path | None = None) -> str:
-    """The GitHub-flavoured markdown summary of a diff (see the module docstring)."""
+    """The GitHub-flavoured markdown summary of a diff (see the module docstring); ``config``: its diff.toml."""
     from .compare import format_ranges
 
     frames = sorted(result.frames, key=lambda d: -d.severity())

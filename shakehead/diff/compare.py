@@ -21,7 +21,6 @@ or are new.
 from __future__ import annotations
 
 import math
-import shutil
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -30,9 +29,9 @@ from typing import Any
 import numpy as np
 
 from ..errors import UsageError
-from ..files import atomic_path
 from ..output import frames as frames_io
 from . import channels, stats
+from .config import Config, load_config
 from .folder import Folder, load_folder
 
 SCHEMA = 2  # of the JSON summary; 2 added schema and, per result, rule, masked_fraction and seconds
@@ -84,14 +83,15 @@ def _read(path: Path, role: str):
     return rgb, var, attrs, channels
 
 
-def _severity(mu: np.ndarray, x: np.ndarray) -> tuple[float, dict[str, float], np.ndarray]:
+def _severity(mu: np.ndarray, x: np.ndarray, ignored: np.ndarray) -> tuple[float, dict[str, float], np.ndarray]:
     import OpenImageIO as oiio
 
     a, b = oiio.ImageBuf(np.ascontiguousarray(mu)), oiio.ImageBuf(np.ascontiguousarray(x))
     flip = oiio.ImageBufAlgo.FLIP_diff(a, b).get_pixels(oiio.FLOAT)[..., 0]
     c = oiio.ImageBufAlgo.compare(a, b, 1e-3, 1e-4)
     psnr = float(c.PSNR) if math.isfinite(c.PSNR) else 999.0
-    return float(flip.mean()), {"mean": float(c.meanerror), "rms": float(c.rms_error), "psnr": psnr,
+    flip_mean = float(flip[~ignored].mean()) if np.any(~ignored) else 0.0
+    return flip_mean, {"mean": float(c.meanerror), "rms": float(c.rms_error), "psnr": psnr,
                                 "max": float(c.maxerror)}, flip
 
 
@@ -101,8 +101,10 @@ def _rotation_deg(a, b) -> float:
     return math.degrees(math.acos(max(-1.0, min(1.0, c))))
 
 
-def diff(golden: Folder, test: Folder, only: list[int] | None = None, allow_new: bool = False) -> list[FrameDiff]:
-    """Compare the frames of ``test`` with ``golden`` (see the module docstring).
+def diff(golden: Folder, test: Folder, only: list[int] | None = None, allow_new: bool = False,
+         config: Config | None = None) -> list[FrameDiff]:
+    """Compare the frames of ``test`` with ``golden`` (see the module docstring), under ``config``'s
+    masks and rules (:mod:`shakehead.diff.config`).
 
     Raises
     ------
@@ -124,6 +126,7 @@ def diff(golden: Folder, test: Folder, only: list[int] | None = None, allow_new:
         indices = sorted(test.frames)
     g_tr = {f["index"]: f for f in (golden.transforms or {}).get("frames", [])}
     t_tr = {f["index"]: f for f in (test.transforms or {}).get("frames", [])}
+    config = config or Config()
     out: list[FrameDiff] = []
     prev: FrameDiff | None = None
     flicker_limit = stats.critical_z(stats.sidak(stats.ALPHA, 3 * len(indices)))
@@ -139,19 +142,29 @@ def diff(golden: Folder, test: Folder, only: list[int] | None = None, allow_new:
         x, _, ta, t_ch = _read(test.frames[i], "TEST")
         if mu.shape != x.shape:
             raise UsageError(f"frame {i}: GOLDEN is {mu.shape[1]}x{mu.shape[0]}, TEST is {x.shape[1]}x{x.shape[0]}")
-        d = FrameDiff(i, "statistical")
+        th = config.thresholds(i)
+        d = FrameDiff(i, "statistical", rule=th.rule)
+        h, w = mu.shape[:2]
+        cmask = np.stack([config.mask(i, h, w, c) for c in "RGB"], axis=2)
+        ignored = np.all(cmask, axis=2)
+        d.masked_fraction = float(np.mean(ignored))
+        if config.masks:
+            d.images["mask"] = np.any(cmask, axis=2)
         if ga.get("frame_hash") and ga.get("frame_hash") == ta.get("frame_hash"):
             d.mode = "identical"
-            if not np.array_equal(mu, x):
-                n = int(np.count_nonzero(np.any(mu != x, axis=2)))
+            differ = np.any((mu != x) & ~cmask, axis=2)
+            n = int(np.count_nonzero(differ))
+            if n:
                 d.failures.append(f"identical settings but {n} pixels differ (must match bit for bit)")
-            d.images["fail"] = np.any(mu != x, axis=2)
+            d.fail_fraction = n / max(int(np.count_nonzero(~ignored)), 1)
+            d.images["fail"] = differ
         else:
             if var is None:
                 raise UsageError(f"GOLDEN frame {golden.frames[i]}: has no variance and TEST's settings differ; "
                                  f"render GOLDEN with python -m shakehead.render --golden")
             st = stats.frame_stats(x, mu, var, int(ga.get("golden_batches") or 2), int(ga.get("spp") or 1),
-                                   int(ta.get("spp") or 1), frames_tested=len(indices))
+                                   int(ta.get("spp") or 1), frames_tested=len(indices), mask=cmask,
+                                   allowed_fraction=th.pixel_fail_fraction, mean_z=th.mean_z)
             d.failures += st.failures
             d.fail_fraction, d.max_block_z = st.pixel_fail_fraction, st.max_block_z
             d.global_z = max(st.global_z, key=abs)
@@ -160,14 +173,18 @@ def diff(golden: Folder, test: Folder, only: list[int] | None = None, allow_new:
             if prev is not None and prev._stats is not None and prev.index == i - 1:
                 d.temporal_z = stats.temporal_z(prev._stats, st)
                 # a jump out of a frame that failed on its own is that frame's failure, not flicker
-                if abs(d.temporal_z) > flicker_limit and prev.passed:
+                if abs(d.temporal_z) > (th.flicker_z or flicker_limit) and prev.passed:
                     d.failures.append(f"flicker: the mean residual jumps from frame {i - 1} (z = {d.temporal_z:+.1f})")
-        d.failures += channels.compare(g_ch, t_ch, identical=d.mode == "identical")
+        masker = (lambda c, i=i, h=h, w=w: config.mask(i, h, w, c)) if config.masks else None
+        d.failures += channels.compare(g_ch, t_ch, identical=d.mode == "identical", mask=masker)
         if i in g_tr and i in t_tr:
             deg = _rotation_deg(g_tr[i]["matrix"], t_tr[i]["matrix"])
             if deg > 1e-6:
                 d.failures.append(f"motion: the object is turned {deg:.3f} degrees from GOLDEN's pose")
-        d.flip_mean, d.compare, flip = _severity(mu, x)
+        d.flip_mean, d.compare, flip = _severity(mu, x, ignored)
+        if th.flip_mean is not None and d.flip_mean > th.flip_mean:
+            d.failures.append(f"FLIP mean {d.flip_mean:.4f} (at most {th.flip_mean:g} allowed)")
+        d.failures = [f"{f} [rule: {th.rule}]" for f in d.failures]
         d.images.update(golden=mu, test=x, flip=flip)
         d.seconds = time.perf_counter() - t0
         out.append(d)
@@ -203,35 +220,6 @@ def summary(golden: Folder, test: Folder, results: list[FrameDiff]) -> dict[str,
             "results": [d.to_json() for d in sorted(results, key=lambda d: -d.severity())]}
 
 
-def update(golden: Folder, test: Folder, results: list[FrameDiff], log) -> list[int]:
-    """Rewrite the golden frames that failed or are new; returns their indices."""
-    todo = [d.index for d in results if not d.passed]
-    if not todo:
-        return []
-    _, var, attrs, _ = _read(next(iter(golden.frames.values())), "GOLDEN")
-    if var is None:  # an ordinary render as golden: take the test's frames as they are
-        for i in todo:
-            for ext in ("exr", "png"):
-                src = test.frames[i].with_suffix(f".{ext}")
-                if src.exists():
-                    with atomic_path(golden.path / "frames" / src.name) as tmp:
-                        shutil.copyfile(src, tmp)
-        log(f"shakehead.diff: copied {len(todo)} frames from TEST into GOLDEN")
-        return todo
-    from ..job import loop, plan as planning
-    from ..scene.parse import parse_scene
-
-    if not test.report or "settings" not in test.report:
-        raise UsageError(f"TEST {test.path}: no report.json with settings, cannot re-render golden frames")
-    settings = test.report["settings"]
-    scene = parse_scene(settings, overrides={"render.spp": int(attrs.get("spp") or settings["render"]["spp"])})
-    p = planning.plan(scene, golden.path, golden_batches=int(attrs.get("golden_batches") or 16))
-    loop.run(p, video=False, progress=False, frames=todo, force=True, log=log)
-    log(f"shakehead.diff: re-rendered {len(todo)} golden frames ({format_ranges(todo)})")
-    return todo
-
-
-
 @dataclass(frozen=True)
 class DiffResult:
     """The verdict of a diff: per-frame results (worst first in :meth:`table`) and the summary."""
@@ -239,6 +227,7 @@ class DiffResult:
     golden: Folder
     test: Folder
     frames: tuple[FrameDiff, ...]
+    config: Path | None = None  # the diff.toml whose masks and rules applied
 
     @property
     def failed_frames(self) -> list[int]:
@@ -271,7 +260,9 @@ class DiffResult:
         return folder / "index.html"
 
 
-def diff_folders(golden: Path, test: Path, only: list[int] | None = None, allow_new: bool = False) -> DiffResult:
-    """Load both folders and diff them (see :func:`diff`)."""
+def diff_folders(golden: Path, test: Path, only: list[int] | None = None, allow_new: bool = False,
+                 config: Path | None = None) -> DiffResult:
+    """Load both folders and the rules (``config``, else GOLDEN's diff.toml) and diff them (see :func:`diff`)."""
     g, t = load_folder(Path(golden), "GOLDEN"), load_folder(Path(test), "TEST")
-    return DiffResult(g, t, tuple(diff(g, t, only, allow_new=allow_new)))
+    cfg = load_config(config, g.path)
+    return DiffResult(g, t, tuple(diff(g, t, only, allow_new=allow_new, config=cfg)), cfg.path)

@@ -60,13 +60,14 @@ class FrameStats:
     global_z_crit: float
     residual_sum: np.ndarray  # (3,) sum of x - mu per channel
     variance_sum: np.ndarray  # (3,) sum of the variance of x - mu per channel
+    allowed_fraction: float = 1 - PASS_FRACTION  # of the pixels, outside the noise
 
     @property
     def failures(self) -> list[str]:
         out = []
-        if self.pixel_fail_fraction > 1 - PASS_FRACTION:
+        if self.pixel_fail_fraction > self.allowed_fraction:
             out.append(f"{100 * self.pixel_fail_fraction:.2f}% of pixels outside the noise "
-                       f"(at most {100 * (1 - PASS_FRACTION):.2f}% allowed)")
+                       f"(at most {100 * self.allowed_fraction:.2f}% allowed)")
         if self.block_fails > self.block_allowed:
             out.append(f"{self.block_fails} pixel blocks outside the noise (max |z| {self.max_block_z:.1f})")
         gz = max(self.global_z, key=abs)
@@ -76,16 +77,24 @@ class FrameStats:
 
 
 def frame_stats(x: np.ndarray, mu: np.ndarray, var: np.ndarray, batches: int, spp_golden: int,
-                spp_test: int, frames_tested: int = 1) -> FrameStats:
-    """Run the three tests on one frame; all arrays (H, W, 3) float, linear RGB."""
+                spp_test: int, frames_tested: int = 1, mask: np.ndarray | None = None,
+                allowed_fraction: float = 1 - PASS_FRACTION, mean_z: float | None = None) -> FrameStats:
+    """Run the three tests on one frame; all arrays (H, W, 3) float, linear RGB.
+
+    ``mask`` (H, W, 3) bool: the pixel channels that count for nothing (no residual, no variance, not
+    among the tests); ``allowed_fraction`` and ``mean_z`` replace the default limits (a diff.toml rule).
+    """
     x, mu, var = (np.asarray(a, dtype=np.float64) for a in (x, mu, var))
+    keep = np.ones(x.shape, bool) if mask is None else ~np.asarray(mask, bool)
     tot = var * (spp_golden / spp_test) + var / batches
     tot = tot + 1e-12 + (1e-6 * np.abs(mu)) ** 2  # zero-variance pixels: only float rounding may differ
-    r = x - mu
-    z = r / np.sqrt(tot)
+    tot = np.where(keep, tot, 0.0)
+    r = np.where(keep, x - mu, 0.0)
+    z = r / np.sqrt(np.where(keep, tot, 1.0))
     h, w, _ = x.shape
-    z_px = critical_z(sidak(ALPHA, h * w * 3))
+    z_px = critical_z(sidak(ALPHA, int(keep.sum())))
     fail = np.any(np.abs(z) > z_px, axis=2)
+    counted = max(int(np.count_nonzero(np.any(keep, axis=2))), 1)
 
     zbs = []
     for b in BLOCKS:
@@ -93,8 +102,9 @@ def frame_stats(x: np.ndarray, mu: np.ndarray, var: np.ndarray, batches: int, sp
         if hb and wb:
             rs = r[: hb * b, : wb * b].reshape(hb, b, wb, b, 3).sum(axis=(1, 3))
             vs = tot[: hb * b, : wb * b].reshape(hb, b, wb, b, 3).sum(axis=(1, 3))
-            zbs.append(np.abs(rs / np.sqrt(vs)).reshape(-1, 3))
-    if zbs:
+            zb = np.abs(rs / np.sqrt(np.where(vs > 0, vs, 1.0))).reshape(-1, 3)
+            zbs.append(zb[np.any(vs.reshape(-1, 3) > 0, axis=1)])  # blocks wholly masked are no test
+    if zbs and sum(len(z) for z in zbs):
         zb = np.concatenate(zbs)
         z_blk = critical_z(sidak(ALPHA, zb.size))
         block_fails = int(np.count_nonzero(np.any(zb > z_blk, axis=1)))
@@ -103,11 +113,12 @@ def frame_stats(x: np.ndarray, mu: np.ndarray, var: np.ndarray, batches: int, sp
     else:
         block_fails, max_block_z, allowed = 0, 0.0, 0
     rsum, vsum = r.sum(axis=(0, 1)), tot.sum(axis=(0, 1))
-    gz = tuple(float(v) for v in rsum / np.sqrt(vsum))
+    gz = tuple(float(v) for v in rsum / np.sqrt(np.where(vsum > 0, vsum, 1.0)))
     return FrameStats(
-        pixel_fail_fraction=float(np.mean(fail)), pixel_fail_mask=fail, block_fails=block_fails,
+        pixel_fail_fraction=float(np.count_nonzero(fail)) / counted, pixel_fail_mask=fail, block_fails=block_fails,
         block_allowed=allowed, max_block_z=max_block_z, global_z=gz,
-        global_z_crit=critical_z(sidak(ALPHA, 3 * frames_tested)), residual_sum=rsum, variance_sum=vsum)
+        global_z_crit=mean_z if mean_z is not None else critical_z(sidak(ALPHA, 3 * frames_tested)),
+        residual_sum=rsum, variance_sum=vsum, allowed_fraction=allowed_fraction)
 
 
 def temporal_z(prev: FrameStats, cur: FrameStats) -> float:

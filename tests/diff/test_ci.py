@@ -80,3 +80,109 @@ def test_summary_annotations_and_json_schema(sets, tmp_path, monkeypatch):
     r = diff(sets["golden"], sets["again"], "--summary", str(tmp_path / "pass.md"))
     assert r.returncode == 0 and "::error" not in r.stdout
     assert "## shakehead diff: PASS" in (tmp_path / "pass.md").read_text()
+
+
+def statistical_copy(src, dst):
+    """``src``'s frames as a TEST the z-test judges (no frame hash): an unchanged re-render with no noise at all."""
+    shutil.copytree(src, dst)
+    for p in sorted((dst / "frames").glob("*.exr")):
+        rgb, attrs = frames.read_exr(p)
+        attrs.pop("frame_hash", None)
+        frames.write_exr(p, rgb, attrs)
+    return dst
+
+
+MASK = '[[mask]]\nrect = [4, 4, 8, 6]\n'  # x, y, width, height: the region touch_region changes
+
+
+def test_mask_over_a_changed_region(sets, tmp_path):
+    stat = statistical_copy(sets["golden"], tmp_path / "stat")
+    assert diff(sets["golden"], stat).returncode == 0
+    touch_region(stat, 2)
+    cfg = tmp_path / "diff.toml"
+    for test in (sets["artifact"], stat):
+        r = diff(sets["golden"], test)
+        assert r.returncode == 1 and "[rule: default]" in r.stdout, r.stdout
+        cfg.write_text(MASK)
+        r = diff(sets["golden"], test, "--config", str(cfg), "--json", str(tmp_path / "m.json"))
+        assert r.returncode == 0, r.stdout + r.stderr
+        res = {f["index"]: f for f in json.loads((tmp_path / "m.json").read_text())["results"]}
+        assert res[2]["masked_fraction"] == pytest.approx(48 / (32 * 24))
+        cfg.write_text(MASK + 'frames = "0-1,3"\n')  # the mask on other frames only
+        assert diff(sets["golden"], test, "--config", str(cfg)).returncode == 1
+        cfg.write_text(MASK + 'channels = ["Z"]\n')  # on another channel only
+        assert diff(sets["golden"], test, "--config", str(cfg)).returncode == 1
+    gold = tmp_path / "gold"
+    shutil.copytree(sets["golden"], gold)
+    (gold / "diff.toml").write_text(MASK)  # found in GOLDEN
+    assert diff(gold, stat).returncode == 0
+    assert diff(gold, sets["again"]).returncode == 0  # an unchanged re-render (the same settings) passes
+
+
+def test_rules_name_themselves_in_failures(sets, tmp_path):
+    cfg = tmp_path / "rules.toml"
+    cfg.write_text('[[rule]]\nname = "close-up"\nframes = "2-3"\nflip_mean = 0.5\n'
+                   '[[rule]]\nframes = "0"\npixel_fail_fraction = 0.5\n')
+    r = diff(sets["golden"], sets["artifact"], "--config", str(cfg), "--json", str(tmp_path / "r.json"))
+    assert r.returncode == 1 and "bit for bit) [rule: close-up]" in r.stdout, r.stdout
+    res = {f["index"]: f for f in json.loads((tmp_path / "r.json").read_text())["results"]}
+    assert res[2]["rule"] == "close-up" and res[0]["rule"] == "rules.toml rule 2" and res[1]["rule"] == "default"
+    cfg.write_text('[[rule]]\nframes = "2"\nflip_mean = 0.001\n')  # tightened: FLIP now fails frame 2
+    stat = statistical_copy(sets["golden"], tmp_path / "stat")
+    rgb, attrs = frames.read_exr(stat / "frames" / "0002.exr")
+    frames.write_exr(stat / "frames" / "0002.exr", rgb * 1.02, attrs)
+    r = diff(sets["golden"], stat, "--config", str(cfg))
+    assert r.returncode == 1 and "FLIP mean" in r.stdout and "rules.toml rule 1" in r.stdout, r.stdout
+
+
+def test_config_errors_exit_2(sets, tmp_path):
+    cfg = tmp_path / "bad.toml"
+    for text, expect in (('[[mask]]\nrects = [0, 0, 1, 1]\n', "unknown key 'rects'; did you mean 'rect'?"),
+                         ('[[rule]]\nflip_man = 0.1\n', "did you mean 'flip_mean'?"),
+                         ('[[masks]]\nrect = [0, 0, 1, 1]\n', "did you mean 'mask'?"),
+                         ('[[mask]]\nrect = [0, 0, 0, 1]\n', "rect = [0, 0, 0, 1]"),
+                         ('[[mask]]\nrect = [0, 0, 1, 1]\nframes = "3-1"\n', "frames = '3-1'"),
+                         ('[[rule]]\npixel_fail_fraction = 2\n', "from 0 to 1"),
+                         ('[[mask]]\nimage = "none.png"\n', "no such file"),
+                         ("[[mask]\n", "not valid TOML")):
+        cfg.write_text(text)
+        r = diff(sets["golden"], sets["again"], "--config", str(cfg))
+        assert r.returncode == 2 and expect in r.stderr, (text, r.stderr)
+        assert len(r.stderr.strip().splitlines()) == 1 and r.stderr.startswith("shakehead: error:"), r.stderr
+
+
+def test_mask_image(sets, tmp_path):
+    import numpy as np
+
+    m = np.zeros((24, 32, 3), np.uint8)
+    m[4:10, 4:12] = 255  # white = ignored
+    frames.write_png(tmp_path / "mask.png", m)
+    (tmp_path / "diff.toml").write_text('[[mask]]\nimage = "mask.png"\n')
+    assert diff(sets["golden"], sets["artifact"], "--config", str(tmp_path / "diff.toml")).returncode == 0
+    m[4:10, 4:12] = 0
+    m[4:10, 4:11] = 255  # one column short
+    frames.write_png(tmp_path / "mask.png", m)
+    assert diff(sets["golden"], sets["artifact"], "--config", str(tmp_path / "diff.toml")).returncode == 1
+
+
+def test_stats_masks_and_limits():
+    """Masked pixel channels count for nothing; a rule's limits replace the defaults."""
+    import numpy as np
+
+    from shakehead.diff import stats
+
+    rng = np.random.default_rng(3)
+    mu = rng.uniform(0.1, 1.0, size=(48, 64, 3))
+    var = np.full_like(mu, 0.001)
+    x = mu + rng.normal(scale=np.sqrt(var * (1 + 1 / 16)))
+    x[10:20, 10:30] += 1.0
+    mask = np.zeros(mu.shape, bool)
+    assert stats.frame_stats(x, mu, var, 16, 64, 64, mask=mask).failures
+    mask[10:20, 10:30] = True
+    st = stats.frame_stats(x, mu, var, 16, 64, 64, mask=mask)
+    assert not st.failures and not st.pixel_fail_mask[10:20, 10:30].any()
+    shifted = mu * 1.01 + rng.normal(scale=np.sqrt(var))
+    assert any("mean shifted" in f for f in stats.frame_stats(shifted, mu, var, 16, 64, 64).failures)
+    assert not any("mean shifted" in f for f in stats.frame_stats(shifted, mu, var, 16, 64, 64, mean_z=1e3).failures)
+    assert "at most 50.00% allowed" not in " ".join(stats.frame_stats(x, mu, var, 16, 64, 64,
+                                                                       allowed_fraction=0.5).failures)
