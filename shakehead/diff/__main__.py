@@ -37,7 +37,7 @@ def _main(argv: list[str] | None) -> int:
     from ..files import ensure_dir, write_text
     from . import ci
     from .compare import diff_folders, format_ranges
-    from .update import update
+    from .update import select, update
 
     args = build_parser().parse_args(argv)
     only = parse_frames(args.only) if args.only else None
@@ -68,8 +68,10 @@ def _main(argv: list[str] | None) -> int:
     print(f"shakehead.diff: {len(result.frames) - len(failed)} of {len(result.frames)} frames pass"
           + (f"; failed: {format_ranges(failed)}" if failed else ""))
     if args.update:
-        done = update(result.golden, result.test, list(result.frames), log=lambda s: print(s, file=sys.stderr))
-        return 0 if done or not failed else 1
+        todo = select(list(result.frames), args.update, only)
+        done = update(result.golden, result.test, todo, log=lambda s: print(s, file=sys.stderr),
+                      results=list(result.frames))
+        return 0 if set(failed) <= set(done) else 1
     return 0 if not failed else 1
 
 

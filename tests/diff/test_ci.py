@@ -1,6 +1,7 @@
 """The diff as a CI citizen, on tiny renders: JUnit, the job summary, annotations, masks and rules, --update."""
 
 import json
+import os
 import shutil
 
 import pytest
@@ -186,3 +187,72 @@ def test_stats_masks_and_limits():
     assert not any("mean shifted" in f for f in stats.frame_stats(shifted, mu, var, 16, 64, 64, mean_z=1e3).failures)
     assert "at most 50.00% allowed" not in " ".join(stats.frame_stats(x, mu, var, 16, 64, 64,
                                                                        allowed_fraction=0.5).failures)
+
+
+def _aged_copy(src, dst):
+    shutil.copytree(src, dst)
+    for p in (dst / "frames").iterdir():
+        os.utime(p, (1e9, 1e9))  # 2001: any rewrite is seen in the mtime
+    return dst
+
+
+def _rewritten(folder):
+    return sorted(p.name for p in (folder / "frames").iterdir() if p.stat().st_mtime > 1e9 + 1)
+
+
+def test_update_rewrites_only_what_failed(sets, tmp_path):
+    gold = _aged_copy(sets["golden"], tmp_path / "gold")
+    before = {p.name: p.read_bytes() for p in (gold / "frames").iterdir()}
+    r = diff(gold, sets["artifact"], "--update")
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert _rewritten(gold) == ["0002.exr", "0002.png"], r.stderr
+    assert "1 golden frames (2); failing: 2; new: none" in r.stderr
+    assert all((gold / "frames" / n).read_bytes() == b for n, b in before.items() if not n.startswith("0002"))
+    _, var, attrs = frames.read_exr(gold / "frames" / "0002.exr", variance=True)
+    assert var is not None and attrs["golden_batches"] == 4  # still a reference frame, of GOLDEN's batches
+    assert not list(tmp_path.glob(".gold.update-*"))
+    gold = _aged_copy(sets["golden"], tmp_path / "gold2")
+    assert diff(gold, sets["artifact"], "--update", "--only", "1,3").returncode == 0
+    assert _rewritten(gold) == ["0001.exr", "0001.png", "0003.exr", "0003.png"]
+    gold = _aged_copy(sets["golden"], tmp_path / "gold3")
+    assert diff(gold, sets["again"], "--update", "all").returncode == 0
+    assert len(_rewritten(gold)) == 8
+
+
+@pytest.fixture
+def plain_and_more(sets, tmp_path):
+    """An ordinary render (no variance) and a TEST of it with a fifth frame."""
+    plain = render(tmp_path / "plain", sets["tmp"] / "tiny.toml")
+    test = tmp_path / "test"
+    shutil.copytree(plain, test)
+    for ext in ("exr", "png"):
+        shutil.copyfile(test / "frames" / f"0000.{ext}", test / "frames" / f"0004.{ext}")
+    return plain, test
+
+
+def test_update_adds_new_frames(plain_and_more, tmp_path):
+    plain, test = plain_and_more
+    gold = _aged_copy(plain, tmp_path / "gold")
+    r = diff(gold, test, "--update")
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert _rewritten(gold) == ["0004.exr", "0004.png"] and "new: 4" in r.stderr
+
+
+def test_update_never_half_writes(plain_and_more, tmp_path, monkeypatch):
+    from shakehead.diff import update as upd
+    from shakehead.diff.compare import diff_folders
+
+    plain, test = plain_and_more
+
+    def half(golden, test, todo, staging, log):  # makes one frame of two, then fails
+        (staging / "frames").mkdir(parents=True, exist_ok=True)
+        shutil.copyfile(test.frames[todo[0]], staging / "frames" / f"{todo[0]:04d}.exr")
+        raise KeyboardInterrupt
+
+    gold = _aged_copy(plain, tmp_path / "gold2")
+    res = diff_folders(gold, test, allow_new=True)
+    monkeypatch.setattr(upd, "_stage", half)
+    with pytest.raises(KeyboardInterrupt):
+        upd.update(res.golden, res.test, [1, 4], log=print)
+    assert _rewritten(gold) == [] and not (gold / "frames" / "0004.exr").exists()
+    assert not list(tmp_path.glob(".gold2.update-*"))
