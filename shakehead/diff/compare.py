@@ -32,7 +32,7 @@ from ..errors import UsageError
 from ..output import frames as frames_io
 from . import channels, stats
 from .config import Config, load_config
-from .folder import Folder, load_folder
+from .folder import Folder, check_sequences, load_folder
 
 SCHEMA = 2  # of the JSON summary; 2 added schema and, per result, rule, masked_fraction and seconds
 
@@ -40,7 +40,7 @@ SCHEMA = 2  # of the JSON summary; 2 added schema and, per result, rule, masked_
 @dataclass
 class FrameDiff:
     index: int
-    mode: str  # identical | statistical | new
+    mode: str  # identical | statistical | new | missing (in TEST)
     failures: list[str] = field(default_factory=list)
     fail_fraction: float = 0.0
     max_block_z: float = 0.0
@@ -112,18 +112,14 @@ def diff(golden: Folder, test: Folder, only: list[int] | None = None, allow_new:
         On different frame sets, sizes, missing or unreadable frames, or a
         GOLDEN without variance where settings differ.
     """
+    expected = check_sequences(golden, test, allow_new)
     if only is not None:
-        missing = [i for i in only if i not in test.frames]
+        missing = [i for i in only if i not in expected]
         if missing:
             raise UsageError(f"TEST {test.path}: frames {format_ranges(missing)} asked for with --only are missing")
         indices = only
     else:
-        if set(test.frames) != set(golden.frames) and not (allow_new and set(golden.frames) <= set(test.frames)):
-            only_golden = format_ranges(sorted(set(golden.frames) - set(test.frames)))
-            raise UsageError(f"different frame sets: GOLDEN has {len(golden.frames)} frames, TEST has "
-                             f"{len(test.frames)}; only in GOLDEN: {only_golden}"
-                             f"; only in TEST: {format_ranges(sorted(set(test.frames) - set(golden.frames)))}")
-        indices = sorted(test.frames)
+        indices = expected
     g_tr = {f["index"]: f for f in (golden.transforms or {}).get("frames", [])}
     t_tr = {f["index"]: f for f in (test.transforms or {}).get("frames", [])}
     config = config or Config()
@@ -132,17 +128,17 @@ def diff(golden: Folder, test: Folder, only: list[int] | None = None, allow_new:
     flicker_limit = stats.critical_z(stats.sidak(stats.ALPHA, 3 * len(indices)))
     for i in indices:
         t0 = time.perf_counter()
-        if i not in golden.frames:
-            if not allow_new:
-                raise UsageError(f"GOLDEN {golden.path}: frame {i} is missing")
-            out.append(FrameDiff(i, "new", ["new frame: not in GOLDEN"]))
+        th = config.thresholds(i)
+        if i not in test.frames or i not in golden.frames:  # a failure of that frame, not of the diff
+            side, mode = ("TEST", "missing") if i not in test.frames else ("GOLDEN", "new")
+            why = "new frame: not in GOLDEN" if mode == "new" else f"missing in TEST: no frames/{i:04d}.exr"
+            out.append(FrameDiff(i, mode, [f"{why} [rule: {th.rule}]"], rule=th.rule))
             prev = None
             continue
         mu, var, ga, g_ch = _read(golden.frames[i], "GOLDEN")
         x, _, ta, t_ch = _read(test.frames[i], "TEST")
         if mu.shape != x.shape:
             raise UsageError(f"frame {i}: GOLDEN is {mu.shape[1]}x{mu.shape[0]}, TEST is {x.shape[1]}x{x.shape[0]}")
-        th = config.thresholds(i)
         d = FrameDiff(i, "statistical", rule=th.rule)
         h, w = mu.shape[:2]
         cmask = np.stack([config.mask(i, h, w, c) for c in "RGB"], axis=2)

@@ -21,9 +21,10 @@ def select(results: list[FrameDiff], mode: str, only: list[int] | None) -> list[
     """The frames ``--update [all]`` (with ``--only``) rewrites."""
     if only is not None:
         return sorted(only)
+    present = [d for d in results if d.mode != "missing"]  # nothing in TEST to take
     if mode == "all":
-        return sorted(d.index for d in results)
-    return sorted(d.index for d in results if not d.passed)
+        return sorted(d.index for d in present)
+    return sorted(d.index for d in present if not d.passed)
 
 
 def _stage(golden: Folder, test: Folder, todo: list[int], staging: Path, log) -> str:

@@ -256,3 +256,38 @@ def test_update_never_half_writes(plain_and_more, tmp_path, monkeypatch):
         upd.update(res.golden, res.test, [1, 4], log=print)
     assert _rewritten(gold) == [] and not (gold / "frames" / "0004.exr").exists()
     assert not list(tmp_path.glob(".gold2.update-*"))
+
+
+def test_different_sequences_exit_2_naming_both(sets, tmp_path):
+    def edited(name, change):
+        dst = tmp_path / name
+        shutil.copytree(sets["again"], dst)
+        tr = json.loads((dst / "transforms.json").read_text())
+        change(tr)
+        (dst / "transforms.json").write_text(json.dumps(tr))
+        return dst
+
+    for name, change, expect in (
+            ("count", lambda tr: tr["timing"].update(frame_count=5),
+             "different frame counts: GOLDEN {g} has 4, TEST {t} has 5"),
+            ("fps", lambda tr: tr["timing"].update(fps=24.0),
+             "different frame rates (fps): GOLDEN {g} has 30, TEST {t} has 24"),
+            ("size", lambda tr: tr["camera"].update(width=64),
+             "different sizes: GOLDEN {g} is 32x24, TEST {t} is 64x24")):
+        t = edited(name, change)
+        r = diff(sets["golden"], t)
+        assert r.returncode == 2 and expect.format(g=sets["golden"], t=t) in r.stderr, r.stderr
+        assert len(r.stderr.strip().splitlines()) == 1 and "Traceback" not in r.stderr
+    passes = tmp_path / "passes"
+    shutil.copytree(sets["again"], passes)
+    for p in sorted((passes / "frames").glob("*.exr")):
+        rgb, attrs = frames.read_exr(p)
+        frames.write_exr(p, rgb, attrs, extra={"Z": rgb[..., 0].copy()})
+    r = diff(sets["golden"], passes)
+    assert r.returncode == 2 and "different channel sets" in r.stderr and r.stderr.strip().endswith(": Z")
+    gone = tmp_path / "gone"
+    shutil.copytree(sets["again"], gone)
+    (gone / "frames" / "0001.exr").unlink()
+    r = diff(sets["golden"], gone, "--junit", str(tmp_path / "j.xml"))
+    assert r.returncode == 1 and "missing in TEST" in r.stdout and r.stderr == ""
+    assert (tmp_path / "j.xml").read_text().count("<failure") == 1

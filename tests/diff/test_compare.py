@@ -98,8 +98,9 @@ def test_structure_errors_exit_2(sets, tmp_path):
     short = tmp_path / "short"
     shutil.copytree(sets["seed"], short)
     (short / "frames" / "0003.exr").unlink()
-    r = diff(sets["golden"], short)
-    assert r.returncode == 2 and "different frame sets" in r.stderr and "Traceback" not in r.stderr
+    r = diff(sets["golden"], short, "--json", str(tmp_path / "short.json"))  # a missing frame fails that frame
+    assert r.returncode == 1 and "missing in TEST" in r.stdout and "Traceback" not in r.stderr
+    assert json.loads((tmp_path / "short.json").read_text())["failed_frames"] == [3]
     broken = tmp_path / "broken"
     shutil.copytree(sets["seed"], broken)
     (broken / "frames" / "0001.exr").write_bytes(b"not an exr")
