@@ -57,6 +57,8 @@ def junit(result, report: Path | None = None) -> str:
         ET.SubElement(props, "property", name=k, value=str(v))
     for d in frames:
         case = ET.SubElement(suite, "testcase", classname=seq, name=frame_name(d.index), time=f"{d.seconds:.3f}")
+        if d.index in result.test.frames:  # GitLab shows the file
+            case.set("file", result.test.frames[d.index].as_posix())
         if not d.passed:
             line = reason(d)
             f = ET.SubElement(case, "failure", message=line, type=d.mode)

@@ -54,6 +54,7 @@ def test_junit_one_testcase_per_frame(sets, tmp_path):
     cases = list(suites[0])
     assert [c.name for c in cases] == [f"frame {i:04d}" for i in range(4)]
     assert {c.classname for c in cases} == {"tiny"} and all(c.time >= 0 for c in cases)
+    assert cases[2]._elem.get("file") == (sets["artifact"] / "frames" / "0002.exr").as_posix()
     failing = [c for c in cases if not c.is_passed]
     assert [c.name for c in failing] == ["frame 0002"]
     assert "bit for bit" in failing[0].result[0].message
