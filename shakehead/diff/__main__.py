@@ -6,6 +6,7 @@ Exit 0 when every frame passes, 1 on a regression, 2 on a usage or input error.
 from __future__ import annotations
 
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -20,18 +21,27 @@ def build_parser() -> cli.ArgumentParser:
     p.add_argument("test", type=Path, metavar="TEST", help="output folder to test")
     p.add_argument("--report", type=Path, metavar="DIR", help="write a self-contained HTML report and summary.json")
     p.add_argument("--json", type=Path, metavar="FILE", help="write the JSON summary")
-    p.add_argument("--update", action="store_true", help="rewrite only the golden frames that failed or are new")
+    p.add_argument("--config", type=Path, metavar="FILE",
+                   help="masks and rules (TOML); default: diff.toml in GOLDEN when there is one")
+    p.add_argument("--junit", type=Path, metavar="FILE", help="write JUnit XML: a testcase per frame")
+    p.add_argument("--summary", type=Path, metavar="FILE",
+                   help="write a markdown summary (default: $GITHUB_STEP_SUMMARY when set)")
+    p.add_argument("--update", nargs="?", const="failed", choices=("failed", "all"), metavar="all",
+                   help="rewrite the golden frames that failed or are new; 'all': every frame; with --only: "
+                        "the frames it names")
     p.add_argument("--only", metavar="FRAMES", help="frames to compare, e.g. 0-9,20")
     return p
 
 
 def _main(argv: list[str] | None) -> int:
     from ..files import ensure_dir, write_text
-    from .compare import diff_folders, format_ranges, update
+    from . import ci
+    from .compare import diff_folders, format_ranges
+    from .update import select, update
 
     args = build_parser().parse_args(argv)
     only = parse_frames(args.only) if args.only else None
-    result = diff_folders(args.golden, args.test, only, allow_new=args.update)
+    result = diff_folders(args.golden, args.test, only, allow_new=bool(args.update), config=args.config)
     print(result.table())
     summ = result.summary()
     if args.json:
@@ -39,12 +49,29 @@ def _main(argv: list[str] | None) -> int:
         write_text(args.json, json.dumps(summ, indent=1) + "\n")
     if args.report:
         result.write_report(args.report)
+    if args.junit:
+        ensure_dir(args.junit.parent)
+        write_text(args.junit, ci.junit(result, args.report))
+    summary_to = args.summary or (Path(os.environ["GITHUB_STEP_SUMMARY"]) if os.environ.get("GITHUB_STEP_SUMMARY")
+                                  else None)
+    if summary_to:
+        ensure_dir(summary_to.parent)
+        if args.summary:
+            write_text(summary_to, ci.summary_markdown(result, result.config))
+        else:  # GitHub's file of the step: other steps' summaries stay
+            with open(summary_to, "a", encoding="utf-8") as f:
+                f.write(ci.summary_markdown(result, result.config))
+    if os.environ.get("GITHUB_ACTIONS") == "true":
+        for line in ci.annotations(result):
+            print(line)
     failed = result.failed_frames
     print(f"shakehead.diff: {len(result.frames) - len(failed)} of {len(result.frames)} frames pass"
           + (f"; failed: {format_ranges(failed)}" if failed else ""))
     if args.update:
-        done = update(result.golden, result.test, list(result.frames), log=lambda s: print(s, file=sys.stderr))
-        return 0 if done or not failed else 1
+        todo = select(list(result.frames), args.update, only)
+        done = update(result.golden, result.test, todo, log=lambda s: print(s, file=sys.stderr),
+                      results=list(result.frames))
+        return 0 if set(failed) <= set(done) else 1
     return 0 if not failed else 1
 
 
