@@ -28,20 +28,10 @@ def look_options(has_map: bool) -> list[Option]:
 
 
 def _look_scene(scene, look: str, mis: bool = False):
-    from ..scene.parse import parse_scene
+    from ..scene.parse_look import under_look
 
-    raw = scene.to_dict()
-    raw.pop("lights")
-    for key in ("environment", "ground"):
-        raw.pop(key, None)
-    raw["look"] = look
-    raw["render"].pop("view", None)
-    if mis:  # the other way from the default
-        raw["environment"] = {"mis_compensation": False}
-    if scene.animation.key_times is None:
-        for k in raw["animation"]["keyframes"]:
-            del k["time"]
-    return parse_scene(raw, source=scene.source)
+    # mis: the other way from the default
+    return under_look(scene, look, environment={"mis_compensation": False} if mis else None)
 
 
 def bench_looks(scene, looks: list[str], rounds: int = 2, ref_spp: int = 1024, log=print) -> dict[str, Any]:

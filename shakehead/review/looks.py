@@ -27,23 +27,13 @@ def look_path(out_dir: Path, name: str) -> Path:
 
 def look_scene(scene, name: str, size: int = LOOK_SIZE, spp: int = LOOK_SPP):
     """``scene`` under the look ``name``, small: no passes, no alpha, no blur, no denoising."""
-    from ..scene.parse import parse_scene
+    from ..scene.parse_look import under_look
 
-    raw = scene.to_dict()
-    for section in ("environment", "ground"):
-        raw.pop(section, None)
-    raw.pop("lights", None)
-    raw["look"] = name
-    for key in ("view", "exposure"):
-        raw["render"].pop(key, None)
     r = scene.render
     k = size / max(r.width, r.height)
-    raw["render"].update(size=[max(1, round(r.width * k)), max(1, round(r.height * k))], spp=spp,
-                         sampler="independent", passes=[], alpha=False, shutter=0.0, denoise="none")
-    if scene.animation.key_times is None:
-        for key in raw["animation"]["keyframes"]:
-            del key["time"]
-    return parse_scene(raw, source=scene.source)
+    return under_look(scene, name, render={"size": [max(1, round(r.width * k)), max(1, round(r.height * k))],
+                                           "spp": spp, "sampler": "independent", "passes": [], "alpha": False,
+                                           "shutter": 0.0, "denoise": "none"})
 
 
 def render_look_sheet(plan) -> list[Path]:

@@ -64,16 +64,22 @@ def same_pixels(a, b, n):
         assert np.array_equal(x, y), f"frame {i} differs"
 
 
+def plain_render(tmp, name: str, fpk: int, w: int, h: int, spp: int):
+    """Write the head's scene ``name`` (fpk frames a key, w x h, spp) in ``tmp`` and render it plainly:
+    (scene, output folder, stderr lines), for bit-for-bit comparisons."""
+    scene = tmp / f"{name}.toml"
+    scene.write_text(TINY.format(name=name, mesh=(ROOT / "scenes" / "head.ply").as_posix(), fpk=fpk, w=w, h=h)
+                     .replace("spp = 4", f"spp = {spp}"))
+    code, _, err = finish(start(scene, tmp / "ref", "--no-video"))
+    assert code == 0, err
+    return scene, tmp / "ref", err.splitlines()
+
+
 @pytest.fixture(scope="module")
 def reference(tmp_path_factory):
-    """A plain render of the 24-frame job, for bit-for-bit comparisons."""
-    tmp = tmp_path_factory.mktemp("ref")
-    scene = tmp / "farm.toml"
-    scene.write_text(TINY.format(name="farm", mesh=(ROOT / "scenes" / "head.ply").as_posix(), fpk=6, w=64, h=48)
-                     .replace("spp = 4", "spp = 8"))
-    code, out, err = finish(start(scene, tmp / "o", "--no-video"))
-    assert code == 0, err
-    return scene, tmp / "o"
+    """A plain render of the 24-frame job."""
+    scene, out, _ = plain_render(tmp_path_factory.mktemp("ref"), "farm", fpk=6, w=64, h=48, spp=8)
+    return scene, out
 
 
 N = 24

@@ -11,9 +11,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from test_farm import finish, leftovers, start, wait_for
+from test_farm import finish, leftovers, plain_render, start, wait_for
 
-from conftest import ROOT, TINY, require
+from conftest import require
 from shakehead.job import loop, plan as planning
 from shakehead.job.local import LocalBackend
 from shakehead.output import frames
@@ -25,13 +25,7 @@ N = 60
 @pytest.fixture(scope="module")
 def slow(tmp_path_factory):
     """The 60-frame job's scene, its plain render and that render's stderr lines."""
-    tmp = tmp_path_factory.mktemp("slow")
-    scene = tmp / "slow.toml"
-    scene.write_text(TINY.format(name="slow", mesh=(ROOT / "scenes" / "head.ply").as_posix(), fpk=15, w=96, h=72)
-                     .replace("spp = 4", "spp = 16"))
-    code, _, err = finish(start(scene, tmp / "ref", "--no-video"))
-    assert code == 0, err
-    return scene, tmp / "ref", err.splitlines()
+    return plain_render(tmp_path_factory.mktemp("slow"), "slow", fpk=15, w=96, h=72, spp=16)
 
 
 def complete_frames(out: Path) -> int:
