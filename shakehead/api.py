@@ -35,8 +35,8 @@ OPTION_KEYS = {
     "denoise": "render.denoise", "denoise_quality": "render.denoise_quality",
     "look": "look", "env": "environment.preset", "env_rotation": "environment.rotation",
     "env_strength": "environment.strength", "ground": "ground.mode", "background": "environment.background",
-    "view": "render.view", "exposure": "render.exposure",
-}
+    "view": "render.view", "exposure": "render.exposure", "adaptive": "render.adaptive",
+    "noise_threshold": "render.noise_threshold", "min_spp": "render.min_spp", "max_spp": "render.max_spp"}
 
 #: the default scene, package data (scenes/shakehead.toml in a checkout is the same file)
 DEFAULT_SCENE = Path(__file__).resolve().parent / "data" / "scenes" / "shakehead.toml"
@@ -92,7 +92,7 @@ def load_scene(source: str | Path | Mapping[str, Any] | Scene | None = None,
     **options
         The command-line options by name: frames, fps, loops, turntable, turns,
         spp, size, seed, variant, threads, passes, alpha, shutter, mesh, up, front, clay, sampler,
-        integrator, denoise, denoise_quality, view, exposure.
+        integrator, denoise, denoise_quality, view, exposure, adaptive, noise_threshold, min_spp, max_spp.
 
     Raises
     ------

@@ -37,6 +37,10 @@ def build_parser() -> cli.ArgumentParser:
                    help="--quality: samples per pixel of the reference (default 4096)")
     p.add_argument("--threads", type=cli.nonnegative_int, default=0, metavar="N",
                    help="--quality: render threads, 0 = all cores")
+    p.add_argument("--scenes", metavar="LIST",
+                   help="--quality on these scenes instead (default, matched, studio): fixed spp against adaptive "
+                        "sampling, and on matched each family's seconds at relRMSE 0.0070 "
+                        "(see shakehead.bench.adaptive)")
     p.add_argument("--looks", metavar="LIST",
                    help="--quality under these looks instead (e.g. rig,studio,product,outdoor): each look's error "
                         "and the seconds and spp at the first one's error (see shakehead.bench.looks)")
@@ -89,6 +93,24 @@ def _quality(args) -> int:
 
     over = {"render.size": args.size, "render.variant": args.variant, "render.threads": args.threads}
     scene = load_scene(DEFAULT_SCENE, over)
+    if args.scenes:
+        from .adaptive import SCENES, bench_scenes
+
+        names = [x for x in args.scenes.split(",") if x]
+        bad = [x for x in names if x not in SCENES]
+        if bad or not names:
+            raise cli.UsageError(f"argument --scenes: {bad[0] if bad else args.scenes!r} is not a bench scene; "
+                                 f"valid: {', '.join(SCENES)}")
+        res = bench_scenes(scene, names, args.rounds, args.reference_spp, log=lambda s: print(s, flush=True))
+        for name, r in res.items():
+            print(f"\n== {name}: {r['settings']}")
+            print(format_quality(r))
+        if args.json:
+            from ..files import ensure_dir, write_text
+
+            ensure_dir(args.json.parent)
+            write_text(args.json, json.dumps(res, indent=1) + "\n")
+        return 0
     if args.looks:
         from ..scene.look import LOOKS
         from .looks import bench_looks, format_looks

@@ -53,11 +53,12 @@ class Option:
     spp: int
     denoise: str = "none"
     quality: str = "fast"
+    threshold: float = 0.0  # > 0: adaptive sampling at this render.noise_threshold (spp is then not used)
 
     @property
     def family(self) -> str:
         den = "" if self.denoise == "none" else f" + {self.denoise} {self.quality}"
-        return f"{self.integrator} {self.sampler}{den}"
+        return f"{self.integrator} {self.sampler}{' adaptive' if self.threshold else ''}{den}"
 
 
 OLD_DEFAULT = Option("old default: path 64", "path", "ldsampler", 64)
@@ -147,7 +148,7 @@ def _reference(scene, mesh, choice, matrix, seed: int, ref_spp: int, log) -> tup
 
 
 def bench_quality(scene, rounds: int = 3, ref_spp: int = 4096, options: list[Option] | None = None,
-                  log=print, base_option: Option = OLD_DEFAULT) -> dict[str, Any]:
+                  log=print, base_option: Option = OLD_DEFAULT, target: float | None = None) -> dict[str, Any]:
     """Every option's seconds per frame, error and flicker against a converged reference (see module doc)."""
     from ..mesh.load import load_mesh
     from ..motion.track import build_track, frame_seeds
@@ -166,20 +167,20 @@ def bench_quality(scene, rounds: int = 3, ref_spp: int = 4096, options: list[Opt
     seeds = frame_seeds(scene.render.seed + 7, np.arange(rounds))
     acc: dict[Option, dict[str, list[float]]] = {o: {"s": [], "cpu": [], "rel": [], "f30": [], "f67": []}
                                                  for o in options}
-    spp: dict[Option, int] = {}
     turns: dict[Option, list[np.ndarray]] = {}
     for k in range(rounds):
         for o in options if k % 2 == 0 else options[::-1]:
             # one Mitsuba scene alive at a time, as in a job: with many loaded, each render pays for all
             rs = replace(scene.render, integrator=o.integrator, sampler=o.sampler, spp=o.spp, denoise=o.denoise,
-                         denoise_quality=o.quality)
+                         denoise_quality=o.quality, adaptive=o.threshold > 0,
+                         noise_threshold=o.threshold or scene.render.noise_threshold)
             r = Renderer(replace(scene, render=rs), mesh, choice)
-            spp[o] = r.spp
             r.picture(matrix, 1)  # untimed: the first render after a load (a compile in round 0)
             c0, t0 = time.process_time(), time.perf_counter()
             img = r.picture(matrix, int(seeds[k]))
             acc[o]["s"].append(time.perf_counter() - t0)
             acc[o]["cpu"].append(time.process_time() - c0)
+            acc[o].setdefault("spp", []).append(r.spp if r.spp_map is None else float(r.spp_map.mean()))
             acc[o]["rel"].append(relrmse(img, ref))
             acc[o]["f30"].append(flip(img, ref, 30))
             acc[o]["f67"].append(flip(img, ref, 67))
@@ -196,7 +197,8 @@ def bench_quality(scene, rounds: int = 3, ref_spp: int = 4096, options: list[Opt
         # the median of the per-round ratios to the old default (same round) is kept as a check
         ratio = float(np.median(np.asarray(a["s"]) / base_s))
         rows.append({"label": o.label, "family": o.family, "integrator": o.integrator, "sampler": o.sampler,
-                     "spp_asked": o.spp, "spp": spp[o], "denoise": o.denoise, "quality": o.quality,
+                     "spp_asked": o.spp, "spp": round(float(np.mean(a["spp"])), 2), "denoise": o.denoise,
+                     "quality": o.quality, "noise_threshold": o.threshold or None,
                      "seconds": round(float(np.min(a["s"])), 4), "median_seconds": round(float(np.median(a["s"])), 4),
                      "median_ratio": round(ratio, 4), "cpu_seconds": round(float(np.min(a["cpu"])), 4),
                      "relrmse": round(float(np.mean(a["rel"])), 5),
@@ -212,27 +214,42 @@ def bench_quality(scene, rounds: int = 3, ref_spp: int = 4096, options: list[Opt
             cpu, _ = at_error([(x["cpu_seconds"], x[m]) for x in pts], base[m])
             entry[m] = {"seconds": round(sec, 4), "speedup": round(base["seconds"] / sec, 3),
                         "cpu_speedup": round(base["cpu_seconds"] / cpu, 3), "extrapolated": extra}
+        if target is not None:  # each family's seconds at a given relRMSE, against the base option's family
+            sec, extra = at_error([(x["seconds"], x["relrmse"]) for x in pts], target)
+            entry["at_target"] = {"seconds": sec, "extrapolated": extra}
         speedups.append(entry)
+    if target is not None:
+        base_t = next(e for e in speedups if e["family"] == base_option.family)["at_target"]["seconds"]
+        for e in speedups:
+            e["at_target"]["ratio"] = round(e["at_target"]["seconds"] / base_t, 3)
+            e["at_target"]["seconds"] = round(e["at_target"]["seconds"], 4)
     return {"settings": {"size": [scene.render.width, scene.render.height], "max_depth": scene.render.max_depth,
                          "threads": scene.render.threads, "variant": choice.variant, "rounds": rounds,
                          "reference_spp": ref_spp, "reference_cached": cached, "lights": len(scene.lights),
-                         "flicker_frames": FLICKER_FRAMES, "flicker_step_deg": FLICKER_STEP_DEG},
+                         "flicker_frames": FLICKER_FRAMES, "flicker_step_deg": FLICKER_STEP_DEG,
+                         "base": base_option.label, "target_relrmse": target},
             "rows": rows, "speedup_at_equal_error": speedups}
 
 
 def format_quality(res: dict[str, Any]) -> str:
-    lines = [f"{'option':<24}{'spp':>5}{'s/frame':>9}{'median':>8}{'CPU s':>7}{'relRMSE':>9}{'FLIP30':>8}"
+    lines = [f"{'option':<24}{'spp':>7}{'s/frame':>9}{'median':>8}{'CPU s':>7}{'relRMSE':>9}{'FLIP30':>8}"
              f"{'FLIP67':>8}{'flicker':>9}"]
     for x in res["rows"]:
-        lines.append(f"{x['label']:<24}{x['spp']:>5}{x['seconds']:>9.3f}{x['median_seconds']:>8.3f}"
+        lines.append(f"{x['label']:<24}{x['spp']:>7.1f}{x['seconds']:>9.3f}{x['median_seconds']:>8.3f}"
                      f"{x['cpu_seconds']:>7.3f}{x['relrmse']:>9.4f}{x['flip30']:>8.4f}{x['flip67']:>8.4f}"
                      f"{x['flicker']:>9.4f}")
-    lines += ["", f"speed-up at the old default's error ({OLD_DEFAULT.family}, {OLD_DEFAULT.spp} spp), log-log "
+    lines += ["", f"speed-up at the error of {res['settings'].get('base', OLD_DEFAULT.label)}, log-log "
                   "interpolated (* = extrapolated):"]
     for e in res["speedup_at_equal_error"]:
         parts = [f"{m} {e[m]['speedup']:.2f}x{'*' if e[m]['extrapolated'] else ''} (CPU {e[m]['cpu_speedup']:.2f}x)"
                  for m in ("relrmse", "flip30", "flip67")]
         lines.append(f"  {e['family']:<32}" + ", ".join(parts))
+    target = res["settings"].get("target_relrmse")
+    if target:
+        lines += ["", f"seconds per frame at relRMSE {target:g} (* = extrapolated), against "
+                      f"{res['settings']['base']}'s family:"]
+        lines += [f"  {e['family']:<32}{e['at_target']['seconds']:.4f} s{'*' if e['at_target']['extrapolated'] else ''}"
+                  f", {e['at_target']['ratio']:.3f} of its time" for e in res["speedup_at_equal_error"]]
     rows = {x["label"]: x for x in res["rows"]}
     old, new = rows.get(OLD_DEFAULT.label), rows.get(NEW_DEFAULT.label)
     if old and new:

@@ -79,7 +79,8 @@ def render_chunk(job_id: str, indices: Sequence[int]) -> list[tuple[FrameRecord,
         for result in renderer.render_frames(p.track, list(indices), p.golden_batches):
             _maybe_fail(result.index)
             rec = FrameRecord(index=result.index, render_seconds=round(result.seconds, 6),
-                              kernels_compiled=result.kernels_compiled, worker=who, spp=result.spp)
+                              kernels_compiled=result.kernels_compiled, worker=who, spp=result.spp,
+                              spp_stats=result.spp_stats)
             if spec["shared_output"]:
                 p.write_frame(result)
                 out.append((rec, None))

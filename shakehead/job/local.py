@@ -43,7 +43,8 @@ class LocalBackend:
         """(record, FrameResult) per frame of ``todo``, in order."""
         for result in self._renderer.render_frames(plan.track, todo, plan.golden_batches):
             yield FrameRecord(index=result.index, render_seconds=round(result.seconds, 6),
-                              kernels_compiled=result.kernels_compiled, spp=result.spp), result
+                              kernels_compiled=result.kernels_compiled, spp=result.spp,
+                              spp_stats=result.spp_stats), result
 
     def close(self) -> None:
         if self._renderer is not None:

@@ -23,7 +23,7 @@ from typing import Protocol
 
 from ..errors import Interrupted, RenderError, ShakeheadError
 from ..motion.io import write_track
-from ..render.samples import spp_note
+from ..render.samples import sampling_note
 from ..scene.camera import pinhole
 from .claims import Folder
 from .interrupt import noted_signals
@@ -122,7 +122,7 @@ def run(p: Plan, backend: Backend | None = None, video: bool = True, progress: b
         log(f"shakehead: mesh {p.mesh.source.name}: {p.mesh.upright.describe()}")
     for warning in p.mesh.warnings:
         log(f"shakehead: warning: {warning}")
-    note = spp_note(scene.render.sampler, scene.render.spp)
+    note = sampling_note(scene.render, p.choice.variant)
     if note:
         log(note)
     records: dict[int, FrameRecord] = {}

@@ -38,6 +38,8 @@ def render_settings(scene: Scene, mesh: NormalizedMesh, variant_name: str, golde
                    if d["render"][k] != default})
     if d["render"]["integrator"] != "path":  # the keys that make the old pictures keep their old records
         render["integrator"] = d["render"]["integrator"]
+    if d["render"]["adaptive"]:  # frames of fixed spp keep their records
+        render.update({k: d["render"][k] for k in ("adaptive", "noise_threshold", "min_spp", "max_spp")})
     if d["render"]["denoise"] != "none":
         render.update(denoise=d["render"]["denoise"], denoise_quality=d["render"]["denoise_quality"])
     # material.source acts through the mesh digest (which holds the asset's materials only when they are used)
@@ -157,6 +159,8 @@ class Plan:
         attrs = self.attrs(result.index, result.spp)
         if result.shutter is not None:
             attrs["shutter"] = list(result.shutter)
+        if result.spp_stats is not None:  # adaptive sampling: the per-pixel spp's min, mean and max
+            attrs["spp_stats"] = result.spp_stats
         extra = dict(result.passes)
         if result.raw is not None:  # the render before denoising
             extra.update(zip(frames_io.RAW_CHANNELS, np.moveaxis(result.raw, 2, 0), strict=True))

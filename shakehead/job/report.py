@@ -36,7 +36,8 @@ class FrameRecord:
     wall_seconds: float | None = None  # from the previous frame's arrival to this one's
     kernels_compiled: int = 0
     worker: str | None = None  # host:pid of the Dask worker that rendered it
-    spp: int | None = None  # samples per pixel taken
+    spp: int | None = None  # samples per pixel taken (adaptive sampling: their mean, rounded)
+    spp_stats: dict[str, float] | None = None  # adaptive sampling: the per-pixel spp's min, mean and max
     reused: bool = False  # on disk from an earlier run with this job's record
     angular_speed: float | None = None  # rad/s
     angular_acceleration: float | None = None  # rad/s^2
@@ -48,6 +49,8 @@ class FrameRecord:
             out["reused"] = True
         else:
             out.update(wall_seconds=self.wall_seconds, kernels_compiled=self.kernels_compiled)
+            if self.spp_stats is not None:
+                out["spp_stats"] = self.spp_stats
             if self.worker is not None:
                 out["worker"] = self.worker
         out.update(angular_speed=self.angular_speed, angular_acceleration=self.angular_acceleration,
@@ -127,6 +130,7 @@ class RunReport:
             "variant": p.choice.variant,
             "variant_reason": p.choice.reason,
             "spp": self.spp,
+            "spp_stats": _spp_stats(rendered),
             "golden_batches": p.golden_batches,
             "render_key": p.key,
             "versions": package_versions(),
@@ -165,6 +169,15 @@ class RunReport:
         path = self.out_dir / "report.json"
         write_text(path, json.dumps(self.to_json(), indent=1) + "\n")
         return path
+
+
+def _spp_stats(frames: tuple[FrameRecord, ...]) -> dict[str, float] | None:
+    """Adaptive sampling: the per-pixel spp's min, mean and max over the frames rendered (None without)."""
+    st = [f.spp_stats for f in frames if f.spp_stats is not None]
+    if not st:
+        return None
+    return {"min": min(x["min"] for x in st), "mean": round(sum(x["mean"] for x in st) / len(st), 3),
+            "max": max(x["max"] for x in st)}
 
 
 def collect_frames(p: Plan, records: dict[int, FrameRecord]) -> tuple[FrameRecord, ...]:

@@ -9,6 +9,7 @@ import time
 
 _STARTED = time.perf_counter()
 
+import argparse  # noqa: E402
 import sys  # noqa: E402
 from pathlib import Path  # noqa: E402
 
@@ -39,11 +40,20 @@ def build_parser() -> cli.ArgumentParser:
     p.add_argument("--threads", type=cli.nonnegative_int, metavar="N",
                    help="render threads, 0 = all cores (render.threads)")
     p.add_argument("--passes", metavar="LIST",
-                   help="extra EXR channels, any of depth,normal,mask,flow,albedo,uv (render.passes)")
+                   help="extra EXR channels, any of depth,normal,mask,flow,albedo,uv,spp (render.passes)")
     p.add_argument("--alpha", action="store_true", help="transparent background: RGBA frames (render.alpha)")
     p.add_argument("--shutter", type=cli.fraction, metavar="S",
                    help="motion blur: shutter open for this fraction of a frame, 0..1; 0.5 = 180 degrees "
                         "(render.shutter)")
+    p.add_argument("--adaptive", action=argparse.BooleanOptionalAction, default=None,
+                   help="adaptive sampling: more samples where the noise is, fewer where it is not "
+                        "(render.adaptive); --no-adaptive: render.spp in every pixel")
+    p.add_argument("--noise-threshold", type=cli.positive_number, metavar="E",
+                   help="adaptive: the frame's relative error to stop at (render.noise_threshold)")
+    p.add_argument("--min-spp", type=cli.positive_int, metavar="N",
+                   help="adaptive: samples every pixel gets first, at least 2 (render.min_spp)")
+    p.add_argument("--max-spp", type=cli.positive_int, metavar="N",
+                   help="adaptive: the most samples a pixel gets (render.max_spp)")
     p.add_argument("--sampler", choices=SAMPLERS, help="Mitsuba sampler (render.sampler)")
     p.add_argument("--integrator", choices=INTEGRATORS,
                    help="lights: every light sampled at each vertex (default); path: Mitsuba's (render.integrator)")
@@ -95,7 +105,8 @@ def build_parser() -> cli.ArgumentParser:
 
 RENDER_OPTIONS = (*cli.MOTION_OPTIONS, "spp", "size", "seed", "variant", "threads", "passes", "alpha", "shutter",
                   "mesh", "up", "front", "clay", "sampler", "integrator", "denoise", "denoise_quality", "view",
-                  "exposure", "look", "env", "env_rotation", "env_strength", "ground", "background")
+                  "exposure", "look", "env", "env_rotation", "env_strength", "ground", "background", "adaptive",
+                  "noise_threshold", "min_spp", "max_spp")
 
 
 def _main(argv: list[str] | None) -> int:

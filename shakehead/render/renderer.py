@@ -18,7 +18,6 @@ from __future__ import annotations
 import contextlib
 import time
 from collections.abc import Iterable, Iterator
-from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -28,30 +27,10 @@ from ..motion.track import Track, build_track, frame_seeds
 from ..scene.camera import pinhole
 from ..scene.model import Scene
 from . import composite, fastpath, integrator, passes as geometry, shutter as blur, variant as variant_mod
+from .frame import PASS_CHANNELS, FrameResult, spp_stats
 from .mitsuba_scene import AOV_PASSES, check_scene, lowest_point, object_shapes, scene_dict
 
-#: EXR channel names of each pass
-PASS_CHANNELS = {"depth": ("Z",), "normal": ("N.X", "N.Y", "N.Z"), "mask": ("mask",),
-                 "flow": ("flow.u", "flow.v", "back.u", "back.v"), "albedo": ("albedo.R", "albedo.G", "albedo.B"),
-                 "uv": ("uv.U", "uv.V")}
-
-
-@dataclass(frozen=True, eq=False)
-class FrameResult:
-    """One rendered frame: (H, W, 3) float32 linear RGB, the seconds it took, its JIT compiles."""
-
-    index: int
-    rgb: np.ndarray
-    seconds: float
-    spp: int  # samples per pixel taken
-    kernels_compiled: int = 0  # JIT kernels not found in Dr.Jit's cache: compiled for this frame
-    variance: np.ndarray | None = None  # golden frames: (H, W, 3) variance of one render at this spp
-    alpha: np.ndarray | None = None  # render.alpha: (H, W) coverage; rgb is then premultiplied by it
-    passes: dict[str, np.ndarray] = field(default_factory=dict)  # EXR channel name -> (H, W) float32
-    shutter: tuple[float, float] | None = None  # motion blur: the (open, close) times in seconds
-    background: tuple[float, float, float] = (0.0, 0.0, 0.0)  # what shows through where alpha < 1
-    raw: np.ndarray | None = None  # denoised frames: (H, W, 3) the render before denoising
-
+__all__ = ["PASS_CHANNELS", "FrameResult", "Renderer"]
 
 class Renderer:
     """A Mitsuba scene built once for a mesh; renders any pose of it.
@@ -116,6 +95,11 @@ class Renderer:
         self._look = composite.Look(mi, self.mi_scene, scene, self.camera, self._track.matrix[0]) \
             if scene.composited else None
         self._blur: tuple[str, int, object] | None = None  # (track hash, poses per frame, pose sampler)
+        self._adaptive = self.spp_map = None  # spp_map: the last adaptive render's (H, W) samples per pixel
+        if r.adaptive and not self.variant.startswith("scalar"):  # scalar: no lanes to pick pixels with
+            from .adaptive import AdaptiveSampler
+
+            self._adaptive = AdaptiveSampler(mi, self.mi_scene, r, alpha=r.alpha or scene.composited)
         self._denoiser = None
         if scene.render.denoise == "oidn":
             from .denoise import Denoiser
@@ -139,7 +123,6 @@ class Renderer:
             yield
         finally:
             dr.set_flag(flag, was)
-
 
     def _compiled(self) -> int:
         """JIT kernels compiled (not found in Dr.Jit's cache) since the last call; drains the history."""
@@ -180,6 +163,9 @@ class Renderer:
         """Render the object under the (4, 4) row-major ``matrix``: (H, W, C) float32 linear RGB,
         then alpha (``render.alpha``) and the AOV passes' channels (``render.passes``)."""
         self.set_pose(matrix)
+        if spp is None and self._adaptive is not None:  # render.adaptive: as many samples as each pixel needs
+            stack, self.spp_map = self._adaptive.render(int(seed))
+            return stack
         # spp given every time: the denoiser's aux pass renders the same sensor at its own spp
         img = self.mi.render(self.mi_scene, seed=int(seed), spp=int(self.spp if spp is None else spp))
         return np.array(img, dtype=np.float32)
@@ -206,7 +192,8 @@ class Renderer:
         over its sub-frame poses (each pose's samples as its sampler took them, summed)."""
         n, sample = self._poses(track)
         if n == 1:
-            return self.render(track.matrix[i], seed), self.spp
+            stack = self.render(track.matrix[i], seed)
+            return stack, self.spp if self._adaptive is None else int(round(float(self.spp_map.mean())))
         mats = blur.sub_frame_matrices(sample, i, n, self.scene.render.shutter)
         seeds = frame_seeds(seed, np.arange(n))
         total, taken = 0.0, 0
@@ -285,6 +272,7 @@ class Renderer:
         spp = self.spp
         if golden_batches > 1:
             stack, var = self.render_golden(track.matrix[i], int(track.seed[i]), golden_batches)
+            spp = spp if self.spp_map is None else int(round(float(self.spp_map.mean())))  # the last batch's
         else:
             stack, spp = self._beauty(track, int(i), int(track.seed[i]))
         rgb, alpha, passes = self._split(stack, track.matrix[i])
@@ -293,8 +281,12 @@ class Renderer:
             rgb, raw = self._denoiser(self.mi_scene, rgb, int(track.seed[i])), rgb
         if self._geometry is not None:
             passes.update(self._geometry_passes(track, int(i)))
+        adaptive = self._adaptive is not None and golden_batches <= 1 and self._poses(track)[0] == 1
+        if "spp" in self.scene.render.passes:
+            passes["spp"] = (self.spp_map.astype(np.float32) if adaptive
+                             else np.full(rgb.shape[:2], spp, np.float32))
         passes = {c: passes[c] for name in self.scene.render.passes for c in PASS_CHANNELS[name]}
         seconds = time.perf_counter() - t0
         return FrameResult(int(i), rgb, seconds, spp, self._compiled(), var, alpha, passes,
                            blur.interval(int(i), track.animation.fps, shutter) if shutter > 0 else None,
-                           self.background, raw)
+                           self.background, raw, spp_stats(self.spp_map) if adaptive else None)

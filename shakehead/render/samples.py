@@ -47,3 +47,16 @@ def spp_note(sampler: str, spp: int) -> str | None:
         return None
     return (f"shakehead: {sampler} takes {n} samples per pixel for spp {spp} ({_WHY[sampler]}); "
             f"use --sampler independent for exactly {spp}")
+
+
+def sampling_note(render, variant: str) -> str | None:
+    """One line about how the job's ``render`` settings sample on ``variant``, or None when they do as asked."""
+    if not render.adaptive:
+        return spp_note(render.sampler, render.spp)
+    if variant.startswith("scalar"):
+        return (f"shakehead: adaptive sampling needs an llvm or cuda variant; {variant} renders render.spp "
+                f"({render.spp}) in every pixel")
+    if render.shutter > 0:
+        return (f"shakehead: with a shutter, each sub-frame pose renders render.spp ({render.spp}) in every pixel "
+                "(adaptive sampling is for sharp frames)")
+    return None

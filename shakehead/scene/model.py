@@ -42,7 +42,7 @@ MATERIAL_SOURCES = ("asset", "scene")  # the mesh file's own materials where it 
 UP_AXES = ("auto", "+x", "-x", "+y", "-y", "+z", "-z")
 LIGHT_TYPES = ("area", "point", "constant", "directional")
 #: extra per-frame channels (see docs/pages/passes-camera.md), in their canonical order
-PASSES = ("depth", "normal", "mask", "flow", "albedo", "uv")
+PASSES = ("depth", "normal", "mask", "flow", "albedo", "uv", "spp")
 SAMPLERS = ("ldsampler", "independent", "stratified", "multijitter", "orthogonal")
 INTEGRATORS = ("lights", "path")  # lights: every emitter sampled at each vertex; path: Mitsuba's, one picked
 DENOISERS = ("none", "oidn")
@@ -185,6 +185,12 @@ class RenderSettings:
     denoise_quality: str = "fast"  # OIDN's quality preset
     view: str = "standard"  # the view transform of the 8-bit pictures (see shakehead.output.view); EXR stays linear
     exposure: float = 0.0  # EV: linear light times 2**exposure before the view
+    # adaptive sampling (shakehead.render.adaptive): min_spp in every pixel, then more where the noise is, up to
+    # max_spp, until the frame's estimated relative error is noise_threshold; spp is then not used
+    adaptive: bool = False
+    noise_threshold: float = 0.013
+    min_spp: int = 4
+    max_spp: int = 256
 
     def __post_init__(self) -> None:
         if self.view not in VIEWS:

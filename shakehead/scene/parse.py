@@ -115,7 +115,8 @@ def _parse_material(ctx: Ctx, t: dict[str, Any]) -> Material:
 
 def _parse_render(ctx: Ctx, t: dict[str, Any]) -> RenderSettings:
     check_keys(ctx, t, ("size", "spp", "seed", "max_depth", "sampler", "variant", "threads", "passes", "alpha",
-                        "shutter", "integrator", "denoise", "denoise_quality", "view", "exposure"))
+                        "shutter", "integrator", "denoise", "denoise_quality", "view", "exposure", "adaptive",
+                        "noise_threshold", "min_spp", "max_spp"))
     d = RenderSettings()
     size = t.get("size", [d.width, d.height])
     if not (isinstance(size, list) and len(size) == 2
@@ -124,6 +125,10 @@ def _parse_render(ctx: Ctx, t: dict[str, Any]) -> RenderSettings:
     depth = integer(ctx, "max_depth", t.get("max_depth", d.max_depth), lo=-1)
     if depth == 0:
         raise ctx.fail("max_depth", depth, "must be -1 (unlimited) or an integer >= 1")
+    lo_spp = integer(ctx, "min_spp", t.get("min_spp", d.min_spp), lo=2, hi=1 << 16)
+    hi_spp = integer(ctx, "max_spp", t.get("max_spp", d.max_spp), lo=1, hi=1 << 16)
+    if hi_spp < lo_spp:
+        raise ctx.fail("max_spp", hi_spp, f"must be at least render.min_spp ({lo_spp})")
     return RenderSettings(
         width=size[0], height=size[1],
         spp=integer(ctx, "spp", t.get("spp", d.spp), lo=1, hi=1 << 20),
@@ -141,6 +146,10 @@ def _parse_render(ctx: Ctx, t: dict[str, Any]) -> RenderSettings:
                                DENOISE_QUALITIES),
         view=choice(ctx, "view", t.get("view", d.view), VIEWS),
         exposure=number(ctx, "exposure", t.get("exposure", d.exposure), *EXPOSURE_RANGE),
+        adaptive=boolean(ctx, "adaptive", t.get("adaptive", d.adaptive)),
+        noise_threshold=number(ctx, "noise_threshold", t.get("noise_threshold", d.noise_threshold), lo=0.0,
+                               hi=1.0, lo_open=True),
+        min_spp=lo_spp, max_spp=hi_spp,
     )
 
 

@@ -1,0 +1,161 @@
+"""Adaptive sampling: samples where the noise is.
+
+Mitsuba renders a whole film per call, every pixel at the same count. Here
+a frame is rendered in passes over chosen pixels instead, with Mitsuba's own
+parts (the sensor's rays, the scene's sampler, the scene's integrator) driven
+from Python, and the samples summed per pixel deterministically:
+
+1. every pixel gets ``render.min_spp`` samples (the scene's sampler,
+   stratified within the pixel), and from them an estimate of its relative
+   variance, sigma^2 = mean over R, G, B of var / (mean^2 + 0.01) (the
+   weighting of the bench's relRMSE), raised towards its 3x3 neighbourhood's
+   (:func:`neighbourhood`);
+2. each pixel's share of samples is n_i = sigma_i * mean(sigma) /
+   ``noise_threshold``^2 (at most ``render.max_spp``): the allocation that
+   minimises the frame's mean squared relative error for its number of
+   samples (n proportional to sigma, not sigma^2), with which the frame's
+   predicted relRMSE is the threshold;
+3. the pixels short of their share get more, in a few passes of growing
+   counts (:data:`PASS_SIZES`, each pass stratified on its own); a pixel
+   stops when it has its share. Before each pass the estimate is made again
+   from all of a pixel's samples.
+
+The picture of a pixel is the mean of all its samples, as the film's box
+filter makes it; alpha and every AOV are averaged the same way. The pass
+seeds come from the frame's seed, the pixel sets and counts from numpy, and
+the sums are taken in fixed order: the same seed gives the same frame, bit
+for bit. The variance estimate ignores the stratification's gain, so the
+measured error is at or under the threshold.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..motion.track import frame_seeds
+from .samples import taken_spp
+
+#: the passes after the first: their samples per pixel as multiples of the first's (measured on the bench's
+#: point-light scene: fewer, larger passes beat doubling, whose per-pass cost outweighs its finer shares)
+PASS_SIZES = (8, 16, 32)
+#: the relative variance's floor under mean^2 (the bench's relRMSE uses 0.01: dark pixels' error counts as absolute)
+FLOOR = 1e-2
+
+
+def relative_variance(total: np.ndarray, squares: np.ndarray, n: np.ndarray, channels=(0, 1, 2)) -> np.ndarray:
+    """(P,) per-sample relative variance of each pixel, from the sums of its ``n`` samples (``total``
+    (C, P)) and of the squares of ``channels`` of them (``squares`` (len(channels), P)): the mean over
+    those channels of var / (mean^2 + 0.01). float32, channel by channel (contiguous rows: several times
+    faster)."""
+    nf = n.astype(np.float32)
+    unbiased = nf / np.maximum(nf - 1.0, 1.0)
+    out = np.zeros(len(nf), np.float32)
+    for row, c in enumerate(channels):
+        mean = total[c].astype(np.float32) / nf
+        m2 = mean * mean
+        var = np.maximum(squares[row].astype(np.float32) / nf - m2, 0.0) * unbiased
+        out += var / (m2 + FLOOR)
+    return out / len(channels)
+
+
+def neighbourhood(a: np.ndarray) -> np.ndarray:
+    """(H, W): each value raised to half its 3x3 neighbourhood's maximum mean where that is higher (edges
+    repeated): a pixel whose few samples happened to agree keeps some of its noisy neighbours' estimate.
+    Measured: without it the error is twice as high at the same threshold; with the full mean, 5% slower."""
+    h, w = a.shape
+    p = np.pad(a, 1, mode="edge")
+    box = sum(p[1 + dy:1 + dy + h, 1 + dx:1 + dx + w] for dy in (-1, 0, 1) for dx in (-1, 0, 1)) / 9.0
+    return np.maximum(a, 0.5 * box)
+
+
+def shares(sigma2: np.ndarray, threshold: float, max_spp: int) -> np.ndarray:
+    """(P,) samples each pixel should have: sigma_i * mean(sigma) / threshold^2, from 1 to ``max_spp``."""
+    sigma = np.sqrt(sigma2)
+    want = np.ceil(sigma * (float(sigma.mean()) / (threshold * threshold)))
+    return np.clip(want, 1, max_spp).astype(np.int64)
+
+
+class AdaptiveSampler:
+    """Renders a loaded Mitsuba scene's frames adaptively (see the module doc); JIT variants only.
+
+    Parameters
+    ----------
+    mi : module
+        Mitsuba, its variant active.
+    mi_scene : mitsuba.Scene
+        The scene, its object already where the frame wants it.
+    settings : RenderSettings
+        ``min_spp``, ``max_spp``, ``noise_threshold`` and ``sampler`` are used.
+    alpha : bool
+        The film has an alpha channel (then the stack's 4th channel is coverage).
+    """
+
+    def __init__(self, mi, mi_scene, settings, alpha: bool):
+        import drjit as dr
+
+        self.mi, self.dr, self.scene = mi, dr, mi_scene
+        self.sensor = mi_scene.sensors()[0]
+        self.sampler = self.sensor.sampler().clone()
+        self.integrator = mi_scene.integrator()
+        self.alpha = bool(alpha)
+        self.width, self.height = (int(x) for x in self.sensor.film().crop_size())
+        self.settings = settings
+        self.first = taken_spp(settings.sampler, settings.min_spp)
+        # the channels whose noise is estimated: R, G, B, and a shadow catcher's shadowed light (the picture's
+        # shadow there; R, G, B are 0 on the catcher)
+        aovs = list(self.integrator.aov_names())
+        # Mitsuba's aov integrator lists its inner integrator's R, G, B, A among its AOVs; its film does not
+        self.keep = [i for i, name in enumerate(aovs) if name not in ("beauty.R", "beauty.G", "beauty.B", "beauty.A")]
+        names = ["R", "G", "B"] + (["A"] if self.alpha else []) + [aovs[i] for i in self.keep]
+        self.noisy = [0, 1, 2] + [names.index(c) for c in ("catcher.S.R", "catcher.S.G", "catcher.S.B") if c in names]
+
+    def _pass(self, pixels: np.ndarray, k: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+        """``k`` samples in each of ``pixels`` (flat indices): (C, P) float64 sums of every channel
+        (R, G, B, [A], AOVs) and (len(noisy), P) sums of the :attr:`noisy` channels squared, over each
+        pixel's samples."""
+        mi, dr = self.mi, self.dr
+        w, h = self.width, self.height
+        n = len(pixels) * k
+        s = self.sampler
+        s.set_sample_count(k)
+        s.set_samples_per_wavefront(k)  # consecutive lanes are one pixel's k stratified samples
+        s.seed(int(seed), n)
+        lane = dr.arange(mi.UInt32, n) // dr.opaque(mi.UInt32, k)
+        idx = dr.gather(mi.UInt32, mi.UInt32(pixels.astype(np.uint32)), lane)
+        y = idx // w
+        x = idx - y * w
+        pos = (mi.Vector2f(mi.Float(x), mi.Float(y)) + s.next_2d()) * mi.ScalarVector2f(1.0 / w, 1.0 / h)
+        ray, weight = self.sensor.sample_ray_differential(self.sensor.shutter_open(), 0.0, pos, mi.Point2f(0.5))
+        ray.scale_differential(mi.Float(1.0 / np.sqrt(k)))
+        L, valid, aovs = self.integrator.sample(self.scene, s, ray, None, True)
+        L = weight * L
+        channels = [L[0], L[1], L[2]] + ([dr.select(valid, 1.0, 0.0)] if self.alpha else [])
+        channels += [aovs[i] for i in self.keep]
+        channels += [channels[c] * channels[c] for c in self.noisy]
+        dr.eval(*channels)  # one kernel for all channels, then each pixel's k samples summed in order
+        sums = [dr.block_sum(c, k, mode="evaluated") for c in channels]
+        dr.eval(*sums)
+        out = np.stack([np.asarray(c) for c in sums]).astype(np.float64)
+        m = len(self.noisy)
+        return out[:-m], out[-m:]
+
+    def render(self, seed: int) -> tuple[np.ndarray, np.ndarray]:
+        """One frame: (H, W, C) float32 channel stack as Mitsuba's film gives it (R, G, B, [A], AOVs),
+        and (H, W) uint32 samples each pixel took."""
+        st = self.settings
+        w, h = self.width, self.height
+        seeds = frame_seeds(int(seed), np.arange(len(PASS_SIZES) + 1))
+        total, squares = self._pass(np.arange(w * h, dtype=np.int64), self.first, int(seeds[0]))
+        n = np.full(w * h, self.first, np.int64)
+        for p, size in enumerate(PASS_SIZES, start=1):
+            k = taken_spp(st.sampler, self.first * size)
+            sigma2 = neighbourhood(relative_variance(total, squares, n, self.noisy).reshape(h, w)).ravel()
+            short = np.flatnonzero((shares(sigma2, st.noise_threshold, st.max_spp) > n) & (n + k <= st.max_spp))
+            if len(short) == 0:
+                break
+            t, q = self._pass(short, k, int(seeds[p]))
+            total[:, short] += t
+            squares[:, short] += q
+            n[short] += k
+        stack = (total / n).astype(np.float32)
+        return np.ascontiguousarray(np.moveaxis(stack, 0, -1)).reshape(h, w, -1), n.astype(np.uint32).reshape(h, w)

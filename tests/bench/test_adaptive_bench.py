@@ -1,0 +1,29 @@
+"""``bench --quality --scenes``: fixed spp against adaptive sampling, each family's seconds at relRMSE 0.0070."""
+
+import json
+
+from conftest import run_module
+
+
+def test_scenes_bench_gives_both_families_and_the_time_at_the_target(tmp_path):
+    out = tmp_path / "q.json"
+    r = run_module("shakehead.bench", "--quality", "--scenes", "matched", "--size", "24x24", "--rounds", "1",
+                   "--reference-spp", "64", "--json", str(out))
+    assert r.returncode == 0, r.stderr
+    res = json.loads(out.read_text())["matched"]
+    rows = {x["label"]: x for x in res["rows"]}
+    assert {"new default: lights 16", "lights 36", "lights 64", "adaptive 0.02", "adaptive 0.01"} <= set(rows)
+    fixed, adaptive = rows["new default: lights 16"], rows["adaptive 0.01"]
+    assert fixed["spp"] == 16 and fixed["noise_threshold"] is None and adaptive["noise_threshold"] == 0.01
+    assert 4 <= adaptive["spp"] < 256 and adaptive["spp"] != int(adaptive["spp"])  # a mean over the pixels
+    assert rows["adaptive 0.01"]["relrmse"] < rows["adaptive 0.02"]["relrmse"]
+    fam = {e["family"]: e for e in res["speedup_at_equal_error"]}
+    assert fam["lights multijitter"]["at_target"]["ratio"] == 1.0
+    assert fam["lights multijitter adaptive"]["at_target"]["seconds"] > 0
+    assert res["settings"]["target_relrmse"] == 0.007 and res["settings"]["max_depth"] == 3
+    assert "seconds per frame at relRMSE 0.007" in r.stdout
+
+
+def test_an_unknown_bench_scene_is_a_one_line_error():
+    r = run_module("shakehead.bench", "--quality", "--scenes", "matched,nope")
+    assert r.returncode == 2 and "nope" in r.stderr and "default, matched, studio" in r.stderr, r.stderr

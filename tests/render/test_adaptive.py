@@ -1,0 +1,142 @@
+"""Adaptive sampling: samples where the noise is, the same frame for the same seed, the error it promises."""
+
+import json
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from conftest import ROOT, run_module
+
+
+@pytest.fixture(scope="module")
+def matched():
+    """The bench's point-light scene (one point light, a constant grey environment) at 64x64."""
+    from shakehead.bench.adaptive import matched_scene
+    from shakehead.mesh.load import load_mesh
+    from shakehead.motion.track import build_track
+    from shakehead.render import variant
+    from shakehead.scene.parse import load_scene
+
+    scene = matched_scene(load_scene(ROOT / "scenes" / "shakehead.toml", {"render.size": [64, 64]}))
+    mesh = load_mesh(scene.mesh.path, scene.mesh.orientation, scene.animation.euler_order, scene.mesh.smooth)
+    track = build_track(scene.name, scene.animation, 0)
+    return scene, mesh, track, variant.choose("auto")
+
+
+def _renderer(matched, **render):
+    from shakehead.render.renderer import Renderer
+
+    scene, mesh, _, choice = matched
+    return Renderer(replace(scene, render=replace(scene.render, **render)), mesh, choice)
+
+
+def _relrmse(x, ref):
+    from shakehead.bench.quality import relrmse
+
+    return relrmse(x[..., :3], ref[..., :3])
+
+
+@pytest.fixture(scope="module")
+def reference(matched):
+    """The converged picture of frame 0: 2048 spp of the fixed sampler."""
+    _, _, track, _ = matched
+    r = _renderer(matched, spp=256, sampler="independent")
+    return np.mean([r.render(track.matrix[0], 100 + k) for k in range(8)], axis=0)
+
+
+def test_same_seed_same_frame_bit_for_bit(matched):
+    _, _, track, _ = matched
+    a = _renderer(matched, adaptive=True)
+    b = _renderer(matched, adaptive=True)
+    first = a.render(track.matrix[3], 7)
+    map_a = a.spp_map.copy()
+    assert np.array_equal(first, b.render(track.matrix[3], 7)) and np.array_equal(map_a, b.spp_map)
+    assert np.array_equal(first, a.render(track.matrix[3], 7))  # and again in the same renderer
+    assert not np.array_equal(first, a.render(track.matrix[3], 8))  # another seed, other samples
+
+
+def test_samples_go_where_the_noise_is(matched):
+    """The constant environment seen directly has no noise: those pixels keep the first pass's samples, the
+    head's get more; every pixel has at least min_spp and at most max_spp."""
+    _, _, track, _ = matched
+    r = _renderer(matched, adaptive=True, min_spp=4, max_spp=200, noise_threshold=0.01)
+    stack = r.render(track.matrix[0], 5)
+    spp = r.spp_map
+    assert spp.shape == stack.shape[:2] and spp.min() == 4 and spp.max() <= 200
+    background = np.all(np.abs(stack[..., :3] - 1.0) < 1e-6, axis=-1)  # the grey environment (radiance 1)
+    assert 0.3 < background.mean() < 0.9
+    inner = background.copy()  # background away from the silhouette (the 3x3 neighbourhood reaches 1 pixel)
+    for dy, dx in ((-2, 0), (2, 0), (0, -2), (0, 2), (-1, -1), (1, 1), (-1, 1), (1, -1)):
+        inner &= np.roll(background, (dy, dx), axis=(0, 1))
+    assert np.all(spp[inner] == 4)
+    assert spp[~background].mean() > 4 * 4
+
+
+def test_more_accurate_than_fixed_spp_at_the_same_samples(matched, reference):
+    """At the same mean samples per pixel, adaptive sampling's error against the converged picture is lower;
+    and a lower threshold gives a lower error."""
+    _, _, track, _ = matched
+    m = track.matrix[0]
+    errors = {}
+    for t in (0.02, 0.01):
+        r = _renderer(matched, adaptive=True, noise_threshold=t)
+        errors[t] = np.mean([_relrmse(r.render(m, 20 + k), reference) for k in range(3)])
+        mean_spp = float(r.spp_map.mean())
+    fixed = _renderer(matched, spp=max(1, round(mean_spp)), sampler="independent")
+    fixed_error = np.mean([_relrmse(fixed.render(m, 20 + k), reference) for k in range(3)])
+    assert errors[0.01] < errors[0.02]
+    assert errors[0.01] < 0.8 * fixed_error, (errors, fixed_error, mean_spp)
+
+
+def test_converges_to_the_fixed_picture_with_alpha_and_aovs(matched, reference):
+    """Unbiased: at a low threshold the adaptive picture is the converged one; alpha and an AOV (albedo)
+    are averaged over each pixel's samples like the colour."""
+    _, _, track, _ = matched
+    m = track.matrix[0]
+    r = _renderer(matched, adaptive=True, noise_threshold=0.004, max_spp=1024, alpha=True, passes=("albedo",))
+    stack = r.render(m, 3)
+    fixed = _renderer(matched, spp=256, alpha=True, passes=("albedo",)).render(m, 3)
+    assert stack.shape == fixed.shape == (64, 64, 7)
+    assert _relrmse(stack, fixed) < 0.02
+    assert np.abs(stack[..., 3] - fixed[..., 3]).mean() < 0.01 and 0 <= stack[..., 3].min() <= stack[..., 3].max() <= 1
+    assert np.abs(stack[..., 4:] - fixed[..., 4:]).mean() < 0.01
+
+
+def test_a_job_records_the_spp_map(tmp_path, tiny_scene):
+    """--adaptive: the EXR header and report.json hold the per-pixel spp's min, mean and max; --passes spp
+    writes the map; zero kernels compiled after frame 0; a rerun keeps every frame, another threshold
+    is another render."""
+    from shakehead.output import frames
+
+    scene = tiny_scene(w=40, h=30)
+    out = tmp_path / "out"
+    args = [str(scene), "--adaptive", "--passes", "spp", "--out", str(out), "--no-progress", "--no-video"]
+    r = run_module("shakehead.render", *args)
+    assert r.returncode == 0, r.stderr
+    report = json.loads((out / "report.json").read_text())
+    assert [f["kernels_compiled"] for f in report["frames"]][1:] == [0] * 7
+    means = []
+    for f in report["frames"]:
+        channels, attrs = frames.read_channels(out / "frames" / f"{f['index']:04d}.exr")
+        spp = channels["spp"]
+        stats = {"min": int(spp.min()), "mean": round(float(spp.mean()), 3), "max": int(spp.max())}
+        assert attrs["spp_stats"] == f["spp_stats"] == stats and stats["min"] == 4 and stats["max"] > 4
+        assert attrs["spp"] == round(float(spp.mean()))
+        means.append(stats["mean"])
+    assert report["spp_stats"]["mean"] == round(sum(means) / len(means), 3)
+    again = run_module("shakehead.render", *args)
+    assert again.returncode == 0 and "8 kept from an earlier run" in again.stdout, again.stdout + again.stderr
+    other = run_module("shakehead.render", *args, "--noise-threshold", "0.05")
+    assert other.returncode == 2 and "noise_threshold" in other.stderr, other.stderr
+
+
+@pytest.mark.parametrize("flags, message", [
+    (["--min-spp", "1"], "[render] min_spp"),
+    (["--min-spp", "8", "--max-spp", "4"], "[render] max_spp"),
+    (["--noise-threshold", "2"], "[render] noise_threshold"),
+])
+def test_bad_adaptive_settings_are_one_line_errors(tmp_path, tiny_scene, flags, message):
+    r = run_module("shakehead.render", str(tiny_scene()), "--adaptive", *flags, "--out", str(tmp_path / "o"))
+    assert r.returncode == 2 and message in r.stderr and "Traceback" not in r.stderr, r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1 and not (tmp_path / "o").exists()
