@@ -29,6 +29,10 @@ def build_parser() -> cli.ArgumentParser:
     p.add_argument("--meshes", default="small,large", help="small, large or both (default)")
     p.add_argument("--no-memory", action="store_true", help="skip the start-up and peak-memory runs")
     p.add_argument("--no-dask", action="store_true", help="skip the Dask scheduling-overhead run")
+    p.add_argument("--no-clean", action="store_true",
+                   help="skip the whole job against a clean Mitsuba process (see shakehead.bench.clean)")
+    p.add_argument("--integrators", default="path,lights",
+                   help="the clean-process comparison's integrators (default path,lights)")
     p.add_argument("--json", type=Path, metavar="FILE", help="also write the results as JSON")
     p.add_argument("--quality", action="store_true",
                    help="equal-quality figures instead: error, FLIP and flicker against a converged reference, "
@@ -75,10 +79,26 @@ def _main(argv: list[str] | None) -> int:
         if not args.no_dask:
             extra["dask"] = bench_dask(args, work)
         results = [bench_mesh(m, meshes[m], scene, args.frames, args.rounds, work) for m in labels]
+        if not args.no_clean:
+            from .clean import bench_clean
+
+            integrators = [x for x in args.integrators.split(",") if x]
+            if not integrators or any(x not in ("path", "lights") for x in integrators):
+                raise cli.UsageError(f"--integrators must be path, lights or path,lights, got {args.integrators!r}")
+            # the large mesh at half the spp: its frames take as long as the small one's at full spp
+            extra["clean"] = [bench_clean(DEFAULT_SCENE, meshes[m], m, i, tuple(args.size),
+                                          args.spp if m == "small" else max(1, args.spp // 2), args.variant,
+                                          args.rounds, work) for m in labels for i in integrators]
     settings = {"frames": args.frames, "rounds": args.rounds, "size": args.size, "spp": args.spp,
                 "sampler": "independent", "max_depth": scene.render.max_depth, "lights": len(scene.lights)}
     print(f"shakehead.bench: {settings}")
     print(format_table(results, extra))
+    if extra.get("clean"):
+        from .clean import format_clean
+
+        print("\nthe whole job (a fresh process: EXR, PNG, MP4, report) against a clean Mitsuba process rendering "
+              "its exported frame 0, seconds per frame (see shakehead.bench.clean):")
+        print(format_clean(extra["clean"]))
     if args.json:
         from ..files import ensure_dir, write_text
 

@@ -8,8 +8,8 @@ from Python, and the samples summed per pixel deterministically:
 1. every pixel gets ``render.min_spp`` samples (the scene's sampler,
    stratified within the pixel), and from them an estimate of its relative
    variance, sigma^2 = mean over R, G, B of var / (mean^2 + 0.01) (the
-   weighting of the bench's relRMSE), raised towards its 3x3 neighbourhood's
-   (:func:`neighbourhood`);
+   weighting of the bench's relRMSE), averaged over its 5x5 neighbourhood
+   (:func:`neighbourhood`: deciding on a pixel's own few samples biases it);
 2. each pixel's share of samples is n_i = sigma_i * mean(sigma) /
    ``noise_threshold``^2 (at most ``render.max_spp``): the allocation that
    minimises the frame's mean squared relative error for its number of
@@ -38,6 +38,8 @@ from .samples import taken_spp
 #: the passes after the first: their samples per pixel as multiples of the first's (measured on the bench's
 #: point-light scene: fewer, larger passes beat doubling, whose per-pass cost outweighs its finer shares)
 PASS_SIZES = (8, 16, 32)
+#: the radius of the neighbourhood whose mean relative variance decides a pixel's share (see neighbourhood)
+NEIGHBOURHOOD = 2
 #: the relative variance's floor under mean^2 (the bench's relRMSE uses 0.01: dark pixels' error counts as absolute)
 FLOOR = 1e-2
 
@@ -58,14 +60,20 @@ def relative_variance(total: np.ndarray, squares: np.ndarray, n: np.ndarray, cha
     return out / len(channels)
 
 
-def neighbourhood(a: np.ndarray) -> np.ndarray:
-    """(H, W): each value raised to half its 3x3 neighbourhood's maximum mean where that is higher (edges
-    repeated): a pixel whose few samples happened to agree keeps some of its noisy neighbours' estimate.
-    Measured: without it the error is twice as high at the same threshold; with the full mean, 5% slower."""
+def neighbourhood(a: np.ndarray, radius: int = NEIGHBOURHOOD) -> np.ndarray:
+    """(H, W): the mean of each value's (2r+1)^2 neighbourhood (edges repeated).
+
+    The pixel's own samples weigh 1/25 in the estimate that decides whether it gets more: a pixel whose own
+    few samples happened to agree (and so, for the skewed distributions of light transport, whose mean is
+    likely low) is not stopped for it. Deciding on the pixel's own estimate biases the frame (measured on the
+    bench's point-light scene: the mean of 6 frames' error, blurred over 9x9 pixels, 0.0022 against 0.0004
+    for fixed spp, and FLIP at 67 pixels per degree 30% worse at the same relRMSE); over 5x5 the bias is
+    fixed spp's, at 3x3 twice that."""
     h, w = a.shape
-    p = np.pad(a, 1, mode="edge")
-    box = sum(p[1 + dy:1 + dy + h, 1 + dx:1 + dx + w] for dy in (-1, 0, 1) for dx in (-1, 0, 1)) / 9.0
-    return np.maximum(a, 0.5 * box)
+    p = np.pad(a, radius, mode="edge")
+    span = range(-radius, radius + 1)
+    return sum(p[radius + dy:radius + dy + h, radius + dx:radius + dx + w] for dy in span for dx in span) \
+        / float(len(span) ** 2)
 
 
 def shares(sigma2: np.ndarray, threshold: float, max_spp: int) -> np.ndarray:
@@ -108,6 +116,14 @@ class AdaptiveSampler:
         self.keep = [i for i, name in enumerate(aovs) if name not in ("beauty.R", "beauty.G", "beauty.B", "beauty.A")]
         names = ["R", "G", "B"] + (["A"] if self.alpha else []) + [aovs[i] for i in self.keep]
         self.noisy = [0, 1, 2] + [names.index(c) for c in ("catcher.S.R", "catcher.S.G", "catcher.S.B") if c in names]
+        # each pass size is a kernel of its own (the sampler's count is a constant in it): compile them all now,
+        # on one pixel, so that no frame but the first compiles
+        for k in self.sizes():
+            self._pass(np.zeros(1, np.int64), k, 0)
+
+    def sizes(self) -> list[int]:
+        """The samples per pixel of each pass: the first (every pixel), then :data:`PASS_SIZES`."""
+        return [self.first] + [taken_spp(self.settings.sampler, self.first * m) for m in PASS_SIZES]
 
     def _pass(self, pixels: np.ndarray, k: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
         """``k`` samples in each of ``pixels`` (flat indices): (C, P) float64 sums of every channel
@@ -126,7 +142,7 @@ class AdaptiveSampler:
         x = idx - y * w
         pos = (mi.Vector2f(mi.Float(x), mi.Float(y)) + s.next_2d()) * mi.ScalarVector2f(1.0 / w, 1.0 / h)
         ray, weight = self.sensor.sample_ray_differential(self.sensor.shutter_open(), 0.0, pos, mi.Point2f(0.5))
-        ray.scale_differential(mi.Float(1.0 / np.sqrt(k)))
+        ray.scale_differential(dr.opaque(mi.Float, 1.0 / np.sqrt(k)))
         L, valid, aovs = self.integrator.sample(self.scene, s, ray, None, True)
         L = weight * L
         channels = [L[0], L[1], L[2]] + ([dr.select(valid, 1.0, 0.0)] if self.alpha else [])
@@ -147,8 +163,7 @@ class AdaptiveSampler:
         seeds = frame_seeds(int(seed), np.arange(len(PASS_SIZES) + 1))
         total, squares = self._pass(np.arange(w * h, dtype=np.int64), self.first, int(seeds[0]))
         n = np.full(w * h, self.first, np.int64)
-        for p, size in enumerate(PASS_SIZES, start=1):
-            k = taken_spp(st.sampler, self.first * size)
+        for p, k in enumerate(self.sizes()[1:], start=1):
             sigma2 = neighbourhood(relative_variance(total, squares, n, self.noisy).reshape(h, w)).ravel()
             short = np.flatnonzero((shares(sigma2, st.noise_threshold, st.max_spp) > n) & (n + k <= st.max_spp))
             if len(short) == 0:

@@ -66,9 +66,10 @@ def test_samples_go_where_the_noise_is(matched):
     assert spp.shape == stack.shape[:2] and spp.min() == 4 and spp.max() <= 200
     background = np.all(np.abs(stack[..., :3] - 1.0) < 1e-6, axis=-1)  # the grey environment (radiance 1)
     assert 0.3 < background.mean() < 0.9
-    inner = background.copy()  # background away from the silhouette (the 3x3 neighbourhood reaches 1 pixel)
-    for dy, dx in ((-2, 0), (2, 0), (0, -2), (0, 2), (-1, -1), (1, 1), (-1, 1), (1, -1)):
-        inner &= np.roll(background, (dy, dx), axis=(0, 1))
+    inner = background.copy()  # background away from the silhouette (the 5x5 neighbourhood reaches 2 pixels)
+    for dy in range(-3, 4):
+        for dx in range(-3, 4):
+            inner &= np.roll(background, (dy, dx), axis=(0, 1))
     assert np.all(spp[inner] == 4)
     assert spp[~background].mean() > 4 * 4
 
@@ -140,3 +141,21 @@ def test_bad_adaptive_settings_are_one_line_errors(tmp_path, tiny_scene, flags, 
     r = run_module("shakehead.render", str(tiny_scene()), "--adaptive", *flags, "--out", str(tmp_path / "o"))
     assert r.returncode == 2 and message in r.stderr and "Traceback" not in r.stderr, r.stderr
     assert len(r.stderr.strip().splitlines()) == 1 and not (tmp_path / "o").exists()
+
+
+def test_no_bias_from_stopping_where_the_first_samples_agree(matched, reference):
+    """The error left after averaging several frames (the noise averages out, a bias does not), blurred over
+    9x9 pixels, is no larger than fixed spp's: a pixel is not stopped on its own few samples, whose low
+    variance goes with a low mean where light arrives by rare paths."""
+    _, _, track, _ = matched
+    m, w = track.matrix[0], 1.0 / np.sqrt(reference[..., :3] ** 2 + 1e-2)
+
+    def structured(r, n=8):
+        err = np.mean([r.render(m, 40 + k)[..., :3] for k in range(n)], axis=0) - reference[..., :3]
+        blur = sum(np.roll(err, (dy, dx), axis=(0, 1)) for dy in range(-4, 5) for dx in range(-4, 5)) / 81.0
+        return float(np.sqrt(np.mean((blur * w) ** 2)))
+
+    adaptive = _renderer(matched, adaptive=True, noise_threshold=0.015)
+    a = structured(adaptive)
+    fixed = structured(_renderer(matched, spp=36))
+    assert a < 1.5 * fixed, (a, fixed)
