@@ -44,9 +44,10 @@ def docs_example(name: str) -> str:
     return found[0]
 
 
-def run_module(module: str, *args: str, cwd: Path | None = None, timeout: float = 600):
-    """Run ``python -m module args`` and return the CompletedProcess (text)."""
-    env = dict(os.environ)
+def run_module(module: str, *args: str, cwd: Path | None = None, timeout: float = 600,
+               env: dict[str, str] | None = None):
+    """Run ``python -m module args`` (``env`` added to the environment) and return the CompletedProcess (text)."""
+    env = dict(os.environ, **(env or {}))
     env["PYTHONPATH"] = str(ROOT) + os.pathsep + env.get("PYTHONPATH", "")
     return subprocess.run([sys.executable, "-m", module, *args], cwd=cwd or ROOT, env=env,
                           capture_output=True, text=True, timeout=timeout)

@@ -83,11 +83,12 @@ def clean_renders(xml: Path, variant: str, threads: int, llvm_path: str | None, 
     return out
 
 
-def job_run(args: list[str], out: Path) -> tuple[float, dict[str, Any]]:
-    """``python -m shakehead.render args --out out`` as a fresh process: (its wall seconds, its report)."""
+def job_run(args: list[str], out: Path, env: dict[str, str] | None = None) -> tuple[float, dict[str, Any]]:
+    """``python -m shakehead.render args --out out`` as a fresh process (``env`` added to its environment):
+    (its wall seconds, its report)."""
     from .measure import ROOT
 
-    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    env = dict(os.environ, **(env or {}), PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
     t0 = time.perf_counter()
     r = subprocess.run([sys.executable, "-m", "shakehead.render", *args, "--out", str(out), "--no-progress"],
                        env=env, capture_output=True, text=True)
@@ -116,7 +117,7 @@ def bench_clean(scene_path: Path, mesh_path: Path, label: str, integrator: str, 
     ``long`` are ``--frames`` (frames per key: the default scene's 4 keys make 8 and 32 frames)."""
     from ..mesh.load import load_mesh
     from ..motion.track import build_track
-    from ..render import variant
+    from ..render import frozen, variant
     from ..render.export import export_mitsuba
     from ..render.renderer import Renderer
     from ..scene.parse import load_scene
@@ -139,8 +140,8 @@ def bench_clean(scene_path: Path, mesh_path: Path, label: str, integrator: str, 
     del renderer
     keys = len(scene.animation.keyframes)
     n_short, n_long = short * keys, long * keys
-    job, clean, reports = [], [], []
-    order = ("short", "long", "clean")
+    job, unfrozen, clean, reports = [], [], [], []
+    order = ("short", "long", "clean", "short-unfrozen", "long-unfrozen")
     for k in range(rounds):
         walls = {}
         for run in order if k % 2 == 0 else order[::-1]:
@@ -148,31 +149,39 @@ def bench_clean(scene_path: Path, mesh_path: Path, label: str, integrator: str, 
                 c = clean_renders(xml, choice.variant, scene.render.threads, choice.llvm_path, integrator == "lights",
                                   n_long - n_short)
                 clean.append(float(np.mean(c["seconds"])))
-            else:
-                n = short if run == "short" else long
-                walls[run], rep = job_run(["--frames", str(n), *common, "--force"], work / f"job-{label}-{run}")
-                if run == "long":
-                    reports.append(rep)
+                continue
+            n = short if run.startswith("short") else long
+            # frozen as a job of frames.MIN_FRAMES or more is; unfrozen: the render call traced every frame
+            env = {frozen.ENV: "0" if run.endswith("unfrozen") else "1"}
+            walls[run], rep = job_run(["--frames", str(n), *common, "--force"], work / f"job-{label}-{run}", env)
+            if run == "long":
+                reports.append(rep)
         job.append((walls["long"] - walls["short"]) / (n_long - n_short))
+        unfrozen.append((walls["long-unfrozen"] - walls["short-unfrozen"]) / (n_long - n_short))
     best = int(np.argmin(job))
     rep = reports[best]
     frames = [f for f in rep["frames"] if not f.get("reused")]
-    return {"mesh": label, "faces": len(mesh.faces), "integrator": integrator, "spp": spp, "size": list(size),
+    return {"mesh": label, "faces": len(mesh.faces), "integrator": integrator, "variant": choice.variant,
+            "spp": spp, "size": list(size),
             "frames": [n_short, n_long], "rounds": rounds,
             "job_seconds_per_frame": round(min(job), 5), "clean_seconds_per_frame": round(min(clean), 5),
             "job_over_clean": round(min(job) / min(clean), 4),
+            "unfrozen_seconds_per_frame": round(min(unfrozen), 5),
+            "unfrozen_over_clean": round(min(unfrozen) / min(clean), 4),
             "rounds_job": [round(x, 5) for x in job], "rounds_clean": [round(x, 5) for x in clean],
+            "rounds_unfrozen": [round(x, 5) for x in unfrozen],
             "job_render_seconds": round(float(np.median([f["render_seconds"] for f in frames[1:]])), 5),
             "job_write_cpu_seconds": round(rep["write_cpu_seconds"] / len(frames), 5), **extra}
 
 
 def format_clean(results: list[dict[str, Any]]) -> str:
     lines = [f"{'mesh':<7}{'faces':>9} {'integrator':<8}{'job s':>9}{'clean s':>9}{'job/clean':>10}"
-             f"{'render s':>10}{'writer CPU':>11}{'trace ms':>9}{'update ms':>10}"]
+             f"{'unfrozen':>10}{'render s':>10}{'writer CPU':>11}{'trace ms':>9}{'update ms':>10}"]
     for r in results:
         u = r["update_ms"]
         upd = u["fast"] if u["fast"] is not None else u["standard"]
         lines.append(f"{r['mesh']:<7}{r['faces']:>9} {r['integrator']:<8}{r['job_seconds_per_frame']:>9.4f}"
-                     f"{r['clean_seconds_per_frame']:>9.4f}{r['job_over_clean']:>10.3f}{r['job_render_seconds']:>10.4f}"
+                     f"{r['clean_seconds_per_frame']:>9.4f}{r['job_over_clean']:>10.3f}{r['unfrozen_over_clean']:>10.3f}"
+                     f"{r['job_render_seconds']:>10.4f}"
                      f"{r['job_write_cpu_seconds']:>11.4f}{r['trace_ms']:>9.2f}{upd:>10.2f}")
     return "\n".join(lines)

@@ -222,7 +222,7 @@ def bench_quality(scene, rounds: int = 3, ref_spp: int = 4096, options: list[Opt
         base_t = next(e for e in speedups if e["family"] == base_option.family)["at_target"]["seconds"]
         for e in speedups:
             e["at_target"]["ratio"] = round(e["at_target"]["seconds"] / base_t, 3)
-            e["at_target"]["seconds"] = round(e["at_target"]["seconds"], 4)
+            e["at_target"]["seconds"] = round(e["at_target"]["seconds"], 6)
     return {"settings": {"size": [scene.render.width, scene.render.height], "max_depth": scene.render.max_depth,
                          "threads": scene.render.threads, "variant": choice.variant, "rounds": rounds,
                          "reference_spp": ref_spp, "reference_cached": cached, "lights": len(scene.lights),

@@ -26,7 +26,7 @@ from ..mesh.load import NormalizedMesh
 from ..motion.track import Track, build_track, frame_seeds
 from ..scene.camera import pinhole
 from ..scene.model import Scene
-from . import composite, fastpath, integrator, passes as geometry, shutter as blur, variant as variant_mod
+from . import composite, fastpath, frozen, integrator, passes as geometry, shutter as blur, variant as variant_mod
 from .frame import PASS_CHANNELS, FrameResult, spp_stats
 from .mitsuba_scene import AOV_PASSES, check_scene, lowest_point, object_shapes, scene_dict
 
@@ -69,6 +69,8 @@ class Renderer:
         self._params = mi.traverse(self.mi_scene)  # the standard update; nothing else changes per frame
         if scene.render.integrator == integrator.NAME and not self.variant.startswith("scalar"):
             integrator.warm_up(mi, self.mi_scene)
+        elif frozen.enabled(self.variant, len(self._track)):
+            mi.render(self.mi_scene, spp=1, seed=0)  # the scene's first render, before the recording
         import drjit as dr
 
         self._dr = dr
@@ -100,6 +102,8 @@ class Renderer:
             from .adaptive import AdaptiveSampler
 
             self._adaptive = AdaptiveSampler(mi, self.mi_scene, r, alpha=r.alpha or scene.composited)
+        self._frozen = frozen.render_call(mi, self.mi_scene, self.spp) \
+            if frozen.enabled(self.variant, len(self._track)) and self._adaptive is None else None
         self._denoiser = None
         if scene.render.denoise == "oidn":
             from .denoise import Denoiser
@@ -166,6 +170,8 @@ class Renderer:
         if spp is None and self._adaptive is not None:  # render.adaptive: as many samples as each pixel needs
             stack, self.spp_map = self._adaptive.render(int(seed))
             return stack
+        if (spp is None or spp == self.spp) and self._frozen is not None:  # recorded once, replayed (no tracing)
+            return self._frozen(seed)
         # spp given every time: the denoiser's aux pass renders the same sensor at its own spp
         img = self.mi.render(self.mi_scene, seed=int(seed), spp=int(self.spp if spp is None else spp))
         return np.array(img, dtype=np.float32)

@@ -75,7 +75,7 @@ def test_bench_writes_the_memory_runs_real_frame_counts(tmp_path, monkeypatch, c
     monkeypatch.setattr(measure, "child_report", child_report)
     monkeypatch.setattr(bench_main, "bench_mesh", lambda label, *a, **k: _fake_result(label))
     out = tmp_path / "bench.json"
-    assert bench_main.main(["--meshes", "small", "--no-dask", "--json", str(out)]) == 0
+    assert bench_main.main(["--meshes", "small", "--no-dask", "--no-clean", "--json", str(out)]) == 0
     doc = json.loads(out.read_text())
     assert doc["peak_rss_mib"] == {"short_frames": 35, "short": 105.0, "long_frames": 700, "long": 200.0}
     assert "peak RSS: 35 frames 105 MiB, 700 frames 200 MiB" in capsys.readouterr().out
@@ -99,5 +99,5 @@ def test_startup_is_measured_cold_then_warm_in_one_new_kernel_cache(tmp_path, mo
     monkeypatch.setattr(bench_main, "child_report", child_report)
     monkeypatch.setattr(bench_main, "bench_mesh", lambda label, *a, **k: _fake_result(label))
     runs.clear()
-    assert bench_main.main(["--meshes", "small", "--no-dask"]) == 0
+    assert bench_main.main(["--meshes", "small", "--no-dask", "--no-clean"]) == 0
     assert "3.00 s cold (an empty kernel cache" in capsys.readouterr().out

@@ -1,0 +1,57 @@
+"""The frame's render call recorded once per job: Dr.Jit's frozen functions.
+
+``mi.render`` traces the integrator into Dr.Jit's graph on every call, in
+Python for the ``lights`` integrator (a few milliseconds a frame, holding the
+GIL while the writer thread wants it). Frozen (``dr.freeze``), the first call
+records the kernels it launches and every later call replays them with the
+scene's current state (the moved instance, new vertex buffers) and the
+frame's seed as inputs: no tracing. It pays from about
+:data:`MIN_FRAMES` frames (the recording is a kernel of its own). A scene
+that Dr.Jit cannot record renders unfrozen. The seed is passed opaque, so that one
+recording serves every frame; the scene is rendered once before (its first
+render sets state up that would otherwise make the second call record
+again). The pictures are the unfrozen call's, bit for bit (tests compare
+them). ``SHAKEHEAD_FREEZE=0`` renders unfrozen (the bench compares both).
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable
+
+import numpy as np
+
+#: 1: always freeze, 0: never; unset: jobs of at least MIN_FRAMES frames
+ENV = "SHAKEHEAD_FREEZE"
+#: the recording is a kernel of its own (compiled once per machine and settings, a second or so cold, 0.2 s
+#: warm) and saves the trace, a few milliseconds a frame: worth it from about this many frames
+MIN_FRAMES = 100
+
+
+def enabled(variant: str, frames: int) -> bool:
+    """Whether a renderer of a ``frames``-frame track on ``variant`` freezes its render call."""
+    if variant.startswith("scalar"):
+        return False
+    mode = os.environ.get(ENV, "")
+    return mode == "1" or (mode != "0" and frames >= MIN_FRAMES)
+
+
+def render_call(mi, mi_scene, spp: int) -> Callable[[int], np.ndarray]:
+    """``seed -> (H, W, C) float32``: ``mi.render(mi_scene, seed=seed, spp=spp)``, frozen."""
+    import drjit as dr
+
+    def render(scene, seed):
+        return mi.render(scene, seed=seed, spp=spp)
+
+    recorded = dr.freeze(render)
+    failed: list[str] = []
+
+    def call(seed: int) -> np.ndarray:
+        if not failed:
+            try:
+                return np.array(recorded(mi_scene, dr.opaque(mi.UInt32, int(seed))), dtype=np.float32)
+            except RuntimeError as err:  # a scene Dr.Jit cannot record (seen: a glTF's alpha-masked material)
+                failed.append(str(err))
+        return np.array(mi.render(mi_scene, seed=int(seed), spp=spp), dtype=np.float32)
+
+    return call
