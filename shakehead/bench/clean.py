@@ -16,8 +16,12 @@ outside, the way a user sees it:
   seed; its per-frame time is their mean, so that the machine's stalls count
   on both sides.
 
-Rounds interleave the three runs (every other round in reverse order); each
-side's figure is its fastest round. Beside the ratio, what the job does on
+Rounds interleave the runs (every other round in reverse order); each
+side's figure is its fastest round. The job runs frozen
+(:mod:`shakehead.render.frozen`, as a job of 100 frames or more does) and,
+beside it, unfrozen (its render call traced every frame). A second ratio
+leaves the machine's stalls out on both sides: the median of the long job's
+frame-to-frame wall times against the median clean render. Beside the ratio, what the job does on
 top of the render, measured in its report: the writer thread's CPU (EXR, PNG,
 video) and the render loop's own time per frame (``render_seconds``), and in
 this process the trace (the integrator's Python building its kernel, no
@@ -104,7 +108,7 @@ def trace_ms(renderer, seed: int = 3, n: int = 5) -> float:
     out = []
     for k in range(n):
         t0 = time.perf_counter()
-        img = sc.integrator().render(sc, sc.sensors()[0], seed + k, renderer.spp, True, False)
+        img = sc.integrator().render(sc, sc.sensors()[0], seed + k, renderer.spp, False, False)
         out.append(1000 * (time.perf_counter() - t0))
         del img
     mi.render(sc, seed=seed, spp=1)  # the traced work left undone is dropped with its variables
@@ -140,7 +144,7 @@ def bench_clean(scene_path: Path, mesh_path: Path, label: str, integrator: str, 
     del renderer
     keys = len(scene.animation.keyframes)
     n_short, n_long = short * keys, long * keys
-    job, unfrozen, clean, reports = [], [], [], []
+    job, unfrozen, clean, clean_median, reports = [], [], [], [], []
     order = ("short", "long", "clean", "short-unfrozen", "long-unfrozen")
     for k in range(rounds):
         walls = {}
@@ -149,6 +153,7 @@ def bench_clean(scene_path: Path, mesh_path: Path, label: str, integrator: str, 
                 c = clean_renders(xml, choice.variant, scene.render.threads, choice.llvm_path, integrator == "lights",
                                   n_long - n_short)
                 clean.append(float(np.mean(c["seconds"])))
+                clean_median.append(float(np.median(c["seconds"])))
                 continue
             n = short if run.startswith("short") else long
             # frozen as a job of frames.MIN_FRAMES or more is; unfrozen: the render call traced every frame
@@ -164,24 +169,28 @@ def bench_clean(scene_path: Path, mesh_path: Path, label: str, integrator: str, 
     return {"mesh": label, "faces": len(mesh.faces), "integrator": integrator, "variant": choice.variant,
             "spp": spp, "size": list(size),
             "frames": [n_short, n_long], "rounds": rounds,
-            "job_seconds_per_frame": round(min(job), 5), "clean_seconds_per_frame": round(min(clean), 5),
+            "job_seconds_per_frame": round(min(job), 7), "clean_seconds_per_frame": round(min(clean), 7),
             "job_over_clean": round(min(job) / min(clean), 4),
-            "unfrozen_seconds_per_frame": round(min(unfrozen), 5),
+            "unfrozen_seconds_per_frame": round(min(unfrozen), 7),
+            # stalls left out on both sides: the job's frame-to-frame wall times and the clean renders, medians
+            "job_median_over_clean_median": round(min(float(np.median([f["wall_seconds"] for f in rp["frames"][1:]]))
+                                                      for rp in reports) / min(clean_median), 4),
             "unfrozen_over_clean": round(min(unfrozen) / min(clean), 4),
-            "rounds_job": [round(x, 5) for x in job], "rounds_clean": [round(x, 5) for x in clean],
-            "rounds_unfrozen": [round(x, 5) for x in unfrozen],
+            "rounds_job": [round(x, 7) for x in job], "rounds_clean": [round(x, 7) for x in clean],
+            "rounds_unfrozen": [round(x, 7) for x in unfrozen],
             "job_render_seconds": round(float(np.median([f["render_seconds"] for f in frames[1:]])), 5),
             "job_write_cpu_seconds": round(rep["write_cpu_seconds"] / len(frames), 5), **extra}
 
 
 def format_clean(results: list[dict[str, Any]]) -> str:
     lines = [f"{'mesh':<7}{'faces':>9} {'integrator':<8}{'job s':>9}{'clean s':>9}{'job/clean':>10}"
-             f"{'unfrozen':>10}{'render s':>10}{'writer CPU':>11}{'trace ms':>9}{'update ms':>10}"]
+             f"{'unfrozen':>10}{'medians':>9}{'render s':>10}{'writer CPU':>11}{'trace ms':>9}{'update ms':>10}"]
     for r in results:
         u = r["update_ms"]
         upd = u["fast"] if u["fast"] is not None else u["standard"]
         lines.append(f"{r['mesh']:<7}{r['faces']:>9} {r['integrator']:<8}{r['job_seconds_per_frame']:>9.4f}"
                      f"{r['clean_seconds_per_frame']:>9.4f}{r['job_over_clean']:>10.3f}{r['unfrozen_over_clean']:>10.3f}"
+                     f"{r['job_median_over_clean_median']:>9.3f}"
                      f"{r['job_render_seconds']:>10.4f}"
                      f"{r['job_write_cpu_seconds']:>11.4f}{r['trace_ms']:>9.2f}{upd:>10.2f}")
     return "\n".join(lines)

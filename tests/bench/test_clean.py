@@ -15,9 +15,9 @@ def test_the_clean_process_renders_the_exported_scene_without_shakehead(tmp_path
         # at 24x24 the two jobs' difference is mostly start-up noise: its sign is not checked, its arithmetic is
         assert r["frames"] == [4, 8] and r["clean_seconds_per_frame"] > 0 and r["job_render_seconds"] > 0
         assert r["job_seconds_per_frame"] == min(r["rounds_job"])
-        assert r["job_over_clean"] * r["clean_seconds_per_frame"] == pytest.approx(r["job_seconds_per_frame"], abs=1e-4)
-        assert r["unfrozen_over_clean"] * r["clean_seconds_per_frame"] == pytest.approx(
-            r["unfrozen_seconds_per_frame"], abs=1e-4)
+        clean = r["clean_seconds_per_frame"]
+        assert r["job_over_clean"] == pytest.approx(r["job_seconds_per_frame"] / clean, rel=1e-3, abs=1e-4)
+        assert r["unfrozen_over_clean"] == pytest.approx(r["unfrozen_seconds_per_frame"] / clean, rel=1e-3, abs=1e-4)
         assert r["job_write_cpu_seconds"] >= 0 and r["trace_ms"] > 0 and r["update_ms"]["standard"] > 0
     xml = tmp_path / "clean-small-lights.xml"
     assert '<integrator type="lights"' in xml.read_text()
