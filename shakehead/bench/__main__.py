@@ -99,12 +99,26 @@ def _main(argv: list[str] | None) -> int:
         print("\nthe whole job (a fresh process: EXR, PNG, MP4, report) against a clean Mitsuba process rendering "
               "its exported frame 0, seconds per frame (see shakehead.bench.clean):")
         print(format_clean(extra["clean"]))
-    if args.json:
+    _write_json(args.json, {"settings": settings, "results": results, **extra})
+    return 0
+
+
+def _names(flag: str, text: str, valid, what: str) -> list[str]:
+    """The comma-separated names of ``flag``; a usage error names the first that is not in ``valid``."""
+    names = [x for x in text.split(",") if x]
+    bad = [x for x in names if x not in valid]
+    if bad or not names:
+        raise cli.UsageError(f"argument {flag}: {bad[0] if bad else text!r} is not {what}; valid: {', '.join(valid)}")
+    return names
+
+
+def _write_json(path: Path | None, res) -> None:
+    """``--json FILE``: the results as JSON (nothing without the flag)."""
+    if path is not None:
         from ..files import ensure_dir, write_text
 
-        ensure_dir(args.json.parent)
-        write_text(args.json, json.dumps({"settings": settings, "results": results, **extra}, indent=1) + "\n")
-    return 0
+        ensure_dir(path.parent)
+        write_text(path, json.dumps(res, indent=1) + "\n")
 
 
 def _quality(args) -> int:
@@ -116,47 +130,27 @@ def _quality(args) -> int:
     if args.scenes:
         from .adaptive import SCENES, bench_scenes
 
-        names = [x for x in args.scenes.split(",") if x]
-        bad = [x for x in names if x not in SCENES]
-        if bad or not names:
-            raise cli.UsageError(f"argument --scenes: {bad[0] if bad else args.scenes!r} is not a bench scene; "
-                                 f"valid: {', '.join(SCENES)}")
+        names = _names("--scenes", args.scenes, SCENES, "a bench scene")
         res = bench_scenes(scene, names, args.rounds, args.reference_spp, log=lambda s: print(s, flush=True))
         for name, r in res.items():
             print(f"\n== {name}: {r['settings']}")
             print(format_quality(r))
-        if args.json:
-            from ..files import ensure_dir, write_text
-
-            ensure_dir(args.json.parent)
-            write_text(args.json, json.dumps(res, indent=1) + "\n")
+        _write_json(args.json, res)
         return 0
     if args.looks:
         from ..scene.look import LOOKS
         from .looks import bench_looks, format_looks
 
-        looks = [x for x in args.looks.split(",") if x]
-        bad = [x for x in looks if x not in LOOKS]
-        if bad or not looks:
-            raise cli.UsageError(f"argument --looks: {bad[0] if bad else args.looks!r} is not a look; valid: "
-                                 f"{', '.join(LOOKS)}")
+        looks = _names("--looks", args.looks, LOOKS, "a look")
         res = bench_looks(scene, looks, rounds=args.rounds, ref_spp=args.reference_spp,
                           log=lambda s: print(s, flush=True))
         print(format_looks(res))
-        if args.json:
-            from ..files import ensure_dir, write_text
-
-            ensure_dir(args.json.parent)
-            write_text(args.json, json.dumps(res, indent=1) + "\n")
+        _write_json(args.json, res)
         return 0
     res = bench_quality(scene, rounds=args.rounds, ref_spp=args.reference_spp, log=lambda s: print(s, flush=True))
     print(f"shakehead.bench --quality: {res['settings']}")
     print(format_quality(res))
-    if args.json:
-        from ..files import ensure_dir, write_text
-
-        ensure_dir(args.json.parent)
-        write_text(args.json, json.dumps(res, indent=1) + "\n")
+    _write_json(args.json, res)
     return 0
 
 
