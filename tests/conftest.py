@@ -67,14 +67,18 @@ max_depth = 3
 """
 
 
+def tiny_text(name: str = "tiny", fpk: int = 2, w: int = 32, h: int = 24) -> str:
+    """The TOML of a tiny scene of the default head (4 keys looping, ``fpk`` frames a key, w x h pixels)."""
+    return TINY.format(name=name, mesh=(ROOT / "scenes" / "head.ply").as_posix(), fpk=fpk, w=w, h=h)
+
+
 @pytest.fixture
 def tiny_scene(tmp_path):
     """Write a tiny scene of the default head (4 keys looping) and return its path."""
 
     def make(name: str = "tiny", fpk: int = 2, w: int = 32, h: int = 24, extra: str = "") -> Path:
         p = tmp_path / f"{name}.toml"
-        p.write_text(TINY.format(name=name, mesh=(ROOT / "scenes" / "head.ply").as_posix(),
-                                 fpk=fpk, w=w, h=h) + extra)
+        p.write_text(tiny_text(name, fpk, w, h) + extra)
         return p
 
     return make

@@ -111,7 +111,7 @@ def trace_ms(renderer, seed: int = 3, n: int = 5) -> float:
         img = sc.integrator().render(sc, sc.sensors()[0], seed + k, renderer.spp, False, False)
         out.append(1000 * (time.perf_counter() - t0))
         del img
-    mi.render(sc, seed=seed, spp=1)  # the traced work left undone is dropped with its variables
+    mi.render(sc, seed=seed, spp=1)  # runs the traced work left scheduled, here rather than in a timed render
     return round(float(np.median(out)), 3)
 
 

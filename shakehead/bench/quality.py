@@ -165,7 +165,7 @@ def bench_quality(scene, rounds: int = 3, ref_spp: int = 4096, options: list[Opt
     turn = [_turn(matrix, FLICKER_STEP_DEG * t) for t in range(FLICKER_FRAMES)]
     turn_seeds = frame_seeds(scene.render.seed, np.arange(FLICKER_FRAMES))
     seeds = frame_seeds(scene.render.seed + 7, np.arange(rounds))
-    acc: dict[Option, dict[str, list[float]]] = {o: {"s": [], "cpu": [], "rel": [], "f30": [], "f67": []}
+    acc: dict[Option, dict[str, list[float]]] = {o: {"s": [], "cpu": [], "rel": [], "f30": [], "f67": [], "spp": []}
                                                  for o in options}
     turns: dict[Option, list[np.ndarray]] = {}
     for k in range(rounds):
@@ -180,7 +180,7 @@ def bench_quality(scene, rounds: int = 3, ref_spp: int = 4096, options: list[Opt
             img = r.picture(matrix, int(seeds[k]))
             acc[o]["s"].append(time.perf_counter() - t0)
             acc[o]["cpu"].append(time.process_time() - c0)
-            acc[o].setdefault("spp", []).append(r.spp if r.spp_map is None else float(r.spp_map.mean()))
+            acc[o]["spp"].append(r.spp if r.spp_map is None else float(r.spp_map.mean()))
             acc[o]["rel"].append(relrmse(img, ref))
             acc[o]["f30"].append(flip(img, ref, 30))
             acc[o]["f67"].append(flip(img, ref, 67))

@@ -67,9 +67,10 @@ class Renderer:
         #: samples per pixel actually taken (some samplers round the scene's spp up)
         self.spp = int(self.mi_scene.sensors()[0].sampler().sample_count())
         self._params = mi.traverse(self.mi_scene)  # the standard update; nothing else changes per frame
+        freeze = frozen.enabled(self.variant, len(self._track)) and not scene.render.adaptive
         if scene.render.integrator == integrator.NAME and not self.variant.startswith("scalar"):
             integrator.warm_up(mi, self.mi_scene)
-        elif frozen.enabled(self.variant, len(self._track)):
+        elif freeze:
             mi.render(self.mi_scene, spp=1, seed=0)  # the scene's first render, before the recording
         import drjit as dr
 
@@ -102,8 +103,7 @@ class Renderer:
             from .adaptive import AdaptiveSampler
 
             self._adaptive = AdaptiveSampler(mi, self.mi_scene, r, alpha=r.alpha or scene.composited)
-        self._frozen = frozen.render_call(mi, self.mi_scene, self.spp) \
-            if frozen.enabled(self.variant, len(self._track)) and self._adaptive is None else None
+        self._frozen = frozen.render_call(mi, self.mi_scene, self.spp) if freeze else None
         self._denoiser = None
         if scene.render.denoise == "oidn":
             from .denoise import Denoiser

@@ -5,7 +5,7 @@ import shutil
 import numpy as np
 import pytest
 
-from conftest import ROOT, TINY, run_module
+from conftest import run_module, tiny_text
 from shakehead import api
 from shakehead.output import frames
 
@@ -14,7 +14,7 @@ from shakehead.output import frames
 def passes(tmp_path_factory):
     base = tmp_path_factory.mktemp("channels")
     scene = base / "tiny.toml"
-    scene.write_text(TINY.format(name="tiny", mesh=(ROOT / "scenes" / "head.ply").as_posix(), fpk=1, w=32, h=24))
+    scene.write_text(tiny_text("tiny", 1, 32, 24))
     out = base / "o"
     r = run_module("shakehead.render", str(scene), "--out", str(out), "--no-progress", "--no-video",
                    "--passes", "depth,mask,flow,normal")

@@ -6,7 +6,7 @@ import shutil
 
 import pytest
 
-from conftest import ROOT, TINY, require_module, run_module
+from conftest import require_module, run_module, tiny_text
 from shakehead.output import frames
 
 RENDER = ["--no-video", "--no-progress"]
@@ -30,7 +30,7 @@ def touch_region(folder, index, y0=4, y1=10, x0=4, x1=12):
 def sets(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("diffci")
     scene = tmp / "tiny.toml"
-    scene.write_text(TINY.format(name="tiny", mesh=(ROOT / "scenes" / "head.ply").as_posix(), fpk=1, w=32, h=24))
+    scene.write_text(tiny_text("tiny", 1, 32, 24))
     golden = render(tmp / "golden", scene, "--golden", "--golden-batches", "4")
     again = render(tmp / "again", scene, "--golden", "--golden-batches", "4")  # the same settings, rendered again
     art = tmp / "artifact"

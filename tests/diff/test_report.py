@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import ROOT, TINY, require, require_module, run_module
+from conftest import require, require_module, run_module, tiny_text
 from shakehead.diff.compare import diff_folders
 from shakehead.diff.report import LOG_MIN, LOG_SPAN, frame_mask, log_encode
 
@@ -19,7 +19,7 @@ ARGS = ["--no-video", "--no-progress"]
 def folders(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("report")
     scene = tmp / "tiny.toml"
-    scene.write_text(TINY.format(name="tiny", mesh=(ROOT / "scenes" / "head.ply").as_posix(), fpk=1, w=32, h=24))
+    scene.write_text(tiny_text("tiny", 1, 32, 24))
     blue = tmp / "blue.toml"
     blue.write_text(scene.read_text() + "[material]\ncolor = [0.3, 0.6, 0.9]\n")
     for args in ([str(scene), "--golden", "--golden-batches", "16", "--out", str(tmp / "golden")],

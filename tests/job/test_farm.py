@@ -12,7 +12,7 @@ import time
 import numpy as np
 import pytest
 
-from conftest import ROOT, TINY
+from conftest import ROOT, tiny_text
 from shakehead.errors import RenderError
 from shakehead.job import claims, plan as planning
 from shakehead.output import frames
@@ -68,7 +68,7 @@ def plain_render(tmp, name: str, fpk: int, w: int, h: int, spp: int):
     """Write the head's scene ``name`` (fpk frames a key, w x h, spp) in ``tmp`` and render it plainly:
     (scene, output folder, stderr lines), for bit-for-bit comparisons."""
     scene = tmp / f"{name}.toml"
-    scene.write_text(TINY.format(name=name, mesh=(ROOT / "scenes" / "head.ply").as_posix(), fpk=fpk, w=w, h=h)
+    scene.write_text(tiny_text(name, fpk, w, h)
                      .replace("spp = 4", f"spp = {spp}"))
     code, _, err = finish(start(scene, tmp / "ref", "--no-video"))
     assert code == 0, err

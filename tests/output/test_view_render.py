@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from conftest import run_module
+from conftest import run_module, tiny_text
 from shakehead.output import frames, view
 
 FRAMES = 4  # tiny_scene(fpk=1): 4 keys on a loop
@@ -42,11 +42,10 @@ def _agx_pngs_match_exrs(out):
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory):
     """One tiny job rendered with --view standard and the same with --view agx --exposure 1."""
-    from conftest import ROOT, TINY
 
     tmp = tmp_path_factory.mktemp("view")
     scene = tmp / "tiny.toml"
-    scene.write_text(TINY.format(name="tiny", mesh=(ROOT / "scenes" / "head.ply").as_posix(), fpk=1, w=32, h=24))
+    scene.write_text(tiny_text("tiny", 1, 32, 24))
     std, agx = tmp / "standard", tmp / "agx"
     r = _render(scene, std, "--view", "standard")
     assert r.returncode == 0, r.stderr
@@ -119,10 +118,9 @@ def test_bad_view_flag_is_one_line():
 def test_agx_keeps_a_white_body_from_clipping_where_standard_clips(tmp_path):
     """A white diffuse head under the default key light at +1 EV: standard clips its lit side to a flat
     255, agx keeps it below white, in the real render's PNGs."""
-    from conftest import ROOT, TINY
 
     scene = tmp_path / "white.toml"
-    scene.write_text(TINY.format(name="white", mesh=(ROOT / "scenes" / "head.ply").as_posix(), fpk=1, w=32, h=24)
+    scene.write_text(tiny_text("white", 1, 32, 24)
                      + '[material]\nsource = "scene"\ntype = "diffuse"\ncolor = [0.9, 0.9, 0.9]\n')
     for name in ("standard", "agx"):
         r = _render(scene, tmp_path / name, "--view", name, "--exposure", "1", "--no-video", "--only", "0")
@@ -159,10 +157,9 @@ def test_alpha_frames_through_the_view(tmp_path):
     the video (over the backdrop) goes through agx too."""
     import av
 
-    from conftest import ROOT, TINY
 
     scene = tmp_path / "a.toml"
-    scene.write_text(TINY.format(name="a", mesh=(ROOT / "scenes" / "head.ply").as_posix(), fpk=1, w=32, h=24))
+    scene.write_text(tiny_text("a", 1, 32, 24))
     out = tmp_path / "o"
     r = _render(scene, out, "--alpha", "--view", "agx", "--exposure", "1")
     assert r.returncode == 0, r.stderr

@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from conftest import ROOT, require, run_module
+from conftest import ROOT, require, run_module, tiny_text
 from shakehead.output import frames
 
 DIRECTIONAL = """
@@ -111,11 +111,10 @@ def test_unchecked_version_and_other_variants_fall_back(monkeypatch):
 @pytest.fixture(scope="module")
 def jobs(tmp_path_factory):
     """The tiny default-head job three times: fast path, standard path forced, self-check failing."""
-    from conftest import TINY
 
     base = tmp_path_factory.mktemp("fastpath")
     scene = base / "tiny.toml"
-    scene.write_text(TINY.format(name="tiny", mesh=(ROOT / "scenes" / "head.ply").as_posix(), fpk=2, w=24, h=16))
+    scene.write_text(tiny_text("tiny", 2, 24, 16))
     out = {}
     for name, env in (("fast", {}), ("standard", {"SHAKEHEAD_INSTANCE_UPDATE": "standard"}),
                       ("mismatch", {"SHAKEHEAD_TEST_FAULTS": "fastpath_mismatch"})):

@@ -9,7 +9,7 @@ import sys
 import numpy as np
 import pytest
 
-from conftest import ROOT, require, run_module
+from conftest import ROOT, require, run_module, tiny_text
 from shakehead.output import frames
 from shakehead.output.video import count_frames
 
@@ -17,11 +17,10 @@ from shakehead.output.video import count_frames
 @pytest.fixture(scope="module")
 def rendered(tmp_path_factory):
     """Render a tiny 4-keyframe loop (8 frames, 33x25, odd on purpose) once for the module."""
-    from conftest import ROOT, TINY
 
     base = tmp_path_factory.mktemp("e2e")
     scene = base / "tiny.toml"
-    scene.write_text(TINY.format(name="tiny", mesh=(ROOT / "scenes" / "head.ply").as_posix(), fpk=2, w=33, h=25))
+    scene.write_text(tiny_text("tiny", 2, 33, 25))
     out = base / "out"
     r = run_module("shakehead.render", str(scene), "--out", str(out), "--no-progress")
     assert r.returncode == 0, r.stderr
