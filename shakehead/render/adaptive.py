@@ -33,6 +33,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..motion.track import frame_seeds
+from .channels import ChannelLayout
 from .samples import taken_spp
 
 #: the passes after the first: their samples per pixel as multiples of the first's (measured on the bench's
@@ -94,28 +95,26 @@ class AdaptiveSampler:
         The scene, its object already where the frame wants it.
     settings : RenderSettings
         ``min_spp``, ``max_spp``, ``noise_threshold`` and ``sampler`` are used.
-    alpha : bool
-        The film has an alpha channel (then the stack's 4th channel is coverage).
+    layout : ChannelLayout
+        The job's (:mod:`.channels`): the stack is colour, [alpha], the catcher's channels and the AOVs',
+        as the film gives them, and its noisy channels are those whose noise is estimated.
     """
 
-    def __init__(self, mi, mi_scene, settings, alpha: bool):
+    def __init__(self, mi, mi_scene, settings, layout: ChannelLayout):
         import drjit as dr
 
         self.mi, self.dr, self.scene = mi, dr, mi_scene
         self.sensor = mi_scene.sensors()[0]
         self.sampler = self.sensor.sampler().clone()
         self.integrator = mi_scene.integrator()
-        self.alpha = bool(alpha)
+        self.alpha = layout.alpha
         self.width, self.height = (int(x) for x in self.sensor.film().crop_size())
         self.settings = settings
         self.first = taken_spp(settings.sampler, settings.min_spp)
-        # the channels whose noise is estimated: R, G, B, and a shadow catcher's shadowed light (the picture's
-        # shadow there; R, G, B are 0 on the catcher)
         aovs = list(self.integrator.aov_names())
         # Mitsuba's aov integrator lists its inner integrator's R, G, B, A among its AOVs; its film does not
         self.keep = [i for i, name in enumerate(aovs) if name not in ("beauty.R", "beauty.G", "beauty.B", "beauty.A")]
-        names = ["R", "G", "B"] + (["A"] if self.alpha else []) + [aovs[i] for i in self.keep]
-        self.noisy = [0, 1, 2] + [names.index(c) for c in ("catcher.S.R", "catcher.S.G", "catcher.S.B") if c in names]
+        self.noisy = list(layout.noisy)
         # each pass size is a kernel of its own (the sampler's count is a constant in it): compile them all now,
         # on one pixel, so that no frame but the first compiles
         for k in self.sizes():

@@ -23,6 +23,8 @@ import numpy as np
 from ..scene.camera import PinholeCamera
 from ..scene.model import Scene
 from . import environment as env
+from .channels import Channels
+from .mitsuba_scene import environment_to_world
 
 
 def pixel_directions(camera: PinholeCamera, supersample: int = 2) -> np.ndarray:
@@ -68,16 +70,12 @@ class Background:
         return out
 
 
-class Look:
+class Compositor:
     """A job's look at render time: turns the map with the object (follow = "object") and lays the
     background (and the catcher's shadow) into each rendered frame."""
 
     def __init__(self, mi, mi_scene, scene: Scene, camera: PinholeCamera, first: np.ndarray):
-        from .integrator import CATCHER_CHANNELS
-        from .mitsuba_scene import environment_to_world
-
         self.scene, self.background = scene, Background(scene, camera)
-        self._catcher = len(CATCHER_CHANNELS) if scene.ground.mode == "shadow" else 0
         e = scene.environment
         self._follow = None  # the envmap's parameters, the first pose and the to_world maker
         if e is not None and e.follow == "object" and e.preset != "flat":  # flat: nothing to turn
@@ -94,10 +92,10 @@ class Look:
             params["to_world"] = to_world(self.yaw(matrix))
             params.update()
 
-    def compose(self, rgb, alpha, rest, matrix) -> tuple[np.ndarray, np.ndarray | None]:
-        """(rgb, alpha or None) of a frame rendered at ``matrix``; ``rest`` the channels after the passes'."""
-        catcher = rest[..., :self._catcher] if self._catcher else None
-        return compose(rgb, alpha, catcher, self.background.image(self.yaw(matrix)), self.scene.render.alpha)
+    def compose(self, parts: Channels, matrix) -> tuple[np.ndarray, np.ndarray | None]:
+        """(rgb, alpha or None) of a frame rendered at ``matrix``, from its stack's :class:`Channels`."""
+        return compose(parts.rgb, parts.alpha, parts.catcher, self.background.image(self.yaw(matrix)),
+                       self.scene.render.alpha)
 
 
 def compose(rgb: np.ndarray, alpha: np.ndarray, catcher: np.ndarray | None, background: np.ndarray | None,

@@ -6,11 +6,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-#: EXR channel names of each pass
-PASS_CHANNELS = {"depth": ("Z",), "normal": ("N.X", "N.Y", "N.Z"), "mask": ("mask",),
-                 "flow": ("flow.u", "flow.v", "back.u", "back.v"), "albedo": ("albedo.R", "albedo.G", "albedo.B"),
-                 "uv": ("uv.U", "uv.V"), "spp": ("spp",)}
-
 
 @dataclass(frozen=True, eq=False)
 class FrameResult:

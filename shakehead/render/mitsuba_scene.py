@@ -16,6 +16,7 @@ from ..mesh.load import NormalizedMesh
 from ..motion.track import Track
 from ..scene.camera import clip_range, eye_position, look_at_up
 from ..scene.model import Light, Scene
+from .channels import aov_spec
 from .materials import asset_bsdf, emitter_dict, mitsuba_uv
 
 
@@ -82,15 +83,6 @@ def mitsuba_mesh(mi, mesh: NormalizedMesh, bsdf: dict[str, Any], name: str = "ob
         params["vertex_texcoords"] = type(params["vertex_texcoords"])(buffer(mitsuba_uv(uv)))
     params.update()
     return m
-
-
-#: passes that Mitsuba's aov integrator renders alongside the beauty pass: name -> (aov type, channels)
-AOV_PASSES = {"albedo": ("albedo", 3), "normal": ("sh_normal", 3), "uv": ("uv", 2)}
-
-
-def aov_spec(passes) -> str:
-    """The aov integrator's ``aovs`` string for the requested passes ('' if none is an AOV)."""
-    return ",".join(f"{name}:{AOV_PASSES[name][0]}" for name in passes if name in AOV_PASSES)
 
 
 def object_shapes(mi, mesh: NormalizedMesh, scene: Scene) -> tuple[dict[str, Any], dict[str, Any]]:

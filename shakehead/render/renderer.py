@@ -27,8 +27,9 @@ from ..motion.track import Track, build_track, frame_seeds
 from ..scene.camera import pinhole
 from ..scene.model import Scene
 from . import composite, fastpath, frozen, integrator, passes as geometry, shutter as blur, variant as variant_mod
-from .frame import PASS_CHANNELS, FrameResult, spp_stats
-from .mitsuba_scene import AOV_PASSES, check_scene, lowest_point, object_shapes, scene_dict
+from .channels import PASS_CHANNELS, ChannelLayout
+from .frame import FrameResult, spp_stats
+from .mitsuba_scene import check_scene, lowest_point, object_shapes, scene_dict
 
 __all__ = ["PASS_CHANNELS", "FrameResult", "Renderer"]
 
@@ -91,18 +92,18 @@ class Renderer:
         r = scene.render
         self.scene = scene
         self.camera = pinhole(scene)
-        self._aovs = [name for name in r.passes if name in AOV_PASSES]
+        self.layout = ChannelLayout.of(scene)
         self._geometry = (geometry.GeometryPasses(mi, self.mi_scene, self.camera)
                           if {"depth", "mask", "flow"} & set(r.passes) else None)
         self.background = scene.backdrop()
-        self._look = composite.Look(mi, self.mi_scene, scene, self.camera, self._track.matrix[0]) \
+        self._look = composite.Compositor(mi, self.mi_scene, scene, self.camera, self._track.matrix[0]) \
             if scene.composited else None
         self._blur: tuple[str, int, object] | None = None  # (track hash, poses per frame, pose sampler)
         self._adaptive = self.spp_map = None  # spp_map: the last adaptive render's (H, W) samples per pixel
         if r.adaptive and not self.variant.startswith("scalar"):  # scalar: no lanes to pick pixels with
             from .adaptive import AdaptiveSampler
 
-            self._adaptive = AdaptiveSampler(mi, self.mi_scene, r, alpha=r.alpha or scene.composited)
+            self._adaptive = AdaptiveSampler(mi, self.mi_scene, r, self.layout)
         self._frozen = frozen.render_call(mi, self.mi_scene, self.spp) if freeze else None
         self._denoiser = None
         if scene.render.denoise == "oidn":
@@ -235,16 +236,11 @@ class Renderer:
     def _split(self, stack: np.ndarray, matrix: np.ndarray) -> tuple[np.ndarray, np.ndarray | None,
                                                                    dict[str, np.ndarray]]:
         """(rgb, alpha, AOV channels) of a rendered channel stack, the background laid in (a look)."""
-        composited = self.scene.composited
-        k = 4 if self.scene.render.alpha or composited else 3
-        rgb, alpha, out = stack[..., :3], stack[..., 3] if k == 4 else None, {}
-        for name in self._aovs:
-            for c, channel in enumerate(PASS_CHANNELS[name]):
-                out[channel] = stack[..., k + c]
-            k += AOV_PASSES[name][1]
-        if composited:
-            rgb, alpha = self._look.compose(rgb, alpha, stack[..., k:], matrix)
-        return rgb, alpha, out
+        parts = self.layout.split(stack)
+        rgb, alpha = parts.rgb, parts.alpha
+        if self.scene.composited:
+            rgb, alpha = self._look.compose(parts, matrix)
+        return rgb, alpha, dict(parts.aovs)
 
     def render_golden(self, matrix: np.ndarray, seed: int, batches: int) -> tuple[np.ndarray, np.ndarray]:
         """A reference frame: the mean of ``batches`` renders with independent seeds, and the
