@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -98,17 +97,11 @@ def load_scene(source: str | Path | Mapping[str, Any] | Scene | None = None,
     ------
     SceneError, UsageError
     """
-    from .scene.parse import load_scene as load_file, parse_scene
+    from .scene.parse import derive, load_scene as load_file, parse_scene
 
     over = {**(overrides or {}), **option_overrides(**options)}
     if isinstance(source, Scene):
-        if not over:
-            return source
-        raw = source.to_dict()
-        if source.animation.key_times is None:  # evenly spaced keys: let frames and fps respace them
-            for key in raw["animation"]["keyframes"]:
-                del key["time"]
-        return parse_scene(raw, source=source.source, overrides=over)
+        return derive(source, over)
     if isinstance(source, Mapping):
         return parse_scene(source, overrides=over)
     if source is None and options.get("mesh") is not None:  # a bare mesh: not the head's scene file
@@ -260,9 +253,9 @@ def render_pose(scene: Scene | str | Path | Mapping[str, Any] | None = None, *, 
     if matrix.shape != (4, 4) or not np.all(np.isfinite(matrix)):
         raise UsageError(f"render_pose: matrix must be a finite (4, 4) array, got shape {matrix.shape}")
     # the passes' channels are not part of the picture (and cost an AOV render): the beauty alone
-    beauty = replace(scene, render=replace(scene.render, passes=()))
-    stack = Renderer(beauty, p.mesh, p.choice).render(matrix, int(track.seed[0]) if seed is None else seed)
-    return np.ascontiguousarray(stack[..., :3])  # with render.alpha: RGB premultiplied by coverage, alpha dropped
+    renderer = Renderer(p.derive({"render.passes": []}))
+    stack = renderer.render(matrix, int(track.seed[0]) if seed is None else seed)
+    return np.ascontiguousarray(renderer.layout.split(stack).rgb)  # with alpha: premultiplied, alpha dropped
 
 
 def export_mitsuba(scene: Scene | str | Path | Mapping[str, Any] | None, path: str | Path, **options: Any) -> Path:

@@ -82,3 +82,22 @@ def tiny_scene(tmp_path):
         return p
 
     return make
+
+
+def job_of(scene, mesh=None, choice=None, out_dir="."):
+    """The job value (:class:`shakehead.job.plan.Plan`) of ``scene``: its mesh and variant loaded, or the
+    ``mesh`` and ``choice`` given (a test's own)."""
+    from shakehead.job.plan import job, plan
+    from shakehead.render import variant
+
+    if mesh is None:
+        return plan(scene, out_dir, make_output=False)
+    return job(scene, mesh, choice or variant.choose(scene.render.variant), out_dir)
+
+
+def pipeline_of(scene, mesh=None, choice=None, instance_update=None):
+    """A :class:`shakehead.render.pipeline.FramePipeline` (its ``renderer`` beside it) of ``scene``'s job."""
+    from shakehead.render.pipeline import FramePipeline
+    from shakehead.render.renderer import Renderer
+
+    return FramePipeline(Renderer(job_of(scene, mesh, choice), instance_update))

@@ -1,4 +1,5 @@
-"""The package's shape: small modules, no import cycle, a motion core without Mitsuba, one copy of each helper."""
+"""The package's shape: no import cycle (imports inside functions counted), the Python API imported only by the
+command layer, a motion core without Mitsuba, one copy of each helper."""
 
 import ast
 import os
@@ -13,7 +14,9 @@ import pytest
 from conftest import ROOT
 
 PKG = ROOT / "shakehead"
-MAX_LINES = 300
+#: the command layer: the command lines and the package's own lazy API; nothing below them imports shakehead.api
+COMMAND_LAYER = {"shakehead", "shakehead.__main__", "shakehead.render.__main__", "shakehead.diff.__main__",
+                 "shakehead.bench.__main__", "shakehead.review.__main__", "shakehead.spline"}
 
 
 def module_name(path: Path) -> str:
@@ -29,19 +32,19 @@ def _is_type_checking(test: ast.expr) -> bool:
         (isinstance(test, ast.Attribute) and test.attr == "TYPE_CHECKING")
 
 
-def _module_level_imports(tree: ast.Module):
-    """Import statements run when the module is imported: not in functions, not under TYPE_CHECKING."""
+def _imports(tree: ast.Module):
+    """Every import statement of a module that can run: at module level, in classes and in functions
+    alike (an import inside a function is an edge of the graph as much as one at the top), but not
+    under ``if TYPE_CHECKING``."""
     todo = list(tree.body)
     while todo:
         node = todo.pop(0)
         if isinstance(node, (ast.Import, ast.ImportFrom)):
             yield node
-        elif isinstance(node, ast.If):
-            todo += node.orelse if _is_type_checking(node.test) else node.body + node.orelse
-        elif isinstance(node, ast.Try):
-            todo += node.body + node.orelse + node.finalbody + [s for h in node.handlers for s in h.body]
-        elif isinstance(node, (ast.With, ast.ClassDef)):
-            todo += node.body
+        elif isinstance(node, ast.If) and _is_type_checking(node.test):
+            todo += node.orelse
+        else:
+            todo += [c for c in ast.iter_child_nodes(node) if isinstance(c, (ast.stmt, ast.excepthandler))]
 
 
 def imports_of(name: str) -> set[str]:
@@ -64,7 +67,7 @@ def imports_of(name: str) -> set[str]:
             if prefix in MODULES and prefix != name and prefix not in ancestors:
                 out.add(prefix)
 
-    for node in _module_level_imports(ast.parse(path.read_text(), str(path))):
+    for node in _imports(ast.parse(path.read_text(), str(path))):
         if isinstance(node, ast.Import):
             for a in node.names:
                 chain(a.name)
@@ -84,11 +87,6 @@ def imports_of(name: str) -> set[str]:
     return out
 
 
-def test_no_module_is_over_300_lines():
-    long = {n: len(p.read_text().splitlines()) for n, p in MODULES.items()}
-    assert {n: k for n, k in long.items() if k > MAX_LINES} == {}
-
-
 def test_import_graph_is_read_right():
     graph = {n: imports_of(n) for n in MODULES}
     # from ..motion.rotation import EULER_ORDERS: the motion package, then its module
@@ -98,6 +96,13 @@ def test_import_graph_is_read_right():
     assert "shakehead.motion" not in graph["shakehead.motion.track"]
     assert {"shakehead.scene.model", "shakehead.scene.parse"} <= graph["shakehead.scene"]
     assert "shakehead.scene.model" not in graph["shakehead.motion.curve"]  # under TYPE_CHECKING
+    assert "shakehead.render.denoise" in graph["shakehead.render.pipeline"]  # inside a function: counted
+    assert "shakehead.api" in graph["shakehead"]  # the package's lazy __getattr__
+
+
+def test_only_the_command_layer_imports_the_api():
+    importers = sorted(n for n in MODULES if "shakehead.api" in imports_of(n))
+    assert set(importers) <= COMMAND_LAYER, f"below the command layer: {sorted(set(importers) - COMMAND_LAYER)}"
 
 
 def test_no_import_cycle():

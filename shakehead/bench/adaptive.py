@@ -14,10 +14,10 @@ thresholds, run through :func:`shakehead.bench.quality.bench_quality`:
 
 from __future__ import annotations
 
-from dataclasses import replace
 from typing import Any
 
-from .quality import NEW_DEFAULT, OLD_DEFAULT, Option
+from ..scene.parse import derive, under_look
+from .quality import NEW_DEFAULT, OLD_DEFAULT, Option, bench_quality
 
 SCENES = ("default", "matched", "studio")
 #: relRMSE at which the families are compared on the matched scene (Cycles' 32 spp there)
@@ -26,12 +26,10 @@ MATCHED_TARGET = 0.0070
 
 def matched_scene(scene):
     """The point-light scene (see the module doc) from the default ``scene`` (its size and variant kept)."""
-    from ..scene.model import Light, Material
-
-    lights = (Light(type="point", position=(-2.5, 2.0, 4.0), radiance=(3.0, 3.0, 3.0)),
-              Light(type="constant", radiance=(1.0, 1.0, 1.0)))
-    return replace(scene, lights=lights, material=Material(type="diffuse", color=(0.5, 0.5, 0.5)),
-                   render=replace(scene.render, max_depth=3, threads=2))
+    lights = [{"type": "point", "position": [-2.5, 2.0, 4.0], "radiance": [3.0, 3.0, 3.0]},
+              {"type": "constant", "radiance": [1.0, 1.0, 1.0]}]
+    return derive(scene, {"lights": lights, "material.type": "diffuse", "material.color": [0.5, 0.5, 0.5],
+                          "render.max_depth": 3, "render.threads": 2})
 
 
 def options(name: str) -> list[Option]:
@@ -46,9 +44,6 @@ def options(name: str) -> list[Option]:
 
 def bench_scenes(scene, names, rounds: int, ref_spp: int, log) -> dict[str, Any]:
     """:func:`bench_quality` of every scene in ``names``, against today's default (lights 16, fixed)."""
-    from ..scene.parse_look import under_look
-    from .quality import bench_quality
-
     out = {}
     for name in names:
         s = {"default": scene, "matched": matched_scene(scene)}.get(name) or under_look(scene, name)

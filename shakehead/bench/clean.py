@@ -119,9 +119,8 @@ def bench_clean(scene_path: Path, mesh_path: Path, label: str, integrator: str, 
                 variant_name: str, rounds: int, work: Path, short: int = 2, long: int = 8) -> dict[str, Any]:
     """The job against the clean process for one mesh and integrator (see the module doc); ``short`` and
     ``long`` are ``--frames`` (frames per key: the default scene's 4 keys make 8 and 32 frames)."""
-    from ..mesh.load import load_mesh
-    from ..motion.track import build_track
-    from ..render import frozen, variant
+    from ..job.plan import plan
+    from ..render import frozen
     from ..render.export import export_mitsuba
     from ..render.renderer import Renderer
     from ..scene.parse import load_scene
@@ -132,10 +131,9 @@ def bench_clean(scene_path: Path, mesh_path: Path, label: str, integrator: str, 
     over = {"render.size": list(size), "render.spp": spp, "render.integrator": integrator,
             "render.variant": variant_name, "mesh.path": str(mesh_path), "render.sampler": "independent"}
     scene = load_scene(scene_path, over)
-    mesh = load_mesh(scene.mesh.path, scene.mesh.orientation, scene.animation.euler_order, scene.mesh.smooth)
-    track = build_track(scene.name, scene.animation, scene.render.seed)
-    choice = variant.choose(variant_name)
-    renderer = Renderer(scene, mesh, choice)
+    job = plan(scene, work, make_output=False)
+    mesh, track, choice = job.mesh, job.track, job.choice
+    renderer = Renderer(job)
     xml = work / f"clean-{label}-{integrator}.xml"
     export_mitsuba(scene, mesh, track.matrix[0], int(track.seed[0]), xml, renderer.mi)
     if integrator == "lights":

@@ -63,8 +63,6 @@ class InterleavedLimit(LocalBackend):
         self.waited: dict[int, float] = {}
 
     def frames(self, plan, todo):
-        import drjit as dr
-
         mi, still, track = self.still.mi, self.still, plan.track
         for record, result in super().frames(plan, todo):
             i = record.index
@@ -76,7 +74,6 @@ class InterleavedLimit(LocalBackend):
             t2 = time.perf_counter()
             np.array(mi.render(still.mi_scene, seed=int(track.seed[i]), spp=still.spp))
             t3 = time.perf_counter()
-            dr.kernel_history()  # the limit's kernels are not the loop's (it counts its compiles per frame)
             self.waited[i], self.limit[i], self.aside[i] = t1 - t0, t3 - t2, t3 - t1
             yield record, result
 

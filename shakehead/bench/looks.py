@@ -28,7 +28,7 @@ def look_options(has_map: bool) -> list[Option]:
 
 
 def _look_scene(scene, look: str, mis: bool = False):
-    from ..scene.parse_look import under_look
+    from ..scene.parse import under_look
 
     # mis: the other way from the default
     return under_look(scene, look, environment={"mis_compensation": False} if mis else None)

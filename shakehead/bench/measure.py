@@ -38,6 +38,12 @@ from typing import Any
 
 import numpy as np
 
+from ..files import ensure_dir
+from ..job.plan import plan
+from ..render.pipeline import FramePipeline
+from ..render.renderer import Renderer
+from ..scene.parse import derive
+
 ROOT = Path(__file__).resolve().parent.parent.parent
 
 
@@ -105,12 +111,11 @@ def instance_update(mode: str):
 
 def update_costs(renderer, matrices) -> dict[str, float | None]:
     """Median milliseconds of one transform update, standard and fast (None: no fast path here)."""
-    mi, fast = renderer.mi, renderer._fast
+    fast = renderer.fast_update
     std_ms, fast_ms = [], []
     for k, m in enumerate(matrices):
         t0 = time.perf_counter()
-        renderer._params["object.to_world"] = mi.Transform4f(m.tolist())
-        renderer._params.update()
+        renderer.standard_update(m)
         std_ms.append(1000 * (time.perf_counter() - t0))
         if fast is not None:
             t0 = time.perf_counter()
@@ -120,16 +125,15 @@ def update_costs(renderer, matrices) -> dict[str, float | None]:
             "fast": round(float(np.median(fast_ms)), 4) if fast_ms else None}
 
 
-def write_cost(renderer, scene, track, mesh, choice, out: Path, frames: int = 4, passes: int = 3) -> dict[str, float]:
+def write_cost(renderer, out: Path, frames: int = 4, passes: int = 3) -> dict[str, float]:
     """What the writer thread costs a frame, measured alone: process CPU and wall milliseconds of
     writing one frame's EXR and PNG and encoding it into the video (every thread of the process counted:
     OpenEXR compresses in a pool of its own). While rendering, that CPU is taken from the render."""
-    from ..files import ensure_dir
-    from ..job.plan import Plan
     from ..output.video import VideoWriter
 
-    p = Plan(scene, track, mesh, choice, ensure_dir(out / "frames").parent)
-    results = list(renderer.render_frames(track, range(1, 1 + frames)))
+    p = replace(renderer.job, out_dir=ensure_dir(out / "frames").parent)
+    results = list(FramePipeline(renderer).frames(range(1, 1 + frames)))
+    scene = p.scene
     r = scene.render
     cpu = wall = 0.0
     v = scene.video
@@ -146,29 +150,22 @@ def write_cost(renderer, scene, track, mesh, choice, out: Path, frames: int = 4,
 
 def bench_mesh(label: str, mesh_path: Path, scene, frames: int, rounds: int, workdir: Path) -> dict[str, Any]:
     """limit / naive / shakehead (both updates) for one mesh, in this process, ``rounds`` times interleaved."""
-    from ..files import ensure_dir
-    from ..job.plan import Plan
-    from ..mesh.load import load_mesh
-    from ..motion.track import build_track
-    from ..render import variant
     from ..render.export import export_mitsuba
     from ..render.mitsuba_scene import bsdf_dict, scene_dict
-    from ..render.renderer import Renderer
     from . import interleave
 
     # a loop of exactly ``frames`` frames (4 keys), so that the real loop streams its video
-    anim = replace(scene.animation, frames_per_key=max(1, frames // len(scene.animation.keyframes)))
-    scene = replace(scene, name=f"bench-{label}", mesh=replace(scene.mesh, path=mesh_path), animation=anim)
-    mesh = load_mesh(mesh_path, scene.mesh.orientation, scene.animation.euler_order, scene.mesh.smooth)
-    track = build_track(scene.name, scene.animation, scene.render.seed)
+    scene = derive(scene, {"name": f"bench-{label}", "mesh.path": str(mesh_path),
+                           "animation.frames_per_key": max(1, frames // len(scene.animation.keyframes))})
+    job = plan(scene, workdir, make_output=False)
+    mesh, track, choice = job.mesh, job.track, job.choice
     frames = len(track)
-    choice = variant.choose(scene.render.variant)
     with instance_update("auto"):
-        renderer = Renderer(scene, mesh, choice)
+        renderer = Renderer(job)
     mi = renderer.mi
     costs = update_costs(renderer, track.matrix)
 
-    write_ms = write_cost(renderer, scene, track, mesh, choice, workdir / f"{label}-write")
+    write_ms = write_cost(renderer, workdir / f"{label}-write")
     ply = export_mitsuba(scene, mesh, track.matrix[0], int(track.seed[0]), workdir / f"{label}.xml", mi)
     shape = {"type": "ply", "filename": str(ply), "face_normals": mesh.normals is None, "bsdf": bsdf_dict(scene)}
 
@@ -184,7 +181,7 @@ def bench_mesh(label: str, mesh_path: Path, scene, frames: int, rounds: int, wor
 
     def run_shakehead(k: int, mode: str) -> tuple[list[float], list[float], list[float], dict[str, Any]]:
         # the real loop (files, video), a limit frame of the same pose after each of its frames
-        p = Plan(scene, track, mesh, choice, ensure_dir(workdir / f"{label}-{mode}-{k}" / "frames").parent)
+        p = replace(job, out_dir=ensure_dir(workdir / f"{label}-{mode}-{k}" / "frames").parent)
         with instance_update(mode):
             return interleave.run(p, renderer)
 

@@ -33,13 +33,17 @@ import gc
 import math
 import tempfile
 import time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from ..files import json_digest
+from ..job.plan import plan
+from ..motion.track import frame_seeds
+from ..render.pipeline import FramePipeline
+from ..render.renderer import Renderer
 
 FLICKER_FRAMES = 6
 FLICKER_STEP_DEG = 0.5
@@ -123,20 +127,17 @@ def _turn(matrix: np.ndarray, deg: float) -> np.ndarray:
     return r @ matrix
 
 
-def _reference(scene, mesh, choice, matrix, seed: int, ref_spp: int, log) -> tuple[np.ndarray, bool]:
-    from ..motion.track import frame_seeds
-    from ..render.renderer import Renderer
-
+def _reference(job, matrix, seed: int, ref_spp: int, log) -> tuple[np.ndarray, bool]:
     batch = min(256, ref_spp)
-    rs = replace(scene.render, integrator="lights", sampler="independent", spp=batch, denoise="none")
-    key = json_digest({"scene": replace(scene, render=rs).to_dict(), "mesh": mesh.digest, "variant": choice.variant,
-                       "matrix": np.asarray(matrix).tolist(), "seed": seed, "spp": ref_spp})[:16]
+    ref_job = job.derive({"render.integrator": "lights", "render.sampler": "independent", "render.spp": batch,
+                          "render.denoise": "none", "render.adaptive": False})
+    key = json_digest({"key": ref_job.key, "matrix": np.asarray(matrix).tolist(), "seed": seed, "spp": ref_spp})[:16]
     cache = Path(tempfile.gettempdir()) / f"shakehead-quality-reference-{key}.npy"
     if cache.is_file():
         return np.load(cache), True
-    r = Renderer(replace(scene, render=rs), mesh, choice)
+    r = FramePipeline(Renderer(ref_job))
     n = max(1, ref_spp // batch)
-    total = np.zeros((scene.render.height, scene.render.width, 3))
+    total = np.zeros((job.scene.render.height, job.scene.render.width, 3))
     t0 = time.perf_counter()
     for k, s in enumerate(frame_seeds(seed + 1, np.arange(n))):
         total += r.picture(matrix, int(s))
@@ -150,18 +151,10 @@ def _reference(scene, mesh, choice, matrix, seed: int, ref_spp: int, log) -> tup
 def bench_quality(scene, rounds: int = 3, ref_spp: int = 4096, options: list[Option] | None = None,
                   log=print, base_option: Option = OLD_DEFAULT, target: float | None = None) -> dict[str, Any]:
     """Every option's seconds per frame, error and flicker against a converged reference (see module doc)."""
-    from ..mesh.load import load_mesh
-    from ..motion.track import build_track, frame_seeds
-    from ..render import variant
-    from ..render.renderer import Renderer
-
     options = options or default_options()
-    mesh = load_mesh(scene.mesh.path, scene.mesh.orientation, scene.animation.euler_order, scene.mesh.smooth,
-                     scene.mesh.up, scene.mesh.front, materials=scene.material.source == "asset")
-    track = build_track(scene.name, scene.animation, scene.render.seed)
-    choice = variant.choose(scene.render.variant)
-    matrix = track.matrix[0]
-    ref, cached = _reference(scene, mesh, choice, matrix, int(track.seed[0]), ref_spp, log)
+    job = plan(scene, ".", make_output=False)
+    matrix = job.track.matrix[0]
+    ref, cached = _reference(job, matrix, int(job.track.seed[0]), ref_spp, log)
     turn = [_turn(matrix, FLICKER_STEP_DEG * t) for t in range(FLICKER_FRAMES)]
     turn_seeds = frame_seeds(scene.render.seed, np.arange(FLICKER_FRAMES))
     seeds = frame_seeds(scene.render.seed + 7, np.arange(rounds))
@@ -171,16 +164,16 @@ def bench_quality(scene, rounds: int = 3, ref_spp: int = 4096, options: list[Opt
     for k in range(rounds):
         for o in options if k % 2 == 0 else options[::-1]:
             # one Mitsuba scene alive at a time, as in a job: with many loaded, each render pays for all
-            rs = replace(scene.render, integrator=o.integrator, sampler=o.sampler, spp=o.spp, denoise=o.denoise,
-                         denoise_quality=o.quality, adaptive=o.threshold > 0,
-                         noise_threshold=o.threshold or scene.render.noise_threshold)
-            r = Renderer(replace(scene, render=rs), mesh, choice)
+            r = FramePipeline(Renderer(job.derive({
+                "render.integrator": o.integrator, "render.sampler": o.sampler, "render.spp": o.spp,
+                "render.denoise": o.denoise, "render.denoise_quality": o.quality, "render.adaptive": o.threshold > 0,
+                "render.noise_threshold": o.threshold or scene.render.noise_threshold})))
             r.picture(matrix, 1)  # untimed: the first render after a load (a compile in round 0)
             c0, t0 = time.process_time(), time.perf_counter()
             img = r.picture(matrix, int(seeds[k]))
             acc[o]["s"].append(time.perf_counter() - t0)
             acc[o]["cpu"].append(time.process_time() - c0)
-            acc[o]["spp"].append(r.spp if r.spp_map is None else float(r.spp_map.mean()))
+            acc[o]["spp"].append(r.renderer.spp if r.renderer.spp_map is None else float(r.renderer.spp_map.mean()))
             acc[o]["rel"].append(relrmse(img, ref))
             acc[o]["f30"].append(flip(img, ref, 30))
             acc[o]["f67"].append(flip(img, ref, 67))
@@ -224,7 +217,7 @@ def bench_quality(scene, rounds: int = 3, ref_spp: int = 4096, options: list[Opt
             e["at_target"]["ratio"] = round(e["at_target"]["seconds"] / base_t, 3)
             e["at_target"]["seconds"] = round(e["at_target"]["seconds"], 6)
     return {"settings": {"size": [scene.render.width, scene.render.height], "max_depth": scene.render.max_depth,
-                         "threads": scene.render.threads, "variant": choice.variant, "rounds": rounds,
+                         "threads": scene.render.threads, "variant": job.choice.variant, "rounds": rounds,
                          "reference_spp": ref_spp, "reference_cached": cached, "lights": len(scene.lights),
                          "flicker_frames": FLICKER_FRAMES, "flicker_step_deg": FLICKER_STEP_DEG,
                          "base": base_option.label, "target_relrmse": target},

@@ -36,6 +36,7 @@ from typing import Any
 
 from ..errors import RenderError
 from ..files import ensure_dir, write_text
+from .key import differences
 from .liveness import LEASE_SECONDS, clean_partials, host_name, pid_alive, pid_start
 
 __all__ = ["LEASE_SECONDS", "Folder", "JobRecord", "clean_partials", "differences", "host_name", "pid_alive",
@@ -74,22 +75,6 @@ class JobRecord:
         return {"host": self.host, "pid": self.pid, "pid_start": self.pid_start, "started": self.started,
                 "key": self.key, "track_hash": self.track_hash, "settings": self.settings,
                 "animation": self.animation}
-
-
-def differences(ours: dict[str, Any], theirs: dict[str, Any], prefix: str = "") -> list[str]:
-    """``key: X here, Y there`` for every leaf where two settings dicts differ (dotted keys, sorted)."""
-    out = []
-    for k in sorted(set(ours) | set(theirs)):
-        a, b = ours.get(k), theirs.get(k)
-        name = f"{prefix}{k}"
-        if isinstance(a, dict) and isinstance(b, dict):
-            out += differences(a, b, name + ".")
-        elif a != b:
-            if name == "mesh":  # the digest says nothing to a person
-                out.append("mesh: another mesh (file, orientation or materials)")
-            else:
-                out.append(f"{name}: {json.dumps(a)} here, {json.dumps(b)} there")
-    return out
 
 
 class Folder:

@@ -20,6 +20,7 @@ import contextlib
 import logging
 import os
 from collections.abc import Callable, Iterator, Sequence
+from dataclasses import replace
 from typing import Any
 
 from ..errors import RenderError
@@ -68,14 +69,15 @@ class DaskBackend:
         threads = plan.scene.render.threads
         if self.workers and not threads:  # local workers share this machine's cores
             threads = max(1, (os.cpu_count() or 1) // self.workers)
-        spec = {"settings": plan.scene.to_dict(), "out_dir": str(plan.out_dir.resolve()),
-                "golden_batches": plan.golden_batches, "threads": threads, "variant": plan.choice.variant,
-                "shared_output": self.writes_frames, "mesh": plan.mesh.digest}
+        # the job value goes as it is; with shared_output the workers write into the folder at its absolute path
+        job = replace(plan, out_dir=plan.out_dir.resolve())
+        spec = {"key": plan.key, "track": plan.track.content_hash, "out_dir": str(job.out_dir),
+                "golden_batches": plan.golden_batches, "threads": threads, "shared_output": self.writes_frames}
         spec["id"] = json_digest(spec)[:16]
         self._spec = spec
-        from .dask_worker import JobPlugin
+        from .dask_worker import JobPlugin  # imports distributed (an optional extra)
 
-        self._plugin = JobPlugin(spec, plan.mesh)
+        self._plugin = JobPlugin(spec, job)
         self._client.register_plugin(self._plugin)
         where = f"{len(self._client.scheduler_info()['workers'])} Dask workers at {self._client.scheduler.address}"
         log(f"shakehead: {len(todo)} frames in chunks of {self.chunk} on {where}")

@@ -12,10 +12,12 @@ from typing import Any
 from distributed import WorkerPlugin
 
 from .._faults import fault
+from ..render.pipeline import FramePipeline
+from ..render.renderer import Renderer
 from .plan import Plan
 from .report import FrameRecord
 
-_JOBS: dict[str, tuple[dict[str, Any], Any]] = {}  # per worker process: job id -> (spec, mesh), by the plugin
+_JOBS: dict[str, tuple[dict[str, Any], Plan]] = {}  # per worker process: job id -> (spec, job value), by the plugin
 _WORKER: dict[str, Any] = {}  # per worker process: the one job whose scene it has built
 # One Mitsuba scene per worker process, and a frame is set_pose + render on it: a worker with several
 # threads would interleave two tasks' poses (wrong pixels under right records). Chunks take turns.
@@ -23,14 +25,16 @@ _LOCK = threading.Lock()
 
 
 class JobPlugin(WorkerPlugin):
-    """A Dask worker plugin carrying one job (its spec and normalized mesh) to every worker."""
+    """A Dask worker plugin carrying one job to every worker: its small spec (id, threads, whether the
+    workers write the frames) and the job value itself, pickled (the scene, the normalized mesh, the
+    variant, the track and the poses as the client planned them: nothing is parsed or built again)."""
 
-    def __init__(self, spec: dict[str, Any], mesh):
+    def __init__(self, spec: dict[str, Any], plan: Plan):
         self.name = f"shakehead-{spec['id']}"
-        self.spec, self.mesh = spec, mesh
+        self.spec, self.plan = spec, plan
 
     def setup(self, worker=None) -> None:
-        _JOBS[self.spec["id"]] = (self.spec, self.mesh)
+        _JOBS[self.spec["id"]] = (self.spec, self.plan)
 
     def teardown(self, worker=None) -> None:
         _JOBS.pop(self.spec["id"], None)
@@ -38,23 +42,14 @@ class JobPlugin(WorkerPlugin):
             _WORKER.clear()
 
 
-def _worker_job(job_id: str):
-    """(spec, plan, renderer) of the job in this worker process, the scene built on first use."""
-    spec, mesh = _JOBS[job_id]
+def _worker_job(job_id: str) -> tuple[dict[str, Any], Plan, FramePipeline]:
+    """(spec, job value, frame pipeline) of the job in this worker process, the scene built on first use."""
+    spec, plan = _JOBS[job_id]
     if _WORKER.get("id") != job_id:
-        from ..motion.track import build_track
-        from ..render import variant
-        from ..render.renderer import Renderer
-        from ..scene.parse import parse_scene
-
         _WORKER.clear()
-        # the client's variant, not each worker's own choice: one job, one frame record
-        scene = parse_scene(spec["settings"], overrides={"render.threads": spec["threads"],
-                                                         "render.variant": spec["variant"]})
-        track = build_track(scene.name, scene.animation, scene.render.seed)
-        p = Plan(scene, track, mesh, variant.choose(spec["variant"]), Path(spec["out_dir"]), spec["golden_batches"])
-        _WORKER.update(id=job_id, plan=p, renderer=Renderer(scene, mesh, p.choice))
-    return spec, _WORKER["plan"], _WORKER["renderer"]
+        # the client's variant (in the plan), not each worker's own choice: one job, one frame record
+        _WORKER.update(id=job_id, plan=plan, pipeline=FramePipeline(Renderer(plan, threads=spec["threads"])))
+    return spec, _WORKER["plan"], _WORKER["pipeline"]
 
 
 def _maybe_fail(index: int) -> None:
@@ -75,12 +70,10 @@ def render_chunk(job_id: str, indices: Sequence[int]) -> list[tuple[FrameRecord,
     who = f"{socket.gethostname()}:{os.getpid()}"
     out = []
     with _LOCK:  # the scene build too: two first tasks would build two scenes, one of them lost
-        spec, p, renderer = _worker_job(job_id)
-        for result in renderer.render_frames(p.track, list(indices), p.golden_batches):
+        spec, p, pipeline = _worker_job(job_id)
+        for result in pipeline.frames(list(indices)):
             _maybe_fail(result.index)
-            rec = FrameRecord(index=result.index, render_seconds=round(result.seconds, 6),
-                              kernels_compiled=result.kernels_compiled, worker=who, spp=result.spp,
-                              spp_stats=result.spp_stats)
+            rec = FrameRecord.rendered(result, worker=who)
             if spec["shared_output"]:
                 p.write_frame(result)
                 out.append((rec, None))

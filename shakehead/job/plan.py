@@ -9,81 +9,36 @@ frame on disk whose hash matches this job's is done and is not rendered again
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-from dataclasses import dataclass, field
-from functools import cached_property
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from .. import __version__
-from ..errors import UsageError
+from ..errors import SceneError, UsageError
 from ..files import ensure_dir, json_digest
 from ..mesh.load import NormalizedMesh, load_mesh
 from ..motion.track import Track, build_track
 from ..output import frames as frames_io, view
 from ..render import shutter as blur, variant
 from ..scene.model import Scene
-
-
-def render_settings(scene: Scene, mesh: NormalizedMesh, variant_name: str, golden_batches: int = 0) -> dict:
-    """Everything but the motion that decides a frame's pixels (its digest is :func:`render_key`)."""
-    d = scene.to_dict()
-    render = {k: d["render"][k] for k in ("size", "spp", "max_depth", "sampler")}
-    render.update({k: d["render"][k] for k in ("passes", "alpha", "shutter") if d["render"][k]})  # when set
-    # the view transform changes the PNGs, not the EXRs; recorded when not the default, so that frames made
-    # before it existed (and the golden frames) keep their hashes
-    render.update({k: d["render"][k] for k, default in (("view", "standard"), ("exposure", 0.0))
-                   if d["render"][k] != default})
-    if d["render"]["integrator"] != "path":  # the keys that make the old pictures keep their old records
-        render["integrator"] = d["render"]["integrator"]
-    if d["render"]["adaptive"]:  # frames of fixed spp keep their records
-        render.update({k: d["render"][k] for k in ("adaptive", "noise_threshold", "min_spp", "max_spp")})
-    if d["render"]["denoise"] != "none":
-        render.update(denoise=d["render"]["denoise"], denoise_quality=d["render"]["denoise_quality"])
-    # material.source acts through the mesh digest (which holds the asset's materials only when they are used)
-    material = {k: v for k, v in d["material"].items() if k != "source"}
-    return {"camera": d["camera"], "lights": d["lights"], "material": material, "render": render,
-            "variant": variant_name, "mesh": mesh.digest, "golden_batches": golden_batches, "version": __version__}
-
-
-def render_key(scene: Scene, mesh: NormalizedMesh, variant_name: str, golden_batches: int = 0) -> str:
-    """sha256 (hex) of everything but the motion that decides a frame's pixels."""
-    return json_digest(render_settings(scene, mesh, variant_name, golden_batches))
-
-
-def frame_hash(key: str, track: Track, i: int, motion: dict[str, Any] | None = None) -> str:
-    """sha256 (hex) of one frame's record: the render key, its transform and its seed, and ``motion``
-    (what else of the track its pixels depend on, see :func:`frame_motion`) when there is any."""
-    record = {"key": key, "matrix": track.matrix[i].tolist(), "seed": int(track.seed[i])}
-    return json_digest({**record, **motion} if motion else record)
-
-
-def frame_motion(scene: Scene, track: Track, i: int, poses: tuple[int, Any] | None = None) -> dict[str, Any]:
-    """What of the track beyond frame ``i``'s own matrix its pixels depend on; {} for a sharp frame
-    without flow (so such frames keep the records they always had).
-
-    - ``render.shutter``: the sub-frame poses' (n, 4, 4) matrices and ``n`` (chosen from the whole track);
-    - ``flow`` among the passes: the next and previous frames' matrices (wrapping on loops; None off
-      an open track's ends), as the renderer's forward and backward flow use them.
-
-    ``poses`` is :func:`shakehead.render.shutter.job_poses` of the job, when computed already.
-    """
-    out: dict[str, Any] = {}
-    r = scene.render
-    if r.shutter > 0:
-        n, sample = poses if poses is not None else blur.job_poses(scene, track)
-        out["shutter_poses"] = {"n": n, "matrices": blur.sub_frame_matrices(sample, i, n, r.shutter).tolist()}
-    if "flow" in r.passes:
-        n, loop = len(track), track.animation.loop or track.animation.turntable
-        out["flow"] = [track.matrix[j % n].tolist() if loop or 0 <= j < n else None for j in (i + 1, i - 1)]
-    return out
+from ..scene.parse import derive
+from .key import differences, frame_hash, frame_motion, render_settings
 
 
 @dataclass(frozen=True, eq=False)
 class Plan:
-    """A job with everything checked and loaded, nothing rendered yet."""
+    """One job, everything checked, loaded and derived once: the job value.
+
+    The scene as parsed (its look applied), the normalized mesh, the variant chosen, the track (the
+    per-frame transform list), motion blur's sub-frame poses and the render key. The renderer, the
+    writer, the review page, the look sheet and the Dask workers (to whom it is pickled) read it as it
+    is; nothing downstream builds the track again or parses the scene again. Make one with
+    :func:`plan` (from a scene) or :func:`job` (from a scene, a mesh and a variant already loaded);
+    :meth:`derive` is the one way to another scene for the same motion and mesh.
+    """
 
     scene: Scene
     track: Track
@@ -91,29 +46,59 @@ class Plan:
     choice: variant.Choice
     out_dir: Path
     golden_batches: int = 0
-    settings: dict = field(init=False)  # render_settings of the job
-    key: str = field(init=False)  # render_key of the job: the digest of settings
+    poses: blur.SubFrames | None = field(init=False)  # motion blur's sub-frame poses; None without a shutter
+    settings: dict = field(init=False)  # what the render key digests (shakehead.job.key.render_settings)
+    key: str = field(init=False)  # the render key: the digest of settings
     digits: int = field(init=False)  # zero-padding of the frame file names
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "out_dir", Path(self.out_dir))
-        settings = render_settings(self.scene, self.mesh, self.choice.variant, self.golden_batches)
+        poses = blur.sub_frames(self.scene, self.track) if self.scene.render.shutter > 0 else None
+        object.__setattr__(self, "poses", poses)
+        try:
+            settings = render_settings(self.scene, self.mesh.digest, self.choice.variant, self.golden_batches)
+        except OSError as err:  # the environment file, found when the scene was parsed, is gone or unreadable
+            raise SceneError(f"{self.scene.environment.file}: cannot read the environment map "
+                             f"({err.strerror or err})") from err
         object.__setattr__(self, "settings", settings)
         object.__setattr__(self, "key", json_digest(settings))
         object.__setattr__(self, "digits", frames_io.frame_digits(len(self.track)))
+
+    def derive(self, overrides: Mapping[str, Any]) -> Plan:
+        """This job with ``overrides`` ("section.key" -> value) applied to its scene through the scene
+        file's validation (:func:`shakehead.scene.parse.derive`): the same mesh, variant and track.
+
+        Raises
+        ------
+        SceneError
+            On a bad key or value.
+        ValueError
+            If the overrides would change the motion or the mesh (that is another job: :func:`plan`).
+        """
+        return self.with_scene(derive(self.scene, overrides))
+
+    def with_scene(self, scene: Scene) -> Plan:
+        """This job with another validated ``scene`` (a look applied: :func:`shakehead.scene.parse.under_look`)
+        of the same motion and mesh: the track, mesh and variant are kept.
+
+        Raises
+        ------
+        ValueError
+            If ``scene`` has another motion or mesh (that is another job: :func:`plan`).
+        """
+        s = self.scene
+        if scene.animation != s.animation or scene.render.seed != s.render.seed or scene.mesh != s.mesh \
+                or scene.material.source != s.material.source:
+            raise ValueError("Plan.with_scene: the scene has another motion or mesh; plan a new job")
+        return replace(self, scene=scene)
 
     @property
     def video_path(self) -> Path:
         return self.out_dir / f"{self.scene.name}.mp4"
 
-    @cached_property
-    def _poses(self) -> tuple[int, Any] | None:
-        """Motion blur's (poses per frame, pose sampler), worked out once per job; None without blur."""
-        return blur.job_poses(self.scene, self.track) if self.scene.render.shutter > 0 else None
-
     def frame_hash(self, i: int) -> str:
         """:func:`frame_hash` of frame ``i`` in this job, covering all the motion its pixels depend on."""
-        return frame_hash(self.key, self.track, i, frame_motion(self.scene, self.track, i, self._poses))
+        return frame_hash(self.key, self.track, i, frame_motion(self.scene, self.track, i, self.poses))
 
     def stem(self, i: int) -> Path:
         """frames/NNNN (no suffix) of frame ``i``."""
@@ -175,7 +160,14 @@ class Plan:
         return self.display8(frames_io.over(result.rgb, result.alpha, result.background))  # the video
 
 
-def plan(scene: Scene, out_dir: Path, make_output: bool = True, golden_batches: int = 0) -> Plan:
+def job(scene: Scene, mesh: NormalizedMesh, choice: variant.Choice, out_dir: str | Path = ".",
+        golden_batches: int = 0) -> Plan:
+    """The job value of a scene whose mesh and variant are loaded already: the track is built here."""
+    return Plan(scene, build_track(scene.name, scene.animation, scene.render.seed), mesh, choice, Path(out_dir),
+                golden_batches)
+
+
+def plan(scene: Scene, out_dir: str | Path, make_output: bool = True, golden_batches: int = 0) -> Plan:
     """Validate and load everything a job needs; writes nothing but the output folder.
 
     Raises
@@ -183,14 +175,14 @@ def plan(scene: Scene, out_dir: Path, make_output: bool = True, golden_batches: 
     ShakeheadError
         On a bad mesh, an unusable variant or an output folder that cannot be made.
     """
-    track = build_track(scene.name, scene.animation, scene.render.seed)
     m = scene.mesh
     mesh = load_mesh(m.path, m.orientation, scene.animation.euler_order, m.smooth, m.up, m.front,
                      materials=scene.material.source == "asset")
     choice = variant.choose(scene.render.variant)
+    p = job(scene, mesh, choice, out_dir, golden_batches)
     if make_output:
-        ensure_dir(Path(out_dir) / "frames")
-    return Plan(scene, track, mesh, choice, out_dir, golden_batches)
+        ensure_dir(p.out_dir / "frames")
+    return p
 
 
 def select_frames(p: Plan, only: Sequence[int] | None = None, force: bool = False) -> tuple[list[int], list[int]]:
@@ -217,8 +209,6 @@ def disk_conflict(p: Plan) -> str | None:
     """Why the frames on disk forbid this job, or None: a frame of this very track rendered with
     other settings (another render key) would be overwritten. Frames of another track (an edited
     keyframe, another seed) or of an older version without a recorded key are simply rendered again."""
-    from .claims import differences
-
     for i in range(len(p.track)):
         exr = p.stem(i).with_suffix(".exr")
         if not exr.is_file():

@@ -43,6 +43,13 @@ class FrameRecord:
     angular_acceleration: float | None = None  # rad/s^2
     gimbal_distance: float | None = None  # radians (Euler tracks)
 
+    @classmethod
+    def rendered(cls, result, worker: str | None = None) -> FrameRecord:
+        """The record of a frame just rendered (a :class:`shakehead.render.frame.FrameResult`)."""
+        return cls(index=result.index, render_seconds=round(result.seconds, 6),
+                   kernels_compiled=result.kernels_compiled, worker=worker, spp=result.spp,
+                   spp_stats=result.spp_stats)
+
     def to_json(self) -> dict[str, Any]:
         out: dict[str, Any] = {"index": self.index, "render_seconds": self.render_seconds}
         if self.reused:

@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import RenderError
+from .integrator import CATCHER_CHANNELS
 
 #: passes that Mitsuba's aov integrator renders alongside the beauty pass: name -> (aov type, channels)
 AOV_PASSES = {"albedo": ("albedo", 3), "normal": ("sh_normal", 3), "uv": ("uv", 2)}
@@ -32,9 +33,6 @@ AOV_PASSES = {"albedo": ("albedo", 3), "normal": ("sh_normal", 3), "uv": ("uv", 
 PASS_CHANNELS = {"depth": ("Z",), "normal": ("N.X", "N.Y", "N.Z"), "mask": ("mask",),
                  "flow": ("flow.u", "flow.v", "back.u", "back.v"), "albedo": ("albedo.R", "albedo.G", "albedo.B"),
                  "uv": ("uv.U", "uv.V"), "spp": ("spp",)}
-#: the channels the shadow catcher adds: its coverage, and the shadowed and unshadowed light samples' means
-CATCHER_CHANNELS = ("catcher.cov", "catcher.S.R", "catcher.S.G", "catcher.S.B", "catcher.U.R", "catcher.U.G",
-                    "catcher.U.B")
 
 
 def aov_spec(passes) -> str:

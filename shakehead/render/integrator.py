@@ -19,8 +19,6 @@ loads): one kernel per render, the same for every frame of a job.
 
 from __future__ import annotations
 
-from .channels import CATCHER_CHANNELS
-
 NAME = "lights"
 #: light samples per emitter at a camera ray's hit on the shadow catcher (the shadow is a ratio of their means);
 #: measured on the studio look at 160x160, 16 spp: 1 sample leaves the ground's relRMSE at 0.015, 4 at 0.008 for
@@ -29,6 +27,10 @@ CATCHER_SAMPLES = 2
 #: light samples of an environment map at every vertex (see the NEE loop): on the studio look, 4 bring the
 #: object's relRMSE from 0.085 to 0.061 for 35% more time a frame (error x sqrt(time) 0.022 against 0.025)
 ENV_SAMPLES = 4
+#: the channels the shadow catcher adds (its AOVs): its coverage, and the shadowed and unshadowed light samples'
+#: means. Defined here, with nothing imported: the bench's clean process loads this file on its own.
+CATCHER_CHANNELS = ("catcher.cov", "catcher.S.R", "catcher.S.G", "catcher.S.B", "catcher.U.R", "catcher.U.G",
+                    "catcher.U.B")
 _REGISTERED: set[str] = set()
 mi = dr = None  # set by register(): importing Mitsuba here would come before the variant's LLVM is chosen
 

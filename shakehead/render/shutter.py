@@ -14,13 +14,13 @@ blurred frame takes about the samples of a sharp one plus ``n`` pose updates.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
 
 from ..motion.track import Track, matrix_sampler
 from ..scene.camera import PinholeCamera, camera_distance, pinhole
-from ..scene.model import Scene
+from ..scene.model import Animation, Scene
 from .samples import taken_spp
 
 MAX_POSES = 64
@@ -55,9 +55,31 @@ def pose_count(sample, frames: np.ndarray, shutter: float, camera: PinholeCamera
     return n
 
 
-def job_poses(scene: Scene, track: Track) -> tuple[int, Callable[[np.ndarray], np.ndarray]]:
-    """(sub-frame poses per frame, the pose sampler) of a job: numpy only, so the renderer and the
-    frame hash of the plan (resume) use this one function and agree on ``n``.
+@dataclass(frozen=True, eq=False)
+class SubFrames:
+    """Motion blur's poses of a job: ``n`` sub-frame poses a frame, spread over the ``shutter``'s open
+    time (a fraction of a frame), on ``animation``'s motion. Numpy only and picklable (it travels to the
+    Dask workers inside the job value): the pose sampler is made again where it is first used."""
+
+    n: int
+    shutter: float
+    animation: Animation
+
+    def matrices(self, index: int) -> np.ndarray:
+        """(n, 4, 4) row-major to-world matrices of frame ``index``'s sub-frame poses."""
+        sample = self.__dict__.get("_sample")
+        if sample is None:
+            sample = matrix_sampler(self.animation)
+            object.__setattr__(self, "_sample", sample)
+        return sample(index + offsets(self.n, self.shutter))
+
+    def __getstate__(self) -> dict:
+        return {k: v for k, v in self.__dict__.items() if k != "_sample"}  # a closure: made again on use
+
+
+def sub_frames(scene: Scene, track: Track) -> SubFrames:
+    """The job's :class:`SubFrames`: how many poses a frame needs, chosen from the whole track (numpy
+    only; the plan makes it once, and the frame hash and the renderer read it).
 
     The spp that bounds ``n`` is what the scene's sampler takes for ``render.spp`` (:mod:`.samples`).
     """
@@ -65,13 +87,7 @@ def job_poses(scene: Scene, track: Track) -> tuple[int, Callable[[np.ndarray], n
     sample = matrix_sampler(track.animation)
     n = pose_count(sample, track.index.astype(np.float64), r.shutter, pinhole(scene), c.fov, c.margin,
                    taken_spp(r.sampler, r.spp), r.sampler)
-    return n, sample
-
-
-def sub_frame_matrices(sample: Callable[[np.ndarray], np.ndarray], index: int, n: int,
-                       shutter: float) -> np.ndarray:
-    """(n, 4, 4) row-major to-world matrices of frame ``index``'s sub-frame poses."""
-    return sample(index + offsets(n, shutter))
+    return SubFrames(n, r.shutter, track.animation)
 
 
 def pose_spp(n: int, spp: int, sampler: str) -> list[int]:

@@ -27,7 +27,7 @@ def look_path(out_dir: Path, name: str) -> Path:
 
 def look_scene(scene, name: str, size: int = LOOK_SIZE, spp: int = LOOK_SPP):
     """``scene`` under the look ``name``, small: no passes, no alpha, no blur, no denoising."""
-    from ..scene.parse_look import under_look
+    from ..scene.parse import under_look
 
     r = scene.render
     k = size / max(r.width, r.height)
@@ -39,7 +39,8 @@ def look_scene(scene, name: str, size: int = LOOK_SIZE, spp: int = LOOK_SPP):
 def render_look_sheet(plan) -> list[Path]:
     """Render frame 0 under every look (when the job has an environment); returns the PNG paths."""
     from ..files import ensure_dir, json_digest, write_text
-    from ..output import frames as frames_io, view
+    from ..output import frames as frames_io
+    from ..render.pipeline import FramePipeline
     from ..render.renderer import Renderer
 
     if plan.scene.environment is None:
@@ -56,10 +57,10 @@ def render_look_sheet(plan) -> list[Path]:
     ensure_dir(Path(plan.out_dir) / "review")
     m0 = np.asarray(plan.track.matrix[0], dtype=np.float64)
     for name, path in zip(LOOKS, paths, strict=True):
-        scene = look_scene(plan.scene, name)
-        renderer = Renderer(scene, plan.mesh, plan.choice)
-        rgb = renderer.picture(m0, int(plan.track.seed[0]))
-        frames_io.write_png(path, view.display8(rgb, scene.render.view, scene.render.exposure))
-        del renderer  # one Mitsuba scene alive at a time
+        job = plan.with_scene(look_scene(plan.scene, name))
+        pipeline = FramePipeline(Renderer(job))
+        rgb = pipeline.picture(m0, int(plan.track.seed[0]))
+        frames_io.write_png(path, job.display8(rgb))
+        del pipeline  # one Mitsuba scene alive at a time
     write_text(stamp, json.dumps({"key": key}) + "\n")
     return paths

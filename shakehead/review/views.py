@@ -7,7 +7,6 @@ transform. Views go to ``review/view_<name>.png`` in the output folder.
 
 from __future__ import annotations
 
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -35,8 +34,8 @@ def render_views(plan, size: int = VIEW_SIZE, spp: int = VIEW_SPP) -> list[Path]
 
     from ..files import ensure_dir, json_digest, write_text
     from ..output import frames as frames_io
+    from ..render.pipeline import FramePipeline
     from ..render.renderer import Renderer
-    from ..scene.model import Ground
 
     paths = [view_path(plan.out_dir, name) for name, _, _ in VIEWS]
     stamp = Path(plan.out_dir) / "review" / "views.json"
@@ -52,16 +51,16 @@ def render_views(plan, size: int = VIEW_SIZE, spp: int = VIEW_SPP) -> list[Path]
     w, h = max(1, round(r.width * k)), max(1, round(r.height * k))
     # RGB only: the job's passes and alpha would add channels that a PNG view cannot hold (or means wrongly);
     # no ground: turned to show its top or bottom, the object would cut through it
-    scene = replace(plan.scene, render=replace(r, width=w, height=h, spp=spp, sampler="independent", passes=(),
-                                               alpha=False), ground=Ground())
-    renderer = Renderer(scene, plan.mesh, plan.choice)
+    small = plan.derive({"render.size": [w, h], "render.spp": spp, "render.sampler": "independent",
+                         "render.passes": [], "render.alpha": False, "ground.mode": "none"})
+    pipeline = FramePipeline(Renderer(small))
     m0 = np.asarray(plan.track.matrix[0], dtype=np.float64)
     ensure_dir(Path(plan.out_dir) / "review")
     out = []
     for name, _, rot in VIEWS:
         turn = np.eye(4)
         turn[:3, :3] = rot
-        rgb = renderer.picture(turn @ m0, int(plan.track.seed[0]))
+        rgb = pipeline.picture(turn @ m0, int(plan.track.seed[0]))
         path = view_path(plan.out_dir, name)
         frames_io.write_png(path, plan.display8(rgb))  # the frames' view transform and exposure
         out.append(path)

@@ -239,3 +239,43 @@ def load_scene(path: str | Path, overrides: Mapping[str, Any] | None = None) -> 
     raw = read_toml(path)
     return parse_scene(raw, source=path, overrides=overrides)
 
+
+
+def scene_raw(scene: Scene) -> dict[str, Any]:
+    """``scene`` in the scene file's layout, as :func:`parse_scene` reads it: :meth:`Scene.to_dict`, with
+    evenly spaced keys left without times (so that overriding frames_per_key or fps respaces them)."""
+    raw = scene.to_dict()
+    if scene.animation.key_times is None:
+        for key in raw["animation"]["keyframes"]:
+            del key["time"]
+    return raw
+
+
+def derive(scene: Scene, overrides: Mapping[str, Any]) -> Scene:
+    """``scene`` with ``overrides`` ("section.key" -> value) applied, validated as a scene file is: the
+    one way to a changed scene (``dataclasses.replace`` would skip every check).
+
+    Raises
+    ------
+    SceneError
+        On an unknown key or an invalid value, naming both.
+    """
+    if not overrides:
+        return scene
+    return parse_scene(scene_raw(scene), source=scene.source, overrides=overrides)
+
+
+def under_look(scene: Scene, name: str, render: Mapping[str, Any] | None = None,
+               environment: Mapping[str, Any] | None = None) -> Scene:
+    """``scene`` with ``look = NAME`` in place of its own lights, environment, ground and view; ``render``
+    and ``environment`` keys on top (the look fills the rest). Validated as :func:`derive` is."""
+    raw = scene_raw(scene)
+    for section in ("lights", "environment", "ground"):
+        raw.pop(section, None)
+    for key in ("view", "exposure"):
+        raw["render"].pop(key, None)
+    raw["render"].update(render or {})
+    if environment:
+        raw["environment"] = dict(environment)
+    raw["look"] = name
+    return parse_scene(raw, source=scene.source)

@@ -61,24 +61,3 @@ def apply_look(top: Ctx, raw: dict[str, Any]) -> str | None:
             values = {k: v for k, v in values.items() if k != "preset"}
         raw[section] = {**values, **table}
     return look
-
-
-def under_look(scene, name: str, render: dict[str, Any] | None = None,
-               environment: dict[str, Any] | None = None):
-    """``scene`` (a :class:`~shakehead.scene.model.Scene`) with ``look = NAME`` in place of its own lights,
-    environment, ground and view; ``render`` and ``environment`` keys on top (the look fills the rest)."""
-    from .parse import parse_scene
-
-    raw = scene.to_dict()
-    for section in ("lights", "environment", "ground"):
-        raw.pop(section, None)
-    for key in ("view", "exposure"):
-        raw["render"].pop(key, None)
-    raw["render"].update(render or {})
-    if environment:
-        raw["environment"] = dict(environment)
-    raw["look"] = name
-    if scene.animation.key_times is None:  # evenly spaced keys stay so (to_dict writes every key's time)
-        for key in raw["animation"]["keyframes"]:
-            del key["time"]
-    return parse_scene(raw, source=scene.source)

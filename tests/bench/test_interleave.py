@@ -8,6 +8,7 @@ from shakehead.job import loop
 from shakehead.job.plan import plan as make_plan
 from shakehead.output import frames as frames_io
 from shakehead.output.video import count_frames
+from shakehead.render.pipeline import FramePipeline
 from shakehead.render.renderer import Renderer
 
 
@@ -29,7 +30,7 @@ class _RecordingMitsuba:
 def test_interleaved_limit_pairs_every_loop_frame_and_leaves_the_loop_unchanged(tiny_scene, tmp_path):
     scene = load_scene(tiny_scene(fpk=2))  # 8 frames
     p = make_plan(scene, tmp_path / "o")
-    still = Renderer(p.scene, p.mesh, p.choice)
+    still = Renderer(p)
     poses = []
     set_pose = still.set_pose
     still.set_pose = lambda m: (poses.append(np.array(m)), set_pose(m))[1]
@@ -68,7 +69,7 @@ def test_writer_drain_returns_once_every_queued_frame_is_on_disk(tiny_scene, tmp
     from shakehead.job.writer import FrameWriter
 
     p = make_plan(load_scene(tiny_scene(fpk=1)), tmp_path / "o")
-    results = list(Renderer(p.scene, p.mesh, p.choice).render_frames(p.track, range(4)))
+    results = list(FramePipeline(Renderer(p)).frames(range(4)))
     w = FrameWriter(p)
     for r in results:
         w.put(r)

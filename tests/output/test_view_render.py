@@ -134,24 +134,6 @@ def test_agx_keeps_a_white_body_from_clipping_where_standard_clips(tmp_path):
     assert agx.max() < 255 and np.all(agx[body] < 250)
 
 
-def test_render_key_names_view_and_exposure_only_when_not_the_defaults():
-    from types import SimpleNamespace
-
-    from shakehead import api
-    from shakehead.job.plan import render_key, render_settings
-
-    mesh = SimpleNamespace(digest="m")
-    default = api.load_scene(None)
-    for scene in (default, api.load_scene(None, view="standard", exposure=0.0)):
-        assert not {"view", "exposure"} & set(render_settings(scene, mesh, "llvm_ad_rgb")["render"])
-        assert render_key(scene, mesh, "llvm_ad_rgb") == render_key(default, mesh, "llvm_ad_rgb")
-    keys = {render_key(api.load_scene(None, **o), mesh, "llvm_ad_rgb")
-            for o in ({}, {"view": "agx"}, {"exposure": 1.0}, {"view": "agx", "exposure": 1.0})}
-    assert len(keys) == 4
-    render = render_settings(api.load_scene(None, view="neutral", exposure=-1.5), mesh, "x")["render"]
-    assert render["view"] == "neutral" and render["exposure"] == -1.5
-
-
 def test_alpha_frames_through_the_view(tmp_path):
     """--alpha --view agx: the RGBA PNG's colour is the EXR's straight colour through agx, alpha as rendered;
     the video (over the backdrop) goes through agx too."""

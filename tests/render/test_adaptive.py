@@ -1,34 +1,31 @@
 """Adaptive sampling: samples where the noise is, the same frame for the same seed, the error it promises."""
 
 import json
-from dataclasses import replace
 
 import numpy as np
 import pytest
 
-from conftest import ROOT, run_module
+from conftest import ROOT, job_of, run_module
 
 
 @pytest.fixture(scope="module")
 def matched():
     """The bench's point-light scene (one point light, a constant grey environment) at 64x64."""
     from shakehead.bench.adaptive import matched_scene
-    from shakehead.mesh.load import load_mesh
-    from shakehead.motion.track import build_track
-    from shakehead.render import variant
     from shakehead.scene.parse import load_scene
 
     scene = matched_scene(load_scene(ROOT / "scenes" / "shakehead.toml", {"render.size": [64, 64]}))
-    mesh = load_mesh(scene.mesh.path, scene.mesh.orientation, scene.animation.euler_order, scene.mesh.smooth)
-    track = build_track(scene.name, scene.animation, 0)
-    return scene, mesh, track, variant.choose("auto")
+    job = job_of(scene)
+    return scene, job.mesh, job.track, job.choice
 
 
 def _renderer(matched, **render):
     from shakehead.render.renderer import Renderer
+    from shakehead.scene.parse import derive
 
     scene, mesh, _, choice = matched
-    return Renderer(replace(scene, render=replace(scene.render, **render)), mesh, choice)
+    over = {f"render.{k}": list(v) if isinstance(v, tuple) else v for k, v in render.items()}
+    return Renderer(job_of(derive(scene, over), mesh, choice))
 
 
 def _relrmse(x, ref):

@@ -17,14 +17,14 @@ from shakehead.mesh.load import load_mesh
 
 
 def render(path, matrix=None, size=48, **mesh):
-    from shakehead.job.plan import plan
+    from conftest import job_of
     from shakehead.render.renderer import Renderer
     from shakehead.scene import parse_scene
 
     scene = parse_scene({"mesh": {"path": str(path), **mesh}, "render": {"size": [size, size], "spp": 16}})
-    p = plan(scene, ROOT, make_output=False)
+    p = job_of(scene, out_dir=ROOT)
     m = p.track.matrix[0] if matrix is None else matrix
-    return Renderer(scene, p.mesh, p.choice).render(m, 0), p.mesh
+    return Renderer(p).render(m, 0), p.mesh
 
 
 def dominant(img, rows, cols):

@@ -54,14 +54,13 @@ def test_denoised_reruns_are_bit_identical(tiny_scene, tmp_path):
 
 
 def test_the_picture_is_denoised_as_the_frames_are(tmp_path):
-    """Renderer.picture (the bench's and the review's picture) goes through the denoiser like a frame."""
+    """FramePipeline.picture (the bench's and the review's picture) goes through the denoiser like a frame."""
+    from conftest import pipeline_of
     from shakehead import api
-    from shakehead.job.plan import plan
-    from shakehead.render.renderer import Renderer
 
     scene = api.load_scene(size=[32, 32], spp=4, frames=1, denoise="oidn")
-    p = plan(scene, tmp_path, make_output=False)
-    r = Renderer(scene, p.mesh, p.choice)
-    frame = next(r.render_frames(p.track, [0]))
+    r = pipeline_of(scene)
+    p = r.job
+    frame = next(r.frames([0]))
     np.testing.assert_array_equal(r.picture(p.track.matrix[0], int(p.track.seed[0])), frame.rgb)
     assert not np.array_equal(frame.rgb, frame.raw)

@@ -11,6 +11,7 @@ from shakehead.job import plan as planning
 from shakehead.output import frames
 from shakehead.render import composite, environment as env
 from shakehead.render.passes import GeometryPasses
+from shakehead.render.pipeline import FramePipeline
 from shakehead.render.renderer import Renderer
 from shakehead.scene.camera import pinhole
 
@@ -29,8 +30,9 @@ def write_map(path, img):
 
 
 def renderer_for(scene):
+    """(job, frame pipeline) of ``scene``."""
     p = planning.plan(scene, ROOT, make_output=False)
-    return p, Renderer(scene, p.mesh, p.choice)
+    return p, FramePipeline(Renderer(p))
 
 
 @pytest.mark.parametrize("rotation", [0.0, 90.0])
@@ -44,7 +46,7 @@ def test_the_background_is_mitsubas_own_view_of_the_map(tmp_path, rotation):
                                  overrides={"environment.file": str(user), "environment.rotation": rotation,
                                             "environment.background": "environment", "camera.fov": 60.0})
     p, r = renderer_for(scene)
-    sensor = r.mi_scene.sensors()[0]
+    sensor = r.renderer.mi_scene.sensors()[0]
     plain = mi.load_dict({"type": "scene", "integrator": {"type": "path", "max_depth": 1}, "sensor": sensor,
                           "env": {"type": "envmap", "filename": str(user),
                                   "to_world": mi.ScalarTransform4f().rotate([0, 1, 0], rotation)}})
@@ -80,18 +82,19 @@ def test_the_shadow_catcher_darkens_under_the_object_and_nowhere_else(tmp_path):
     base = {"environment.preset": "studio", "ground.mode": "shadow", "environment.color": [0.3, 0.2, 0.1]}
     scene = shakehead.load_scene(None, mesh=HEAD, size=[64, 64], spp=16, overrides=base)
     p, r = renderer_for(scene)
-    results = list(r.render_frames(p.track, [0]))
+    results = list(r.frames([0]))
     rgb = results[0].rgb
     top = rgb[:4].reshape(-1, 3)  # the sky behind, far from the object and its shadow: the colour, exactly
     assert np.allclose(top, [0.3, 0.2, 0.1], atol=1e-6)
-    _, _, mask = GeometryPasses(r.mi, r.mi_scene, r.camera).surface()  # the object alone, not the ground
+    rr = r.renderer
+    _, _, mask = GeometryPasses(rr.mi, rr.mi_scene, rr.camera).surface()  # the object alone, not the ground
     below = (mask == 0) & (np.arange(64)[:, None] > 40) & (np.abs(np.arange(64)[None, :] - 32) < 10)
     assert below.sum() > 10
     assert rgb[below].mean(axis=0)[0] < 0.9 * 0.3  # the contact shadow under the chin
     # transparent: the shadow lives in alpha, the colour there is black (premultiplied)
     t = shakehead.load_scene(scene, overrides={"environment.background": "transparent"})
     _, rt = renderer_for(t)
-    res = list(rt.render_frames(p.track, [0]))[0]
+    res = list(rt.frames([0]))[0]
     assert res.alpha is not None
     assert np.all(res.alpha[:4] == 0.0) and np.all(res.rgb[:4] == 0.0)
     assert res.alpha[below].mean() > 0.1 and np.all(res.rgb[below] < 1e-6)
@@ -105,7 +108,7 @@ def test_follow_object_turns_the_lighting_with_the_object():
         scene = shakehead.load_scene(None, mesh=HEAD, size=[32, 32], spp=4, frames=8, turntable=True,
                                      overrides={**over, "environment.follow": follow})
         p, r = renderer_for(scene)
-        res = list(r.render_frames(p.track, [0, 2, 4]))
+        res = list(r.frames([0, 2, 4]))
         kernels[follow] = sum(x.kernels_compiled for x in res[1:])
         backgrounds[follow] = [x.rgb[:3, :3].copy() for x in res]
     assert np.array_equal(backgrounds["camera"][0], backgrounds["camera"][2])  # a fixed world behind
@@ -130,7 +133,7 @@ def test_lowest_point_puts_the_ground_under_every_pose():
     scene = shakehead.load_scene(None, mesh=HEAD, size=[16, 16], spp=1, overrides={"ground.mode": "shadow"})
     p, r = renderer_for(scene)
     ys = [(p.mesh.vertices @ m[:3, :3].T + m[:3, 3])[:, 1].min() for m in p.track.matrix]
-    assert r.ground_height == pytest.approx(min(ys))
+    assert r.renderer.ground_height == pytest.approx(min(ys))
 
 
 def test_a_look_job_writes_its_look_and_the_look_sheet(tmp_path):

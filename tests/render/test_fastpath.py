@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from conftest import ROOT, require, run_module, tiny_text
+from conftest import ROOT, job_of, require, run_module, tiny_text
 from shakehead.output import frames
 
 DIRECTIONAL = """
@@ -20,15 +20,11 @@ radiance = [0.1, 0.1, 0.1]
 
 
 def _setup(path=None, size=(32, 24)):
-    from shakehead.mesh.load import load_mesh
-    from shakehead.motion.track import build_track
-    from shakehead.render import variant
     from shakehead.scene import load_scene
 
     scene = load_scene(path or ROOT / "scenes" / "shakehead.toml", {"render.size": list(size), "render.spp": 4})
-    track = build_track(scene.name, scene.animation, 0)
-    mesh = load_mesh(scene.mesh.path, scene.mesh.orientation, scene.animation.euler_order)
-    choice = variant.choose("auto")
+    job = job_of(scene)
+    track, mesh, choice = job.track, job.mesh, job.choice
     require(choice.variant.startswith("llvm_"), f"the fast path needs an llvm variant, not {choice.variant}")
     return scene, track, mesh, choice
 
@@ -41,13 +37,13 @@ def test_fast_path_is_bit_identical_to_the_standard_path():
     from shakehead.render.renderer import Renderer
 
     scene, track, mesh, choice = _setup()
-    fast, std = Renderer(scene, mesh, choice, "auto"), Renderer(scene, mesh, choice, "standard")
+    fast, std = Renderer(job_of(scene, mesh, choice), "auto"), Renderer(job_of(scene, mesh, choice), "standard")
     assert fast.instance_update.path == "fast" and "self-check passed" in fast.instance_update.reason
     assert std.instance_update.path == "standard"
     poses = (0, 13, 50, 77, 120, 199, 0)
     for i, a, b in zip(poses, _renders(fast, track, poses), _renders(std, track, poses), strict=True):
         assert np.array_equal(a, b), f"frame {i}"
-    again = Renderer(scene, mesh, choice, "auto")  # reruns: bit-identical too
+    again = Renderer(job_of(scene, mesh, choice), "auto")  # reruns: bit-identical too
     for a, b in zip(_renders(fast, track, poses), _renders(again, track, poses), strict=True):
         assert np.array_equal(a, b)
 
@@ -58,32 +54,33 @@ def test_directional_light_and_moving_bounds_match_the_standard_path(tiny_scene)
 
     scene, track, mesh, choice = _setup(tiny_scene(extra=DIRECTIONAL))
     assert [light.type for light in scene.lights][-2:] == ["directional", "constant"]
-    fast, std = Renderer(scene, mesh, choice, "auto"), Renderer(scene, mesh, choice, "standard")
+    fast, std = Renderer(job_of(scene, mesh, choice), "auto"), Renderer(job_of(scene, mesh, choice), "standard")
     assert fast.instance_update.path == "fast", fast.instance_update.reason
     boxes = set()
     for i in list(range(len(track))) + [0]:
         a, b = _renders(fast, track, [i])[0], _renders(std, track, [i])[0]
         assert np.array_equal(a, b), f"frame {i}"
-        true = fast._fast.true_bbox()
-        assert fast._fast._told == fast._fast._box(true)  # the environment has the true bounds
-        assert fast._fast._box(true) == fast._fast._box(std.mi_scene.bbox())
-        boxes.add(fast._fast._box(true))
+        true = fast.fast_update.true_bbox()
+        assert fast.fast_update._told == fast.fast_update._box(true)  # the environment has the true bounds
+        assert fast.fast_update._box(true) == fast.fast_update._box(std.mi_scene.bbox())
+        boxes.add(fast.fast_update._box(true))
     assert len(boxes) >= 3  # the bounds did move
 
 
 def test_no_kernel_compiled_after_frame_zero_on_the_fast_path():
+    from shakehead.render import kernel_cache
     from shakehead.render.fastpath import _rotation
     from shakehead.render.renderer import Renderer
 
     scene, track, mesh, choice = _setup(size=(16, 16))
-    r = Renderer(scene, mesh, choice, "auto")
+    r = Renderer(job_of(scene, mesh, choice), "auto")
     assert r.instance_update.path == "fast"
     r.render(track.matrix[0], 1)
-    r._compiled()
     rng = np.random.default_rng()  # poses never seen: Dr.Jit's kernel cache cannot hide a literal
-    for _ in range(4):
-        r.render(_rotation(rng.normal(size=3), rng.uniform(0.0, 3.0)), int(rng.integers(1 << 30)))
-    assert r._compiled() == 0
+    with kernel_cache.watch() as compiled:
+        for _ in range(4):
+            r.render(_rotation(rng.normal(size=3), rng.uniform(0.0, 3.0)), int(rng.integers(1 << 30)))
+    assert compiled.count == 0
 
 
 def test_unchecked_version_and_other_variants_fall_back(monkeypatch):
@@ -93,16 +90,16 @@ def test_unchecked_version_and_other_variants_fall_back(monkeypatch):
 
     scene, _, mesh, choice = _setup(size=(8, 8))
     monkeypatch.setattr(fastpath, "CHECKED_VERSIONS", ("0.0.1",))
-    r = Renderer(scene, mesh, choice)
+    r = Renderer(job_of(scene, mesh, choice))
     assert r.instance_update.path == "standard" and "not one the fast path was checked on" in r.instance_update.reason
-    assert Renderer(scene, mesh, choice, "fast").instance_update.path == "fast"  # the self-check decides
+    assert Renderer(job_of(scene, mesh, choice), "fast").instance_update.path == "fast"  # the self-check decides
     monkeypatch.setenv(fastpath.MODE_ENV, "standard")
-    assert Renderer(scene, mesh, choice).instance_update.reason == "SHAKEHEAD_INSTANCE_UPDATE=standard"
+    assert Renderer(job_of(scene, mesh, choice)).instance_update.reason == "SHAKEHEAD_INSTANCE_UPDATE=standard"
     monkeypatch.setenv(fastpath.MODE_ENV, "quick")
     with pytest.raises(RenderError, match="SHAKEHEAD_INSTANCE_UPDATE"):
-        Renderer(scene, mesh, choice)
+        Renderer(job_of(scene, mesh, choice))
     monkeypatch.delenv(fastpath.MODE_ENV)
-    scalar = Renderer(scene, mesh, variant.Choice("scalar_rgb", "test"))
+    scalar = Renderer(job_of(scene, mesh, variant.Choice("scalar_rgb", "test")))
     assert scalar.instance_update.path == "standard"
     assert scalar.instance_update.reason == "scalar_rgb has no Embree handle reachable from Python"
     assert scalar.render(np.eye(4), 1).shape == (8, 8, 3)

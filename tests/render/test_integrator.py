@@ -1,32 +1,26 @@
 """The ``lights`` integrator: unbiased (it converges to Mitsuba's ``path``), bit-identical, one compile."""
 
-from dataclasses import replace
-
 import numpy as np
 import pytest
 
-from conftest import ROOT
+from conftest import ROOT, job_of, pipeline_of
 
 
 @pytest.fixture(scope="module")
 def setup():
-    from shakehead.mesh.load import load_mesh
-    from shakehead.motion.track import build_track
-    from shakehead.render import variant
     from shakehead.scene.parse import load_scene
 
     scene = load_scene(ROOT / "scenes" / "shakehead.toml", {"render.size": [24, 18], "render.max_depth": 3,
                                                            "render.sampler": "independent"})
-    mesh = load_mesh(scene.mesh.path, scene.mesh.orientation, scene.animation.euler_order, scene.mesh.smooth)
-    track = build_track(scene.name, scene.animation, 0)
-    return scene, mesh, track, variant.choose("auto")
+    job = job_of(scene)
+    return scene, job.mesh, job.track, job.choice
 
 
 def _renderer(setup, **render):
-    from shakehead.render.renderer import Renderer
+    from shakehead.scene.parse import derive
 
     scene, mesh, _, choice = setup
-    return Renderer(replace(scene, render=replace(scene.render, **render)), mesh, choice)
+    return pipeline_of(derive(scene, {f"render.{k}": v for k, v in render.items()}), mesh, choice)
 
 
 def test_lights_converges_to_path(setup):
@@ -34,8 +28,8 @@ def test_lights_converges_to_path(setup):
     _, _, track, _ = setup
     batches = 16
     m = track.matrix[7]
-    mean_l, var_l = _renderer(setup, integrator="lights", spp=256).render_golden(m, 11, batches)
-    mean_p, var_p = _renderer(setup, integrator="path", spp=512).render_golden(m, 12, batches)
+    mean_l, var_l = _renderer(setup, integrator="lights", spp=256).golden(m, 11, batches)
+    mean_p, var_p = _renderer(setup, integrator="path", spp=512).golden(m, 12, batches)
     sigma2 = (var_l + var_p) / batches  # variance of the difference of the two means
     z = (mean_l - mean_p) / np.sqrt(np.maximum(sigma2, 1e-12))
     covered = sigma2 > 1e-10
@@ -51,20 +45,17 @@ def test_lights_converges_to_path(setup):
 def test_lights_reruns_bit_identical_one_compile(setup, sampler):
     _, _, track, _ = setup
     r = _renderer(setup, integrator="lights", spp=4, sampler=sampler)
-    results = list(r.render_frames(track, [0, 5, 0, 5]))
+    results = list(r.frames([0, 5, 0, 5]))
     assert np.array_equal(results[0].rgb, results[2].rgb) and np.array_equal(results[1].rgb, results[3].rgb)
     assert not np.array_equal(results[0].rgb, results[1].rgb)
     assert [x.kernels_compiled for x in results[1:]] == [0, 0, 0]
-    again = _renderer(setup, integrator="lights", spp=4, sampler=sampler).render(track.matrix[5], int(track.seed[5]))
+    again = _renderer(setup, integrator="lights", spp=4, sampler=sampler).renderer
+    again = again.render(track.matrix[5], int(track.seed[5]))
     assert np.array_equal(again, results[1].rgb)
 
 
 def test_lights_converges_to_path_with_delta_lights():
     """Point and directional lights (delta: no MIS) and a constant environment, on a diffuse head."""
-    from shakehead.mesh.load import load_mesh
-    from shakehead.motion.track import build_track
-    from shakehead.render import variant
-    from shakehead.render.renderer import Renderer
     from shakehead.scene.parse import parse_scene
 
     raw = {"lights": [{"type": "point", "position": [2, 2, 4], "radiance": 20},
@@ -72,13 +63,12 @@ def test_lights_converges_to_path_with_delta_lights():
                       {"type": "constant", "radiance": 0.1}],
            "material": {"type": "diffuse"}, "render": {"size": [24, 18], "sampler": "independent", "max_depth": 3}}
     scene = parse_scene(raw)
-    mesh = load_mesh(scene.mesh.path, scene.mesh.orientation, scene.animation.euler_order, scene.mesh.smooth)
-    track = build_track(scene.name, scene.animation, 0)
-    choice = variant.choose("auto")
+    job = job_of(scene)
+    mesh, track, choice = job.mesh, job.track, job.choice
     means = []
     for integ, seed in (("lights", 5), ("path", 6)):
-        r = Renderer(replace(scene, render=replace(scene.render, integrator=integ, spp=256)), mesh, choice)
-        means.append(r.render_golden(track.matrix[3], seed, 8))
+        r = _renderer((scene, mesh, track, choice), integrator=integ, spp=256)
+        means.append(r.golden(track.matrix[3], seed, 8))
     (ml, vl), (mp, vp) = means
     z_all = np.sum(ml - mp) / np.sqrt(np.sum((vl + vp) / 8))
     assert abs(z_all) < 4.0, z_all
@@ -99,8 +89,8 @@ def test_lights_converges_to_path_under_an_environment_map(setup):
     env_scene = parse_scene(raw, source=scene.source)
     env = (env_scene, mesh, track, choice)
     batches, m = 16, track.matrix[7]
-    mean_l, var_l = _renderer(env, integrator="lights", spp=128).render_golden(m, 11, batches)
-    mean_p, var_p = _renderer(env, integrator="path", spp=512).render_golden(m, 12, batches)
+    mean_l, var_l = _renderer(env, integrator="lights", spp=128).golden(m, 11, batches)
+    mean_p, var_p = _renderer(env, integrator="path", spp=512).golden(m, 12, batches)
     mean_l, mean_p = mean_l[..., :3], mean_p[..., :3]  # the light reaching the camera (the map itself hidden)
     sigma2 = (var_l + var_p) / batches
     covered = sigma2 > 1e-10

@@ -11,6 +11,7 @@ from conftest import docs_example, run_module
 from shakehead import api
 from shakehead.job.plan import plan
 from shakehead.output import frames
+from shakehead.render.pipeline import FramePipeline
 from shakehead.render.renderer import Renderer
 from shakehead.scene.camera import pinhole
 
@@ -19,14 +20,14 @@ def _renderer(tmp_path, mesh=None, **options):
     over = {"mesh.path": str(mesh)} if mesh else {}
     scene = api.load_scene(overrides=over, **options)
     p = plan(scene, tmp_path / "o", make_output=False)
-    return scene, p, Renderer(scene, p.mesh, p.choice)
+    return scene, p, FramePipeline(Renderer(p))
 
 
 def test_camera_model_matches_mitsuba(tmp_path):
     """Centre-ray hits project back onto their pixel centres through transforms.json's K and extrinsics."""
     scene, p, r = _renderer(tmp_path, size=[41, 29], spp=1, passes="depth")
-    r.set_pose(p.track.matrix[7])
-    hit, points, _ = r._geometry.surface()
+    r.renderer.set_pose(p.track.matrix[7])
+    hit, points, _ = r.geometry.surface()
     uv, z = pinhole(scene).project(points[hit])
     j, i = np.nonzero(hit)
     assert hit.sum() > 100
@@ -40,7 +41,7 @@ def test_depth_of_a_sphere_is_right_to_within_its_tessellation(tmp_path):
     sphere.export(path)
     scene, p, r = _renderer(tmp_path, path, size=[64, 48], spp=1, passes="depth,mask",
                             frames=1)
-    res = next(r.render_frames(p.track, [0]))
+    res = next(r.frames([0]))
     z = res.passes["Z"]
     cam = pinhole(scene)
     # analytic: rays through pixel centres against the unit sphere at the origin
@@ -93,7 +94,7 @@ def test_flow_carries_the_surface(tmp_path, options):
     scene, p, r = _renderer(tmp_path, size=[96, 72], spp=16, passes="normal,mask,flow", **options)
     track = p.track
     frames_ = [0, 1, 2, 3]
-    results = {res.index: res for res in r.render_frames(track, frames_ + [4])}
+    results = {res.index: res for res in r.frames(frames_ + [4])}
     for i in frames_:
         fu, fv = results[i].passes["flow.u"], results[i].passes["flow.v"]
         err, ok = _warp_error(track, results, i, fu, fv)
@@ -123,7 +124,7 @@ def test_flow_carries_the_surface(tmp_path, options):
 def test_flow_marks_hidden_points_invalid(tmp_path):
     """A turntable hides the far side: points that turn out of view get NaN, not a guess."""
     scene, p, r = _renderer(tmp_path, size=[64, 48], spp=1, passes="mask,flow", turntable=True, frames=8)
-    res = next(r.render_frames(p.track, [0]))
+    res = next(r.frames([0]))
     on = res.passes["mask"] == 1
     valid = np.isfinite(res.passes["flow.u"])
     assert valid[on].mean() < 0.97 and valid[on].mean() > 0.5  # a 45-degree step hides part of the head
@@ -173,9 +174,9 @@ def test_cli_writes_every_channel_alpha_and_the_shutter(tmp_path, tiny_scene):
 def test_alpha_composite_is_todays_picture(tmp_path):
     """Over the backdrop, an RGBA frame is today's frame (same samples, same seed)."""
     scene, p, r = _renderer(tmp_path, size=[48, 36], spp=4)
-    plain = next(r.render_frames(p.track, [5])).rgb
+    plain = next(r.frames([5])).rgb
     scene_a, p_a, r_a = _renderer(tmp_path, size=[48, 36], spp=4, alpha=True)
-    res = next(r_a.render_frames(p_a.track, [5]))
+    res = next(r_a.frames([5]))
     np.testing.assert_allclose(frames.over(res.rgb, res.alpha, res.background), plain, atol=1e-5)
 
 
@@ -189,10 +190,10 @@ def test_motion_blur_integrates_the_shutter(tmp_path):
     opts = dict(size=[80, 60], spp=64, turntable=True, frames=12)
     _, p, sharp_r = _renderer(tmp_path, bar, **opts)
     _, pb, blur_r = _renderer(tmp_path, bar, shutter=0.5, **opts)
-    n, _ = blur_r._poses(pb.track)
+    n = pb.poses.n
     assert n >= 4
-    sharp = next(sharp_r.render_frames(p.track, [2])).rgb
-    res = next(blur_r.render_frames(pb.track, [2]))
+    sharp = next(sharp_r.frames([2])).rgb
+    res = next(blur_r.frames([2]))
     from shakehead.render.samples import taken_spp
 
     shares = [64 // n + (k < 64 % n) for k in range(n)]  # 64 spp split over the poses, as the sampler takes each
@@ -200,7 +201,7 @@ def test_motion_blur_integrates_the_shutter(tmp_path):
     assert res.shutter == pytest.approx(((2 - 0.25) / 30, (2 + 0.25) / 30))
     sample = matrix_sampler(p.track.animation)
     mats = sample(2 + (np.arange(32) + 0.5) / 32 * 0.5 - 0.25)
-    ref = np.mean([sharp_r.render(m, 1000 + k) for k, m in enumerate(mats)], axis=0)  # 32 poses x 64 spp
+    ref = np.mean([sharp_r.renderer.render(m, 1000 + k) for k, m in enumerate(mats)], axis=0)  # 32 poses x 64 spp
 
     def rmse(a):
         return float(np.sqrt(np.mean((a - ref) ** 2)))
@@ -261,7 +262,7 @@ def test_flow_against_warping_the_albedo_pass(tmp_path):
     globe = _gradient_globe(tmp_path / "globe.glb")
     _, p, r = _renderer(tmp_path, globe, size=[96, 96], spp=16, passes="albedo,mask,flow", turntable=True,
                         frames=36)
-    res = {x.index: x for x in r.render_frames(p.track, [0, 1, 2])}
+    res = {x.index: x for x in r.frames([0, 1, 2])}
     for i in (0, 1):
         a, b = res[i], res[i + 1]
         alb_a = np.stack([a.passes[c] for c in ("albedo.R", "albedo.G", "albedo.B")], -1)
@@ -288,23 +289,23 @@ def test_motion_blur_records_the_samples_it_took(tmp_path, sampler):
     trimesh.creation.box(extents=(1.0, 0.25, 0.25)).export(bar)
     scene, p, r = _renderer(tmp_path, bar, size=[40, 30], spp=64, turntable=True, frames=12, shutter=0.5,
                             sampler=sampler)
-    n, _ = r._poses(p.track)
+    n = p.poses.n
     assert n > 1
     taken = []  # what the sensor's sampler holds after each render of the frame
-    render = r.render
+    render = r.renderer.render
 
     def spy(*args, **kwargs):
         img = render(*args, **kwargs)
-        taken.append(int(r.mi_scene.sensors()[0].sampler().sample_count()))
+        taken.append(int(r.renderer.mi_scene.sensors()[0].sampler().sample_count()))
         return img
 
-    r.render = spy
-    res = next(r.render_frames(p.track, [2]))
+    r.renderer.render = spy
+    res = next(r.frames([2]))
     assert len(taken) == n and res.spp == sum(taken)
     if sampler == "independent":
         assert res.spp == 64
     else:  # each pose's count is one the sampler takes as it is
-        check = r.mi.load_dict({"type": sampler})
+        check = r.renderer.mi.load_dict({"type": sampler})
         for k in taken:
             check.set_sample_count(k)
             assert check.sample_count() == k

@@ -102,17 +102,14 @@ def test_same_seed_is_bit_identical_other_seed_is_not(rendered, tmp_path):
 
 def test_frame_zero_is_upright_and_front_on():
     """The default scene's first frame: the head's silhouette is left-right symmetric."""
-    from conftest import ROOT
-    from shakehead.mesh.load import load_mesh
-    from shakehead.motion.track import build_track
-    from shakehead.render import variant
+    from conftest import ROOT, job_of
     from shakehead.render.renderer import Renderer
     from shakehead.scene import load_scene
 
     scene = load_scene(ROOT / "scenes" / "shakehead.toml", {"render.size": [48, 48], "render.spp": 4})
-    track = build_track(scene.name, scene.animation, 0)
-    mesh = load_mesh(scene.mesh.path, scene.mesh.orientation, scene.animation.euler_order)
-    r = Renderer(scene, mesh, variant.choose("auto"))
+    job = job_of(scene)
+    track = job.track
+    r = Renderer(job)
 
     def silhouette(i):
         img = r.render(track.matrix[i], int(track.seed[i]))
@@ -130,16 +127,14 @@ def test_frame_zero_is_upright_and_front_on():
 
 def test_scene_loads_shapes_and_lights_in_a_fixed_order():
     """The order of emitters decides which light a random number picks: it must not vary."""
-    from conftest import ROOT
-    from shakehead.mesh.load import load_mesh
-    from shakehead.render import variant
+    from conftest import ROOT, job_of
     from shakehead.render.renderer import Renderer
     from shakehead.scene import load_scene
 
     scene = load_scene(ROOT / "scenes" / "shakehead.toml", {"render.size": [8, 8], "render.spp": 1})
-    mesh = load_mesh(scene.mesh.path, scene.mesh.orientation)
+    job = job_of(scene)
     for _ in range(6):
-        r = Renderer(scene, mesh, variant.choose("auto"))
+        r = Renderer(job)
         assert [s.id() for s in r.mi_scene.shapes()] == ["object", "light_0", "light_1", "light_2"]
 
 
@@ -248,17 +243,20 @@ def _tiny_job(tmp_path):
 def test_a_renderer_of_another_variant_leaves_the_first_working(tmp_path):
     """Mitsuba holds one variant per process: a scalar_rgb Renderer built after the job's one switched it
     (the first then failed in Mitsuba with a bare AssertionError); each Renderer now renders its own."""
+    from dataclasses import replace
+
     from shakehead.render import variant
+    from shakehead.render.pipeline import FramePipeline
     from shakehead.render.renderer import Renderer
 
     scene, p = _tiny_job(tmp_path)
     if p.choice.variant == "scalar_rgb":
         pytest.skip("needs a JIT variant beside scalar_rgb")
-    first = Renderer(scene, p.mesh, p.choice)
-    before = next(first.render_frames(p.track, [1])).rgb
-    second = Renderer(scene, p.mesh, variant.Choice("scalar_rgb", "test"))
+    first = Renderer(p)
+    before = next(FramePipeline(first).frames([1])).rgb
+    second = Renderer(replace(p, choice=variant.Choice("scalar_rgb", "test")))
     sharp = second.render(p.track.matrix[1], int(p.track.seed[1]))
-    after = next(first.render_frames(p.track, [1])).rgb
+    after = next(FramePipeline(first).frames([1])).rgb
     np.testing.assert_array_equal(after, before)
     np.testing.assert_array_equal(second.render(p.track.matrix[1], int(p.track.seed[1])), sharp)
     assert first.render(p.track.matrix[1], int(p.track.seed[1])).shape == (12, 16, 3)
@@ -268,16 +266,17 @@ def test_kernel_history_is_left_as_found(tmp_path):
     """Dr.Jit's KernelHistory is on only while a frame renders (its compiles are still counted)."""
     import drjit as dr
 
+    from shakehead.render.pipeline import FramePipeline
     from shakehead.render.renderer import Renderer
 
     scene, p = _tiny_job(tmp_path)
     dr.set_flag(dr.JitFlag.KernelHistory, False)
-    r = Renderer(scene, p.mesh, p.choice)
+    r = FramePipeline(Renderer(p))
     assert dr.flag(dr.JitFlag.KernelHistory) is False
-    res = next(r.render_frames(p.track, [0]))
+    res = next(r.frames([0]))
     assert dr.flag(dr.JitFlag.KernelHistory) is False
     if p.choice.variant != "scalar_rgb":
-        assert res.index == 0 and next(r.render_frames(p.track, [1])).kernels_compiled == 0
+        assert res.index == 0 and next(r.frames([1])).kernels_compiled == 0
 
 
 def test_a_library_users_mitsuba_log_is_left_as_found(tmp_path):

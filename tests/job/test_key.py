@@ -1,0 +1,169 @@
+"""The render key: every field of the Scene either changes it or is excluded by name, and a rerun after a
+look, environment, ground or background change re-renders or refuses, never keeps the old frames."""
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import shakehead
+from conftest import ROOT, run_module
+from shakehead.errors import ShakeheadError
+from shakehead.files import json_digest
+from shakehead.job.key import KEY_EXCLUDED, render_settings
+from shakehead.output import frames as frames_io
+from shakehead.scene import look as looks, model
+
+#: the valid values of each field that takes one of a set (dotted paths of the walk below)
+CHOICES = {
+    "look": tuple(looks.LOOKS), "mesh.up": model.UP_AXES, "mesh.front": ("+x", "-z", 30.0),
+    "animation.boundary": model.BOUNDARIES, "animation.euler_order": ("zyx", "XYZ"),
+    "animation.rotation": model.ROTATIONS, "animation.ease": model.EASES, "lights.type": model.LIGHT_TYPES,
+    "material.type": model.MATERIALS, "material.source": model.MATERIAL_SOURCES,
+    "render.sampler": model.SAMPLERS, "render.variant": model.VARIANTS, "render.integrator": model.INTEGRATORS,
+    "render.denoise": model.DENOISERS, "render.denoise_quality": model.DENOISE_QUALITIES,
+    "render.view": model.VIEWS, "video.preset": model.X264_PRESETS,
+    "environment.preset": looks.ENVIRONMENT_PRESETS, "environment.follow": looks.ENV_FOLLOW,
+    "environment.background": looks.BACKGROUNDS, "ground.mode": looks.GROUND_MODES,
+}
+
+
+def _other(path: str, value, owner):
+    """A valid value of field ``path`` other than ``value`` (``owner``: the dataclass that holds it)."""
+    if path in CHOICES:
+        return next(c for c in CHOICES[path] if c != value)
+    if path == "animation.key_times":  # None: evenly spaced; uneven times are kept
+        return owner.times() * np.linspace(1.0, 1.5, len(owner.times()))
+    if path == "animation.interpolation":
+        return ("linear",) * len(value)
+    if path == "render.passes":
+        return ("depth",) if value != ("depth",) else ()
+    if path == "source":
+        return Path("elsewhere.toml")
+    if path == "environment.file":
+        return value  # not walked: the file's content is in the key, its path is not (a test below)
+    if path == "environment":  # none: the lights alone
+        return looks.Environment()
+    if path == "lights":  # none: a look's map alone
+        return (model.Light(type="point"),)
+    if isinstance(value, bool):
+        return not value
+    if isinstance(value, int):
+        return value + 1
+    if isinstance(value, float):
+        return value + 0.5
+    if isinstance(value, str):
+        return value + "x"
+    if isinstance(value, Path):
+        return value.with_name("x" + value.name)
+    if isinstance(value, np.ndarray):
+        return value + 0.1
+    if isinstance(value, tuple) and value and all(isinstance(x, (int, float)) for x in value):
+        return (value[0] + 0.25, *value[1:])
+    raise AssertionError(f"the key test has no other value for {path} = {value!r}: add one to _other")
+
+
+def _changed(obj, name: str, make):
+    """A function: ``obj`` with field ``name`` set to ``make()``."""
+    return lambda: dataclasses.replace(obj, **{name: make()})
+
+
+def _walk(obj, prefix=""):
+    """(dotted path, a function making ``obj`` with that field changed) for every leaf field, nested
+    dataclasses (and the first of a tuple of them) walked into."""
+    for f in dataclasses.fields(obj):
+        path, value = f"{prefix}{f.name}", getattr(obj, f.name)
+        if dataclasses.is_dataclass(value):
+            for sub, change in _walk(value, path + "."):
+                yield sub, _changed(obj, f.name, change)
+        elif isinstance(value, tuple) and value and dataclasses.is_dataclass(value[0]):
+            for sub, change in _walk(value[0], path + "."):
+                yield sub, _changed(obj, f.name, (lambda c, rest: lambda: (c(), *rest))(change, value[1:]))
+        else:
+            new = _other(path, value, obj)
+            yield path, _changed(obj, f.name, lambda new=new: new)
+
+
+def _key(scene):
+    return json_digest(render_settings(scene, "mesh-digest", "llvm_ad_rgb"))
+
+
+def _excluded(path: str) -> bool:
+    return any(path == e or path.startswith(e + ".") for e in KEY_EXCLUDED)
+
+
+# the default scene (the rig), and a bare mesh's (the studio look: an environment, a shadow catcher)
+SCENES = {"rig": lambda: shakehead.load_scene(None),
+          "look": lambda: shakehead.load_scene(None, mesh=ROOT / "scenes" / "head.ply")}
+
+
+@pytest.mark.parametrize("which", list(SCENES))
+def test_every_field_changes_the_key_or_is_excluded_by_name(which):
+    scene = SCENES[which]()
+    base = _key(scene)
+    walked, missed, leaky = set(), [], []
+    for path, change in _walk(scene):
+        walked.add(path)
+        if path == "environment.file":
+            continue  # excluded as a path: its content is in the key (test_the_environment_files_content_...)
+        changed = _key(change()) != base
+        if _excluded(path) and changed:
+            leaky.append(path)
+        elif not _excluded(path) and not changed:
+            missed.append(path)
+    assert missed == [], f"fields that change no key and are not in KEY_EXCLUDED: {missed}"
+    assert leaky == [], f"fields in KEY_EXCLUDED that change the key: {leaky}"
+    assert {"render.spp", "ground.mode", "mesh.orientation", "video.crf", "animation.fps"} <= walked
+    if which == "rig":
+        assert {"lights.radiance", "lights.size", "environment"} <= walked
+    else:
+        assert {"environment.rotation", "environment.strength", "environment.mis_compensation"} <= walked
+    # every exclusion names a real field (or a whole section)
+    sections = {p.split(".")[0] for p in walked}
+    assert all(e in walked or e in sections for e in KEY_EXCLUDED if e != "environment.file" or which == "look")
+
+
+def test_the_environment_files_content_is_in_the_key(tmp_path):
+    img = np.full((8, 16, 3), 0.5, np.float32)
+    path = tmp_path / "sky.exr"
+    frames_io.write_exr(path, img, {})
+    scene = shakehead.load_scene(None, mesh=ROOT / "scenes" / "head.ply", env=str(path))
+    first = _key(scene)
+    frames_io.write_exr(path, img * 2, {})  # the same path, another map
+    assert _key(scene) != first
+
+
+def _job(out, **extra):
+    return shakehead.render_job(None, mesh=ROOT / "scenes" / "head.ply", turntable=True, frames=4, size=[24, 24],
+                                spp=2, out=out, video=False, review=False, **extra)
+
+
+CHANGES = [{"env_rotation": 180.0}, {"env": "forest"}, {"env_strength": 3.0}, {"ground": "none"},
+           {"ground": "visible"}, {"background": "environment"}, {"look": "product"}, {"view": "agx"}]
+
+
+@pytest.mark.parametrize("change", CHANGES, ids=[next(iter(c)) + "=" + str(next(iter(c.values()))) for c in CHANGES])
+def test_a_rerun_after_a_look_change_never_keeps_the_old_frames(tmp_path, change):
+    out = tmp_path / "o"
+    first = _job(out)
+    assert first.frame_count == 4 and first.frames_reused == 0
+    before = {p.name: p.read_bytes() for p in (out / "frames").glob("*.exr")}
+    with pytest.raises(ShakeheadError, match="rendered with other settings"):
+        _job(out, **change)
+    # refused, nothing touched; with --force, every frame rendered again
+    assert {p.name: p.read_bytes() for p in (out / "frames").glob("*.exr")} == before
+    again = _job(out, force=True, **change)
+    assert again.frames_reused == 0 and len(again.frames) == 4
+    assert all((out / "frames" / n).read_bytes() != b for n, b in before.items())
+
+
+def test_the_command_line_refuses_a_look_change_in_one_line(tmp_path):
+    mesh = str(ROOT / "scenes" / "head.ply")
+    args = ["--mesh", mesh, "--turntable", "--frames", "4", "--size", "24x24", "--spp", "2", "--out",
+            str(tmp_path / "o"), "--no-video", "--no-progress"]
+    assert run_module("shakehead.render", *args).returncode == 0
+    r = run_module("shakehead.render", *args, "--env-rotation", "180")
+    assert r.returncode == 2, r.stdout + r.stderr
+    last = r.stderr.strip().splitlines()[-1]
+    assert "environment.rotation: 180.0 here, 0.0 there" in last and "Traceback" not in r.stderr
