@@ -14,7 +14,7 @@ The Python API (:mod:`shakehead.api`)::
     report = shakehead.render_job(scene, out="out/demo")
 """
 
-__version__ = "0.1.0"
+from .version import __version__
 
 _API = ("load_scene", "build_track", "render_job", "render_pose", "diff_folders", "export_mitsuba",
         "parse_frames", "default_scene")

@@ -7,7 +7,17 @@
     report = shakehead.render_job(scene, out="out/demo", only=[0, 1, 2])
     result = shakehead.diff_folders("golden", "out/demo")
 
-Every error a user can cause raises a :class:`shakehead.errors.ShakeheadError` with a one-line message.
+The keyword options are the command lines' (``shakehead render --help``), by
+the same names without the dashes: :data:`shakehead.options.OPTIONS` is the
+one table of them, with the scene key each sets. An option given as None is
+not given; False is a value (``turntable=False`` turns a scene's turntable
+off).
+
+Every error a user can cause raises a :class:`shakehead.errors.ShakeheadError`
+with a one-line message naming the keyword (and the scene key it sets); the
+command lines print that line and exit with code 2. SIGINT or SIGTERM during
+:func:`render_job` raises :class:`shakehead.errors.Interrupted` once the
+frames already rendered are written.
 """
 
 from __future__ import annotations
@@ -19,23 +29,24 @@ from typing import Any
 
 import numpy as np
 
-from .errors import UsageError
-from .scene.look import DEFAULT_MESH_LOOK, ENVIRONMENT_PRESETS
+from .diff.compare import diff_folders as _diff_folders
+from .errors import SceneError, UsageError
+from .files import ensure_dir
+from .job import loop
+from .job.plan import plan
+from .motion import rotation
+from .motion.track import Track, build_track as _build_track
+from .options import OPTIONS, overrides as option_overrides, spelled
+from .ranges import parse_frames, parse_ranges
+from .render import variant
+from .render.export import export_mitsuba as _export
+from .render.renderer import Renderer
+from .scene.look import DEFAULT_MESH_LOOK
 from .scene.model import Scene
+from .scene.parse import derive, load_scene as _load_file, parse_scene
 
-#: The command-line options that set scene keys, by their Python name.
-OPTION_KEYS = {
-    "frames": "animation.frames_per_key", "fps": "animation.fps", "loops": "animation.loops",
-    "turntable": "animation.turntable", "turns": "animation.turns",
-    "spp": "render.spp", "size": "render.size", "seed": "render.seed", "variant": "render.variant",
-    "threads": "render.threads", "passes": "render.passes", "alpha": "render.alpha", "shutter": "render.shutter",
-    "mesh": "mesh.path", "up": "mesh.up", "front": "mesh.front", "clay": "material.source",
-    "sampler": "render.sampler", "integrator": "render.integrator",
-    "denoise": "render.denoise", "denoise_quality": "render.denoise_quality",
-    "look": "look", "env": "environment.preset", "env_rotation": "environment.rotation",
-    "env_strength": "environment.strength", "ground": "ground.mode", "background": "environment.background",
-    "view": "render.view", "exposure": "render.exposure", "adaptive": "render.adaptive",
-    "noise_threshold": "render.noise_threshold", "min_spp": "render.min_spp", "max_spp": "render.max_spp"}
+__all__ = ["DEFAULT_SCENE", "build_track", "default_scene", "diff_folders", "export_mitsuba", "load_scene",
+           "parse_frames", "render_job", "render_pose"]
 
 #: the default scene, package data (scenes/shakehead.toml in a checkout is the same file)
 DEFAULT_SCENE = Path(__file__).resolve().parent / "data" / "scenes" / "shakehead.toml"
@@ -47,116 +58,55 @@ def default_scene() -> Path:
     return here if here.is_file() else DEFAULT_SCENE
 
 
-def option_overrides(**options: Any) -> dict[str, Any]:
-    """Scene keys ("section.key") for the given options; None (and a False turntable or clay) means not given.
-
-    ``mesh`` is a path relative to the working folder (made absolute here); ``clay = True`` is
-    ``material.source = "scene"``.
-
-    Raises
-    ------
-    UsageError
-        On an unknown option name.
-    """
-    out = {}
-    for name, value in options.items():
-        if name not in OPTION_KEYS:
-            raise UsageError(f"unknown option {name!r}; valid: {', '.join(OPTION_KEYS)}")
-        if value is None or (name in ("turntable", "alpha", "clay") and value is False):
-            continue
-        if name == "passes" and isinstance(value, str):  # the command line's "depth,normal"
-            value = [p.strip() for p in value.split(",") if p.strip()]
-        elif name == "mesh":
-            value = str(Path(value).expanduser().resolve())
-        elif name == "env" and value not in ENVIRONMENT_PRESETS:  # a file of one's own, from the working folder
-            out["environment.file"] = str(Path(value).expanduser().resolve())
-            continue
-        elif name == "clay":
-            value = "scene"
-        out[OPTION_KEYS[name]] = list(value) if name in ("size", "passes") else value
-    return out
+def _named(what: str, flags: bool) -> str:
+    """How an error names a job argument: ``argument --only`` on a command line, ``only=`` in the API."""
+    return f"argument --{what.replace('_', '-')}" if flags else f"{what}="
 
 
 def load_scene(source: str | Path | Mapping[str, Any] | Scene | None = None,
-               overrides: Mapping[str, Any] | None = None, **options: Any) -> Scene:
+               overrides: Mapping[str, Any] | None = None, *, _flags: bool = False, **options: Any) -> Scene:
     """A validated scene from a TOML file, a mapping in the file's layout, or a Scene.
 
     Parameters
     ----------
     source : path, mapping or Scene, optional
         Default: the project's scenes/shakehead.toml; with a ``mesh`` option and no source,
-        every default instead (the scene named after the mesh file, shown upright).
+        every default instead (the scene named after the mesh file, under the studio look).
     overrides : mapping of "section.key" -> value, optional
         Any scene key, e.g. ``{"camera.fov": 25}``.
     **options
-        The command-line options by name: frames, fps, loops, turntable, turns,
-        spp, size, seed, variant, threads, passes, alpha, shutter, mesh, up, front, clay, sampler,
-        integrator, denoise, denoise_quality, view, exposure, adaptive, noise_threshold, min_spp, max_spp.
+        Any option of :data:`shakehead.options.OPTIONS` by name (frames, spp, size, mesh, look, env,
+        env_rotation, ground, ...): the command line's flags without their dashes. None: not given.
 
     Raises
     ------
-    SceneError, UsageError
+    UsageError
+        On an unknown option name, or an option's bad value (naming the option and its scene key).
+    SceneError
+        On a bad scene file, mapping or ``overrides`` key or value.
     """
-    from .scene.parse import derive, load_scene as load_file, parse_scene
+    from_options = option_overrides(options, _flags)
+    over = {**(overrides or {}), **from_options}
+    try:
+        if isinstance(source, Scene):
+            return derive(source, over)
+        if isinstance(source, Mapping):
+            return parse_scene(source, overrides=over)
+        if source is None and options.get("mesh") is not None:  # a bare mesh: not the head's scene file
+            return parse_scene({"look": DEFAULT_MESH_LOOK}, overrides=over)
+        return _load_file(Path(source) if source is not None else default_scene(), over)
+    except SceneError as err:
+        # a value that came from an option: name the option (and its key), not a line of a file
+        name = next((n for n, v in options.items() if v is not None and n in OPTIONS
+                     and err.key in (OPTIONS[n].key, "environment.file" if n == "env" else None)), None)
+        if name is None:
+            raise
+        raise UsageError(f"{spelled(name, options[name], _flags)} ({err.key}): {err.reason}") from None
 
-    over = {**(overrides or {}), **option_overrides(**options)}
-    if isinstance(source, Scene):
-        return derive(source, over)
-    if isinstance(source, Mapping):
-        return parse_scene(source, overrides=over)
-    if source is None and options.get("mesh") is not None:  # a bare mesh: not the head's scene file
-        return parse_scene({"look": DEFAULT_MESH_LOOK}, overrides=over)
-    return load_file(Path(source) if source is not None else default_scene(), over)
 
-
-def build_track(scene: Scene):
+def build_track(scene: Scene) -> Track:
     """The scene's per-frame transform list (:class:`shakehead.motion.track.Track`)."""
-    from .motion.track import build_track as build
-
-    return build(scene.name, scene.animation, scene.render.seed)
-
-
-def frame_ranges(text: str) -> list[tuple[int, int]]:
-    """Render-farm frame tokens as inclusive ranges, in order: '0-9,20' -> [(0, 9), (20, 20)]; none expanded.
-
-    Raises
-    ------
-    UsageError
-        On a token that is not a frame or an ascending range.
-    """
-    import re
-
-    out = []
-    for part in text.split(","):
-        m = re.fullmatch(r"\s*(\d+)\s*(?:-\s*(\d+)\s*)?", part)
-        if not m or (m.group(2) is not None and int(m.group(2)) < int(m.group(1))):
-            raise UsageError(f"argument --only: {part!r} is not a frame or range like 0-9,20 (ascending)")
-        a = int(m.group(1))
-        out.append((a, int(m.group(2) or a)))
-    return out
-
-
-def parse_frames(text: str | Sequence[tuple[int, int]], count: int | None = None) -> list[int]:
-    """Render-farm frame tokens: '0-9,20,30-32' -> [0..9, 20, 30, 31, 32] (or ranges from :func:`frame_ranges`).
-
-    With ``count`` (the job's frame count) the ranges are checked against frames 0 .. count-1 before
-    any is expanded: a huge range is an error at once, not a set of a billion frames first.
-
-    Raises
-    ------
-    UsageError
-        On a token that is not a frame or an ascending range, or (with ``count``) a frame outside the job.
-    """
-    ranges = frame_ranges(text) if isinstance(text, str) else list(text)
-    if count is not None:
-        # the smallest frame outside 0..count-1, as the frame-by-frame check names it
-        bad = [max(a, count) for a, b in ranges if b >= count]
-        if bad:
-            raise UsageError(f"argument --only: frame {min(bad)} is outside this job's frames 0-{count - 1}")
-    out: set[int] = set()
-    for a, b in ranges:
-        out.update(range(a, b + 1))
-    return sorted(out)
+    return _build_track(scene.name, scene.animation, scene.render.seed)
 
 
 def render_job(scene: Scene | str | Path | Mapping[str, Any] | None = None, *, out: str | Path | None = None,
@@ -164,8 +114,8 @@ def render_job(scene: Scene | str | Path | Mapping[str, Any] | None = None, *, o
                progress: bool = False, workers: int | None = None, scheduler: str | None = None,
                chunk: int = 8, retries: int = 2, shared_output: bool = False, golden_batches: int = 0,
                log: Callable[[str], None] | None = None, started: float | None = None, review: bool = True,
-               **options: Any):
-    """Render a job: frames (EXR + PNG), transforms, plots, the MP4 and report.json.
+               _flags: bool = False, **options: Any):
+    """Render a job: frames (EXR + PNG), transforms, plots, the MP4, report.json and review.html.
 
     Parameters
     ----------
@@ -174,15 +124,18 @@ def render_job(scene: Scene | str | Path | Mapping[str, Any] | None = None, *, o
     out : path, optional
         Output folder; default out/<scene name>.
     only : frame indices or '0-9,20', optional
-        Render just these frames (the rest of the job can follow later: resume).
+        Render just these frames (the rest of the job can follow later: resume). Checked against the
+        job's frames before any is expanded.
     force : bool
-        Render frames even if they are on disk with this job's record.
+        Render frames even if they are on disk with this job's record, and replace frames on disk
+        that were rendered with other settings.
     workers, scheduler, chunk, retries, shared_output
         Render on a Dask cluster: ``workers`` local processes, or the cluster at
         ``scheduler`` (tcp://host:port); ``chunk`` frames a task, ``retries`` per task;
         ``shared_output``: the workers write the frames into ``out`` themselves.
     golden_batches : int
-        Render reference frames for the diff (mean and variance of this many renders; 0: off).
+        Render reference frames for the diff (mean and variance of this many renders; 0: off, else at
+        least 2).
     review : bool
         Write review.html beside the frames (with six small orientation views of frame 0).
 
@@ -195,30 +148,30 @@ def render_job(scene: Scene | str | Path | Mapping[str, Any] | None = None, *, o
     ------
     ShakeheadError
         On bad input, before any frame is written; also when a live job or this track's frames on disk
-        in ``out`` have other settings (unless ``force``).
+        in ``out`` have other settings (unless ``force``). The command line prints its one line and
+        exits with code 2.
     Interrupted
-        On SIGINT or SIGTERM, once the frames rendered are written (exit_code 130 or 143).
+        On SIGINT or SIGTERM, once the frames already rendered are written (``exit_code`` 130 or 143).
     """
-    from .job import loop, plan as planning
-
     started = time.perf_counter() if started is None else started
-    scene = load_scene(scene, **options)
+    scene = load_scene(scene, _flags=_flags, **options)
     if workers and scheduler:
-        raise UsageError("arguments --scheduler and --workers: use one or the other")
+        raise UsageError(f"{_named('scheduler', _flags)} and {_named('workers', _flags)}: use one or the other")
     if golden_batches == 1:
-        raise UsageError("argument --golden-batches: must be at least 2, got 1")
+        raise UsageError(f"{_named('golden_batches', _flags)}: must be at least 2, got 1")
     backend = None
     if workers or scheduler:
-        from .job.dask import DaskBackend
+        from .job.dask import DaskBackend  # Dask: an optional extra
 
         backend = DaskBackend(scheduler=scheduler, workers=workers, chunk=chunk, retries=retries,
                               shared_output=shared_output)
-    ranges = frame_ranges(only) if isinstance(only, str) else None  # bad tokens: an error before the plan
+    what = _named("only", _flags).rstrip("=")
+    ranges = parse_ranges(only, what) if isinstance(only, str) else None  # bad tokens: an error before the plan
     frames = None if only is None or ranges is not None else [int(i) for i in only]
     out_dir = Path(out) if out is not None else Path("out") / scene.name
-    p = planning.plan(scene, out_dir, golden_batches=golden_batches)
-    if ranges is not None:
-        frames = parse_frames(ranges, len(p.track))
+    p = plan(scene, out_dir, golden_batches=golden_batches)
+    frames = parse_frames(ranges if ranges is not None else [(i, i) for i in frames], len(p.track), what) \
+        if frames is not None or ranges is not None else None
     return loop.run(p, backend, video=video, progress=progress, frames=frames, force=force, log=log,
                     started=started, review=review)
 
@@ -230,12 +183,15 @@ def render_pose(scene: Scene | str | Path | Mapping[str, Any] | None = None, *, 
 
     Give one of ``frame`` (a frame of the track, with its seed), ``euler``
     (3 angles, radians, the scene's euler_order) or ``matrix`` ((4, 4)
-    row-major to-world transform); default frame 0.
-    """
-    from .job.plan import plan
-    from .motion import rotation
-    from .render.renderer import Renderer
+    row-major to-world transform); default frame 0. With ``render.alpha`` the colour is premultiplied
+    by coverage (the alpha itself is dropped).
 
+    Raises
+    ------
+    ShakeheadError
+        On bad input: a bad scene or option, a frame outside the track, a matrix that is not a finite
+        (4, 4) array.
+    """
     scene = load_scene(scene, **options)
     if sum(x is not None for x in (frame, euler, matrix)) > 1:
         raise UsageError("render_pose: give one of frame, euler or matrix")
@@ -247,7 +203,7 @@ def render_pose(scene: Scene | str | Path | Mapping[str, Any] | None = None, *, 
     if matrix is None:
         k = 0 if frame is None else int(frame)
         if not 0 <= k < len(track):
-            raise UsageError(f"render_pose: frame {k} is outside the track's frames 0-{len(track) - 1}")
+            raise UsageError(f"render_pose: frame={k} is outside the track's frames 0-{len(track) - 1}")
         matrix, seed = track.matrix[k], int(track.seed[k]) if seed is None else seed
     matrix = np.asarray(matrix, dtype=np.float64)
     if matrix.shape != (4, 4) or not np.all(np.isfinite(matrix)):
@@ -255,22 +211,17 @@ def render_pose(scene: Scene | str | Path | Mapping[str, Any] | None = None, *, 
     # the passes' channels are not part of the picture (and cost an AOV render): the beauty alone
     renderer = Renderer(p.derive({"render.passes": []}))
     stack = renderer.render(matrix, int(track.seed[0]) if seed is None else seed)
-    return np.ascontiguousarray(renderer.layout.split(stack).rgb)  # with alpha: premultiplied, alpha dropped
+    return np.ascontiguousarray(renderer.layout.split(stack).rgb)
 
 
 def export_mitsuba(scene: Scene | str | Path | Mapping[str, Any] | None, path: str | Path, **options: Any) -> Path:
     """Write frame 0's Mitsuba scene as XML (``path``) with a PLY beside it; returns the PLY's path."""
-    from .files import ensure_dir
-    from .job.plan import plan
-    from .render import variant
-    from .render.export import export_mitsuba as export
-
     scene = load_scene(scene, **options)
     p = plan(scene, Path("."), make_output=False)
     path = Path(path)
     ensure_dir(path.parent)
     mi = variant.activate(p.choice, scene.render.threads)
-    return export(scene, p.mesh, p.track.matrix[0], int(p.track.seed[0]), path, mi)
+    return _export(scene, p.mesh, p.track.matrix[0], int(p.track.seed[0]), path, mi)
 
 
 def diff_folders(golden: str | Path, test: str | Path, only: Sequence[int] | str | None = None):
@@ -287,7 +238,6 @@ def diff_folders(golden: str | Path, test: str | Path, only: Sequence[int] | str
     UsageError
         On missing or unreadable folders or frames, different frame sets or sizes.
     """
-    from .diff.compare import diff_folders as run_diff
-
-    frames = parse_frames(only) if isinstance(only, str) else (None if only is None else [int(i) for i in only])
-    return run_diff(Path(golden), Path(test), frames)
+    frames = parse_frames(only, what="only") if isinstance(only, str) \
+        else (None if only is None else [int(i) for i in only])
+    return _diff_folders(Path(golden), Path(test), frames)

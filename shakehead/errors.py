@@ -12,7 +12,11 @@ class ShakeheadError(Exception):
 
 
 class SceneError(ShakeheadError):
-    """The scene file is missing, malformed or holds an invalid value."""
+    """The scene file is missing, malformed or holds an invalid value; ``key`` ("section.key") and
+    ``reason`` (what would be valid) say which and why, where one key is to blame."""
+
+    key: str | None = None
+    reason: str | None = None
 
 
 class MeshError(ShakeheadError):

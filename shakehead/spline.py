@@ -12,7 +12,7 @@ import math
 import sys
 from pathlib import Path
 
-from . import api, cli
+from . import api, cli, options
 
 
 def build_parser() -> cli.ArgumentParser:
@@ -20,7 +20,7 @@ def build_parser() -> cli.ArgumentParser:
                            description="Interpolate a scene's keyframes into the per-frame transform list.")
     cli.add_scene_argument(p)
     p.add_argument("--out", type=Path, metavar="DIR", help="output folder (default out/<scene name>)")
-    cli.add_motion_arguments(p)
+    options.add_arguments(p, "spline")
     p.add_argument("--stdout", action="store_true", help="print transforms.json instead of writing files")
     p.add_argument("--check", action="store_true",
                    help="check the motion: exit 1 naming the frame on a discontinuity, a flip or a pose "
@@ -37,7 +37,7 @@ def _main(argv: list[str] | None) -> int:
     from .scene.camera import pinhole
 
     args = build_parser().parse_args(argv)
-    scene = api.load_scene(args.scene, **cli.options(args, cli.MOTION_OPTIONS))
+    scene = api.load_scene(args.scene, _flags=True, **options.given(args, "spline"))
     track = api.build_track(scene)
     if args.check:
         problems = checks.check(track, gimbal_threshold=math.radians(args.gimbal_threshold))

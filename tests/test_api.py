@@ -27,10 +27,24 @@ def test_api_errors_are_shakehead_errors(tmp_path):
 
     with pytest.raises(SceneError, match="frames_per_key"):
         shakehead.load_scene({"animation": {"frames_per_key": 0}})
-    with pytest.raises(UsageError, match="unknown option 'frame'"):
+    with pytest.raises(UsageError, match="unknown option 'frame'; did you mean 'frames'"):
         shakehead.load_scene(frame=3)
-    with pytest.raises(UsageError, match="--only"):
+    # the API's errors name its keywords (and the scene key an option sets), not the command line's flags
+    with pytest.raises(UsageError, match=r"^only: frame 9 is outside this job's frames 0-3$"):
         shakehead.render_job(frames=1, size=[8, 8], spp=1, out=tmp_path / "o", only="9-99", video=False)
+    with pytest.raises(UsageError, match=r"^only: frame 7 is outside"):
+        shakehead.render_job(frames=1, size=[8, 8], spp=1, out=tmp_path / "o", only=[0, 7], video=False)
+    with pytest.raises(UsageError, match=r"^spp=0 \(render\.spp\): must be"):
+        shakehead.load_scene(spp=0)
+    with pytest.raises(UsageError, match=r"^env_rotation=1e\+300 \(environment\.rotation\)"):
+        shakehead.load_scene(mesh="scenes/head.ply", env_rotation=1e300)
+    with pytest.raises(UsageError, match=r"^env='bogus': neither a preset \(studio, product"):
+        shakehead.load_scene(mesh="scenes/head.ply", env="bogus")
+    with pytest.raises(UsageError, match=r"^scheduler= and workers=: use one or the other"):
+        shakehead.render_job(frames=1, workers=2, scheduler="tcp://x:1", out=tmp_path / "o")
+    # False is a value, not "not given": it turns the scene's own True off
+    assert shakehead.load_scene(overrides={"animation.turntable": True}, turntable=False).animation.turntable \
+        is False
     with pytest.raises(UsageError, match="outside the track"):
         shakehead.render_pose(frames=1, size=[8, 8], spp=1, frame=99)
 

@@ -11,7 +11,11 @@ import sys
 from pathlib import Path
 
 from .. import cli
-from ..api import parse_frames
+from ..files import ensure_dir, write_text
+from ..ranges import format_ranges, parse_frames
+from . import ci
+from .compare import diff_folders
+from .update import select, update
 
 
 def build_parser() -> cli.ArgumentParser:
@@ -34,13 +38,8 @@ def build_parser() -> cli.ArgumentParser:
 
 
 def _main(argv: list[str] | None) -> int:
-    from ..files import ensure_dir, write_text
-    from . import ci
-    from .compare import diff_folders, format_ranges
-    from .update import select, update
-
     args = build_parser().parse_args(argv)
-    only = parse_frames(args.only) if args.only else None
+    only = parse_frames(args.only, what="argument --only") if args.only else None
     result = diff_folders(args.golden, args.test, only, allow_new=bool(args.update), config=args.config)
     print(result.table())
     summ = result.summary()

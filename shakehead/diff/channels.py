@@ -15,12 +15,12 @@ from ..output.frames import RAW_CHANNELS, VARIANCE_CHANNELS
 
 EXACT_PREFIXES = ("Z", "mask", "flow.", "back.")
 AOV_TOLERANCE = 0.01
-_COLOUR = ("R", "G", "B", *VARIANCE_CHANNELS, *RAW_CHANNELS)  # the colour tests cover these
+COLOUR_CHANNELS = ("R", "G", "B", *VARIANCE_CHANNELS, *RAW_CHANNELS)  # the colour tests cover these
 
 
 def extra(channels: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
     """The channels other than the colour (and a golden frame's variance, a denoised frame's raw render)."""
-    return {k: v for k, v in channels.items() if k not in _COLOUR}
+    return {k: v for k, v in channels.items() if k not in COLOUR_CHANNELS}
 
 
 def _exact(name: str) -> bool:

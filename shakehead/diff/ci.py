@@ -17,6 +17,10 @@ import shlex
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
+from ..files import atomic_path, ensure_dir
+from ..output.frames import to_srgb8, write_png
+from ..ranges import format_ranges
+
 MAX_ANNOTATIONS = 10
 MAX_SUMMARY_BYTES = 1 << 20
 SUMMARY_ROWS = 20
@@ -69,11 +73,10 @@ def junit(result, report: Path | None = None) -> str:
     return '<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="unicode") + "\n"
 
 
-def accept_command(result, frames: list[int], config: Path | None = None) -> str:
-    """The exact command that rewrites ``frames`` of GOLDEN from TEST."""
-    from .compare import format_ranges
-
-    cmd = ["python", "-m", "shakehead.diff", str(result.golden.path), str(result.test.path)]
+def accept_command(golden: str | Path, test: str | Path, frames: list[int], config: str | Path | None = None) -> str:
+    """The exact command that rewrites ``frames`` of GOLDEN from TEST, under the rules of ``config`` (the
+    diff.toml that applied): the summary's, the annotations' and the report's one command."""
+    cmd = ["python", "-m", "shakehead.diff", str(golden), str(test)]
     if config is not None:
         cmd += ["--config", str(config)]
     cmd += ["--update", "--only", format_ranges(sorted(frames))]
@@ -87,8 +90,6 @@ def _cell(text: str, limit: int = 300) -> str:
 
 def summary_markdown(result, config: Path | None = None) -> str:
     """The GitHub-flavoured markdown summary of a diff (see the module docstring); ``config``: its diff.toml."""
-    from .compare import format_ranges
-
     frames = sorted(result.frames, key=lambda d: -d.severity())
     failed = [d for d in frames if not d.passed]
     new = [d for d in failed if d.mode == "new"]
@@ -111,7 +112,7 @@ def summary_markdown(result, config: Path | None = None) -> str:
         lines.append(f"\n{len(frames) - len(shown)} more frames not shown (all in the JSON and the report).")
     if failed:
         lines += ["", "To accept the failing frames as the new golden frames:", "", "```sh",
-                  accept_command(result, [d.index for d in failed], config), "```"]
+                  accept_command(result.golden.path, result.test.path, [d.index for d in failed], config), "```"]
     text = "\n".join(lines) + "\n"
     return text.replace("data:", "data&#58;")[: MAX_SUMMARY_BYTES // 2]  # characters: at most 2 bytes each here
 
@@ -133,9 +134,6 @@ def annotations(result) -> list[str]:
 def write_frame_images(report: Path, results) -> None:
     """Per frame, golden | test | |difference| x16 side by side as a PNG (the JUnit attachments)."""
     import numpy as np
-
-    from ..files import atomic_path, ensure_dir
-    from ..output.frames import to_srgb8, write_png
 
     ensure_dir(report / "frames")
     for d in results:

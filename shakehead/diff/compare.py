@@ -20,6 +20,7 @@ or are new.
 
 from __future__ import annotations
 
+import json
 import math
 import time
 from dataclasses import dataclass, field
@@ -29,10 +30,14 @@ from typing import Any
 import numpy as np
 
 from ..errors import UsageError
+from ..files import ensure_dir, write_text
 from ..output import frames as frames_io
+from ..ranges import format_ranges
 from . import channels, stats
+from .ci import write_frame_images
 from .config import Config, load_config
 from .folder import Folder, check_sequences, load_folder
+from .html import write_report
 
 SCHEMA = 2  # of the JSON summary; 2 added schema and, per result, rule, masked_fraction and seconds
 
@@ -188,17 +193,6 @@ def diff(golden: Folder, test: Folder, only: list[int] | None = None, allow_new:
     return out
 
 
-def format_ranges(ix: list[int]) -> str:
-    if not ix:
-        return "none"
-    parts, start = [], ix[0]
-    for a, b in zip(ix, ix[1:] + [None], strict=True):
-        if b != a + 1:
-            parts.append(f"{start}" if start == a else f"{start}-{a}")
-            start = b
-    return ",".join(parts)
-
-
 def table(results: list[FrameDiff]) -> str:
     rows = [f"{'frame':>6}  {'verdict':<7} {'mode':<11} {'px fail':>8} {'block z':>8} {'mean z':>8} "
             f"{'flicker z':>9} {'FLIP':>7} {'PSNR':>7}  reason"]
@@ -209,9 +203,10 @@ def table(results: list[FrameDiff]) -> str:
     return "\n".join(rows)
 
 
-def summary(golden: Folder, test: Folder, results: list[FrameDiff]) -> dict[str, Any]:
+def summary(golden: Folder, test: Folder, results: list[FrameDiff], config: Path | None = None) -> dict[str, Any]:
     failed = [d.index for d in results if not d.passed]
     return {"schema": SCHEMA, "golden": str(golden.path), "test": str(test.path), "passed": not failed,
+            "config": None if config is None else str(config),
             "frames": len(results), "failed_frames": failed,
             "results": [d.to_json() for d in sorted(results, key=lambda d: -d.severity())]}
 
@@ -234,24 +229,17 @@ class DiffResult:
         return not self.failed_frames
 
     def summary(self) -> dict[str, Any]:
-        return summary(self.golden, self.test, list(self.frames))
+        return summary(self.golden, self.test, list(self.frames), self.config)
 
     def table(self) -> str:
         return table(list(self.frames))
 
     def write_report(self, folder: Path) -> Path:
         """Write the self-contained HTML page (index.html) and summary.json into ``folder``."""
-        import json
-
-        from ..files import ensure_dir, write_text
-        from .html import write_report
-
         folder = ensure_dir(folder)
         summ = self.summary()
         write_text(folder / "summary.json", json.dumps(summ, indent=1) + "\n")
         write_report(folder / "index.html", summ, list(self.frames))
-        from .ci import write_frame_images
-
         write_frame_images(folder, self.frames)
         return folder / "index.html"
 

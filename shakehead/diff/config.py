@@ -29,6 +29,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import ShakeheadError, UsageError
+from ..ranges import parse_frames
 from . import stats
 
 CONFIG_NAME = "diff.toml"
@@ -115,8 +116,6 @@ def _check_keys(file: Path, section: str, table: dict[str, Any]) -> None:
 
 
 def _frames(where: str, v: Any) -> set[int] | None:
-    from ..api import parse_frames
-
     if v is None:
         return None
     if isinstance(v, int) and not isinstance(v, bool) and v >= 0:

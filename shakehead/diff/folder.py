@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import UsageError
+from .channels import COLOUR_CHANNELS
 
 _FRAME = re.compile(r"(\d+)\.exr")
 
@@ -58,9 +59,8 @@ def _channel_names(path: Path) -> list[str] | None:
     if inp is None:
         return None  # the frame's own read names it
     try:
-        from .channels import _COLOUR  # a golden frame's variance, a denoised frame's raw render: not passes
-
-        return sorted(c for c in inp.spec().channelnames if c not in _COLOUR)
+        # a golden frame's variance, a denoised frame's raw render: not passes
+        return sorted(c for c in inp.spec().channelnames if c not in COLOUR_CHANNELS)
     finally:
         inp.close()
 

@@ -15,21 +15,20 @@ so that the page can scale it by 2^EV in a canvas (the frames are HDR).
 
 from __future__ import annotations
 
-import base64
 import math
-import shlex
 from typing import Any
 
 import numpy as np
 
-from ..output.frames import png_bytes, to_srgb8
+from ..output.frames import png_data_uri, to_srgb8
 from . import stats
+from .ci import accept_command
 
 LOG_MIN, LOG_SPAN = -20.0, 28.0  # |difference| encoded as 2^(LOG_MIN + LOG_SPAN * (b - 1) / 254), b = 0: zero
 
 
 def uri(px8: np.ndarray) -> str:
-    return "data:image/png;base64," + base64.b64encode(png_bytes(np.ascontiguousarray(px8))).decode()
+    return png_data_uri(px8)
 
 
 def heat(v: np.ndarray) -> np.ndarray:
@@ -61,11 +60,6 @@ def frame_mask(d, shape: tuple[int, int]) -> np.ndarray | None:
         for x, y, w, h in rects:
             out[max(int(y), 0): int(y) + int(h), max(int(x), 0): int(x) + int(w)] = True
     return out
-
-
-def accept_command(summ: dict[str, Any], frames: str) -> str:
-    return (f"python -m shakehead.diff {shlex.quote(str(summ['golden']))} {shlex.quote(str(summ['test']))} "
-            f"--update --only {frames}")
 
 
 def _figures(d, frames_tested: int) -> tuple[list[dict[str, Any]], float]:
@@ -114,9 +108,9 @@ def _figures(d, frames_tested: int) -> tuple[list[dict[str, Any]], float]:
 def frame_data(d, summ: dict[str, Any], frames_tested: int) -> dict[str, Any]:
     """Everything the page shows of one frame (images as data URIs)."""
     figs, score = _figures(d, frames_tested)
+    accept = None if d.passed else accept_command(summ["golden"], summ["test"], [d.index], summ.get("config"))
     out: dict[str, Any] = {"index": d.index, "passed": d.passed, "mode": d.mode, "failures": list(d.failures),
-                           "figures": figs, "score": score, "images": {},
-                           "accept": None if d.passed else accept_command(summ, str(d.index))}
+                           "figures": figs, "score": score, "images": {}, "accept": accept}
     if "golden" not in d.images:
         return out
     g, t = d.images["golden"], d.images["test"]
@@ -149,9 +143,7 @@ def page_data(summ: dict[str, Any], results: list) -> dict[str, Any]:
     order = sorted(results, key=lambda d: -d.severity())
     frames = [frame_data(d, summ, len(results)) for d in order]
     failed = sorted(d.index for d in results if not d.passed)
-    from .compare import format_ranges
-
     return {"golden": str(summ["golden"]), "test": str(summ["test"]), "passed": not failed,
             "frames": frames, "failed": failed,
-            "accept_all": accept_command(summ, format_ranges(failed)) if failed else None,
+            "accept_all": accept_command(summ["golden"], summ["test"], failed, summ.get("config")) if failed else None,
             "log": [LOG_MIN, LOG_SPAN]}

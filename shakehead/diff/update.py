@@ -13,7 +13,10 @@ import shutil
 from pathlib import Path
 
 from ..errors import UsageError
-from .compare import FrameDiff, _read, format_ranges
+from ..job import loop, plan as planning
+from ..ranges import format_ranges, stem_index
+from ..scene.parse import parse_scene
+from .compare import FrameDiff, _read
 from .folder import Folder
 
 
@@ -38,9 +41,6 @@ def _stage(golden: Folder, test: Folder, todo: list[int], staging: Path, log) ->
                 if src.exists():
                     shutil.copyfile(src, staging / "frames" / src.name)
         return "copied from TEST"
-    from ..job import loop, plan as planning
-    from ..scene.parse import parse_scene
-
     if not test.report or "settings" not in test.report:
         raise UsageError(f"TEST {test.path}: no report.json with settings, cannot re-render golden frames")
     settings = test.report["settings"]
@@ -59,11 +59,12 @@ def update(golden: Folder, test: Folder, todo: list[int], log, results: list[Fra
     shutil.rmtree(staging, ignore_errors=True)
     try:
         how = _stage(golden, test, todo, staging, log)
-        names = {f"{i:04d}" for i in todo}
-        made = sorted(p for p in (staging / "frames").iterdir() if p.name.split(".")[0] in names)
-        missing = sorted(names - {p.name.split(".")[0] for p in made})
+        want = set(todo)
+        made = sorted(p for p in (staging / "frames").iterdir() if stem_index(p.name) in want)
+        missing = sorted(want - {stem_index(p.name) for p in made})
         if missing:
-            raise UsageError(f"GOLDEN {golden.path}: frames {', '.join(missing)} were not made; GOLDEN is unchanged")
+            raise UsageError(f"GOLDEN {golden.path}: frames {format_ranges(missing)} were not made; "
+                             "GOLDEN is unchanged")
         for p in made:  # every frame exists: move them in
             os.replace(p, golden.path / "frames" / p.name)
     finally:

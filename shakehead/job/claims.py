@@ -39,7 +39,7 @@ from ..files import ensure_dir, write_text
 from .key import differences
 from .liveness import LEASE_SECONDS, clean_partials, host_name, pid_alive, pid_start
 
-__all__ = ["LEASE_SECONDS", "Folder", "JobRecord", "clean_partials", "differences", "host_name", "pid_alive",
+__all__ = ["LEASE_SECONDS", "SharedFolder", "JobRecord", "clean_partials", "differences", "host_name", "pid_alive",
            "pid_start"]
 
 RENEW_SECONDS = 15.0  # how often a job renews its record
@@ -77,7 +77,7 @@ class JobRecord:
                 "animation": self.animation}
 
 
-class Folder:
+class SharedFolder:
     """This job's place in a shared output folder; use :meth:`join`, :meth:`claim`, :meth:`leave`.
 
     Parameters

@@ -21,11 +21,11 @@ import json
 from pathlib import Path
 from typing import Any
 
-from .. import __version__
 from ..files import json_digest
 from ..motion.track import Track
 from ..render import shutter as blur
 from ..scene.model import Scene
+from ..version import __version__
 
 #: What of the scene (dotted paths into :meth:`Scene.to_dict`, a table and all under it) the key leaves out.
 KEY_EXCLUDED = {

@@ -25,7 +25,7 @@ from ..errors import Interrupted, RenderError, ShakeheadError
 from ..motion.io import write_track
 from ..render.samples import sampling_note
 from ..scene.camera import pinhole
-from .claims import Folder
+from .claims import SharedFolder
 from .interrupt import noted_signals
 from .plan import Plan, disk_conflict, select_frames
 from .report import FailedFrame, FrameRecord, RunReport, Timing, collect_frames
@@ -115,7 +115,7 @@ def run(p: Plan, backend: Backend | None = None, video: bool = True, progress: b
     backend = backend or LocalBackend()
     scene, track = p.scene, p.track
     todo, done = select_frames(p, frames, force)
-    folder = Folder(p)
+    folder = SharedFolder(p)
     folder.join(force=force, conflict=lambda: disk_conflict(p))  # refuses before anything is written
     log(f"shakehead: variant {p.choice.variant} ({p.choice.reason})")
     if p.mesh.upright is not None:
@@ -206,7 +206,7 @@ def _interrupted(stop, written: int, total: int) -> Interrupted:
     return Interrupted(f"interrupted: {written} of {total} frames written; run again to resume", stop.signum)
 
 
-def _claimed(p: Plan, folder: Folder, todo: Sequence[int], stop, left: list[int], force: bool) -> Iterator[int]:
+def _claimed(p: Plan, folder: SharedFolder, todo: Sequence[int], stop, left: list[int], force: bool) -> Iterator[int]:
     """The frames of ``todo`` that this job claims, each just before it is rendered; stops on a signal."""
     done = (lambda i: False) if force else p.is_done
     for i in todo:

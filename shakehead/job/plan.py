@@ -16,15 +16,16 @@ from typing import Any
 
 import numpy as np
 
-from .. import __version__
-from ..errors import SceneError, UsageError
+from ..errors import SceneError
 from ..files import ensure_dir, json_digest
 from ..mesh.load import NormalizedMesh, load_mesh
 from ..motion.track import Track, build_track
 from ..output import frames as frames_io, view
+from ..ranges import check, frame_digits, frame_stem
 from ..render import shutter as blur, variant
 from ..scene.model import Scene
 from ..scene.parse import derive
+from ..version import __version__
 from .key import differences, frame_hash, frame_motion, render_settings
 
 
@@ -62,7 +63,7 @@ class Plan:
                              f"({err.strerror or err})") from err
         object.__setattr__(self, "settings", settings)
         object.__setattr__(self, "key", json_digest(settings))
-        object.__setattr__(self, "digits", frames_io.frame_digits(len(self.track)))
+        object.__setattr__(self, "digits", frame_digits(len(self.track)))
 
     def derive(self, overrides: Mapping[str, Any]) -> Plan:
         """This job with ``overrides`` ("section.key" -> value) applied to its scene through the scene
@@ -102,7 +103,7 @@ class Plan:
 
     def stem(self, i: int) -> Path:
         """frames/NNNN (no suffix) of frame ``i``."""
-        return self.out_dir / "frames" / frames_io.frame_stem(i, self.digits)
+        return self.out_dir / "frames" / frame_stem(i, self.digits)
 
     def attrs(self, i: int, spp: int) -> dict[str, Any]:
         """The EXR header record of frame ``i``: what made it, and its hash (for resume and diff)."""
@@ -195,9 +196,7 @@ def select_frames(p: Plan, only: Sequence[int] | None = None, force: bool = Fals
     """
     n = len(p.track)
     wanted = list(range(n)) if only is None else list(only)
-    bad = [i for i in wanted if not 0 <= i < n]
-    if bad:
-        raise UsageError(f"argument --only: frame {bad[0]} is outside this job's frames 0-{n - 1}")
+    check([(i, i) for i in wanted], n)
     if force:
         return wanted, []
     done = [i for i in wanted if p.is_done(i)]

@@ -9,9 +9,9 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any
 
-from .. import __version__
 from ..files import write_text
 from ..motion import checks
+from ..version import __version__
 from .plan import Plan
 
 PACKAGES = ("mitsuba", "drjit", "numpy", "trimesh", "OpenImageIO", "av", "matplotlib")

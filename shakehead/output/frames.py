@@ -7,6 +7,7 @@ frame under a real name. EXR header attributes are named ``shakehead:*``.
 
 from __future__ import annotations
 
+import base64
 import json
 from collections.abc import Mapping
 from pathlib import Path
@@ -17,15 +18,6 @@ import numpy as np
 from ..errors import RenderError
 from ..files import atomic_path
 from .view import display8
-
-
-def frame_digits(frame_count: int) -> int:
-    """Zero-padding of frame file names: 4 digits, more for jobs of 10,000+ frames."""
-    return max(4, len(str(max(frame_count - 1, 0))))
-
-
-def frame_stem(index: int, digits: int) -> str:
-    return f"{index:0{digits}d}"
 
 
 def to_srgb8(rgb: np.ndarray) -> np.ndarray:
@@ -112,6 +104,13 @@ def write_exr(path: Path, rgb: np.ndarray, attrs: Mapping[str, Any], variance: n
 def write_png(path: Path, srgb8: np.ndarray) -> None:
     """(H, W, 3) uint8 sRGB, or (H, W, 4) with straight (not premultiplied) alpha -> PNG."""
     _write(path, "png", srgb8, {}, "zip", ("R", "G", "B", "A") if srgb8.shape[2] == 4 else None)
+
+
+def png_data_uri(png: bytes | np.ndarray) -> str:
+    """A ``data:image/png;base64,...`` URI of PNG bytes, or of uint8 pixels (see :func:`png_bytes`): the
+    one way pages here embed pictures."""
+    data = png if isinstance(png, bytes) else png_bytes(np.ascontiguousarray(png))
+    return "data:image/png;base64," + base64.b64encode(data).decode("ascii")
 
 
 def png_bytes(srgb8: np.ndarray) -> bytes:

@@ -10,12 +10,17 @@ change.
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
 
+from ..files import ensure_dir
+from ..output import frames as frames_io
+from ..render.pipeline import FramePipeline
+from ..render.renderer import Renderer
 from ..scene.look import LOOKS
+from ..scene.parse import under_look
+from .stamp import is_current, stamp_key, write_stamp
 
 LOOK_SIZE = 160  # pixels, the larger side
 LOOK_SPP = 16
@@ -27,8 +32,6 @@ def look_path(out_dir: Path, name: str) -> Path:
 
 def look_scene(scene, name: str, size: int = LOOK_SIZE, spp: int = LOOK_SPP):
     """``scene`` under the look ``name``, small: no passes, no alpha, no blur, no denoising."""
-    from ..scene.parse import under_look
-
     r = scene.render
     k = size / max(r.width, r.height)
     return under_look(scene, name, render={"size": [max(1, round(r.width * k)), max(1, round(r.height * k))],
@@ -38,22 +41,13 @@ def look_scene(scene, name: str, size: int = LOOK_SIZE, spp: int = LOOK_SPP):
 
 def render_look_sheet(plan) -> list[Path]:
     """Render frame 0 under every look (when the job has an environment); returns the PNG paths."""
-    from ..files import ensure_dir, json_digest, write_text
-    from ..output import frames as frames_io
-    from ..render.pipeline import FramePipeline
-    from ..render.renderer import Renderer
-
     if plan.scene.environment is None:
         return []
     paths = [look_path(plan.out_dir, name) for name in LOOKS]
     stamp = Path(plan.out_dir) / "review" / "looks.json"
-    key = json_digest({"render_key": plan.key, "matrix": np.asarray(plan.track.matrix[0]).tolist(),
-                       "size": LOOK_SIZE, "spp": LOOK_SPP})
-    try:
-        if json.loads(stamp.read_text()).get("key") == key and all(p.is_file() for p in paths):
-            return paths
-    except (OSError, ValueError):
-        pass
+    key = stamp_key(plan, size=LOOK_SIZE, spp=LOOK_SPP)
+    if is_current(stamp, key, paths):
+        return paths
     ensure_dir(Path(plan.out_dir) / "review")
     m0 = np.asarray(plan.track.matrix[0], dtype=np.float64)
     for name, path in zip(LOOKS, paths, strict=True):
@@ -62,5 +56,5 @@ def render_look_sheet(plan) -> list[Path]:
         rgb = pipeline.picture(m0, int(plan.track.seed[0]))
         frames_io.write_png(path, job.display8(rgb))
         del pipeline  # one Mitsuba scene alive at a time
-    write_text(stamp, json.dumps({"key": key}) + "\n")
+    write_stamp(stamp, key)
     return paths

@@ -11,7 +11,6 @@ shows which frames exist.
 
 from __future__ import annotations
 
-import base64
 import html
 import json
 from pathlib import Path
@@ -20,11 +19,12 @@ import numpy as np
 
 from ..errors import UsageError
 from ..files import write_text
-from ..output.frames import png_thumbnail
+from ..output.frames import png_data_uri, png_thumbnail
+from ..ranges import format_ranges
 from ..scene.look import LOOKS
 from .looks import look_path
 from .previews import previews
-from .views import VIEWS, view_path
+from .views import ORIENTATIONS, view_path
 
 SHEET = 12  # contact sheet frames (a turntable: 12 angles, 30 degrees apart)
 THUMB = 160  # pixels, the larger side of a contact-sheet image
@@ -32,19 +32,7 @@ THUMB = 160  # pixels, the larger side of a contact-sheet image
 
 def _data_uri(path: Path, max_side: int | None = None) -> str:
     data = path.read_bytes() if max_side is None else png_thumbnail(path, max_side)
-    return "data:image/png;base64," + base64.b64encode(data).decode("ascii")
-
-
-def ranges(frames: list[int]) -> str:
-    """[0, 1, 2, 5, 7, 8] -> '0-2, 5, 7-8'."""
-    out, start = [], None
-    for i, f in enumerate(frames):
-        if start is None:
-            start = f
-        if i + 1 == len(frames) or frames[i + 1] != f + 1:
-            out.append(str(start) if start == f else f"{start}-{f}")
-            start = None
-    return ", ".join(out) or "none"
+    return png_data_uri(data)
 
 
 def _frames_on_disk(out_dir: Path) -> dict[int, Path]:
@@ -240,7 +228,7 @@ def build_page(out_dir: str | Path) -> str:
     else:
         parts.append("<p class='note' id='readout'>no video yet: not every frame of the track is rendered</p>")
     have = sorted(on_disk)
-    parts.append(f"<p>frames on disk: <span id='frames-on-disk'>{esc(ranges(have))}</span> "
+    parts.append(f"<p>frames on disk: <span id='frames-on-disk'>{esc(format_ranges(have, sep=', '))}</span> "
                  f"({len(have)} of {total})</p>")
     parts.append("<h2>Contact sheet</h2><div class='grid' id='contact'>")
     readout = _readout(transforms)
@@ -250,7 +238,7 @@ def build_page(out_dir: str | Path) -> str:
         parts.append(f"<figure><img src='{_data_uri(on_disk[f], THUMB)}' alt='frame {f}'>"
                      f"<figcaption>frame {f}, {r[0]:.2f} s, {angle}</figcaption></figure>")
     parts.append("</div><h2>Orientation: frame 0 from the six axes</h2><div class='grid' id='orientation'>")
-    for vname, label, _ in VIEWS:
+    for vname, label, _ in ORIENTATIONS:
         p = view_path(out_dir, vname)
         if p.is_file():
             parts.append(f"<figure><img src='{_data_uri(p)}' alt='{esc(label)}'><figcaption>{esc(label)}"

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import base64
 from pathlib import Path
 
 import numpy as np
@@ -11,7 +10,7 @@ from ..output import frames as frames_io
 
 
 def _uri(rgb8: np.ndarray) -> str:
-    return "data:image/png;base64," + base64.b64encode(frames_io.png_bytes(rgb8)).decode("ascii")
+    return frames_io.png_data_uri(rgb8)
 
 
 def _grey(v: np.ndarray) -> np.ndarray:

@@ -11,8 +11,14 @@ from pathlib import Path
 
 import numpy as np
 
+from ..files import ensure_dir
+from ..output import frames as frames_io
+from ..render.pipeline import FramePipeline
+from ..render.renderer import Renderer
+from .stamp import is_current, stamp_key, write_stamp
+
 #: name, label and the rotation (3x3) that brings that side to the camera
-VIEWS = (
+ORIENTATIONS = (
     ("front", "front (from +Z)", np.eye(3)),
     ("back", "back (from -Z)", np.diag([-1.0, 1.0, -1.0])),
     ("right", "from +X", np.array([[0.0, 0, -1], [0, 1, 0], [1, 0, 0]])),
@@ -30,22 +36,11 @@ def view_path(out_dir: Path, name: str) -> Path:
 
 def render_views(plan, size: int = VIEW_SIZE, spp: int = VIEW_SPP) -> list[Path]:
     """Render the six views of ``plan``'s frame 0 pose; returns the PNG paths (written atomically)."""
-    import json
-
-    from ..files import ensure_dir, json_digest, write_text
-    from ..output import frames as frames_io
-    from ..render.pipeline import FramePipeline
-    from ..render.renderer import Renderer
-
-    paths = [view_path(plan.out_dir, name) for name, _, _ in VIEWS]
+    paths = [view_path(plan.out_dir, name) for name, _, _ in ORIENTATIONS]
     stamp = Path(plan.out_dir) / "review" / "views.json"
-    key = json_digest({"render_key": plan.key, "matrix": np.asarray(plan.track.matrix[0]).tolist(),
-                       "size": size, "spp": spp})
-    try:
-        if json.loads(stamp.read_text()).get("key") == key and all(p.is_file() for p in paths):
-            return paths  # made by these settings already (a resumed run)
-    except (OSError, ValueError):
-        pass
+    key = stamp_key(plan, size=size, spp=spp)
+    if is_current(stamp, key, paths):
+        return paths  # made by these settings already (a resumed run)
     r = plan.scene.render
     k = size / max(r.width, r.height)
     w, h = max(1, round(r.width * k)), max(1, round(r.height * k))
@@ -57,12 +52,12 @@ def render_views(plan, size: int = VIEW_SIZE, spp: int = VIEW_SPP) -> list[Path]
     m0 = np.asarray(plan.track.matrix[0], dtype=np.float64)
     ensure_dir(Path(plan.out_dir) / "review")
     out = []
-    for name, _, rot in VIEWS:
+    for name, _, rot in ORIENTATIONS:
         turn = np.eye(4)
         turn[:3, :3] = rot
         rgb = pipeline.picture(turn @ m0, int(plan.track.seed[0]))
         path = view_path(plan.out_dir, name)
         frames_io.write_png(path, plan.display8(rgb))  # the frames' view transform and exposure
         out.append(path)
-    write_text(stamp, json.dumps({"key": key}) + "\n")
+    write_stamp(stamp, key)
     return out

@@ -26,7 +26,10 @@ class Ctx:
 
     def fail(self, key: str, value: Any, what: str) -> SceneError:
         where = f"[{self.section}] " if self.section else ""
-        return SceneError(f"{self.file}: {where}{key} = {value!r}: {what}")
+        err = SceneError(f"{self.file}: {where}{key} = {value!r}: {what}")
+        section = self.section.split("[")[0]  # lights[0] -> lights
+        err.key, err.reason = (f"{section}.{key}" if section and key else section or key), what
+        return err
 
 
 def is_number(v: Any) -> bool:

@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 
 from conftest import ROOT, run_module
-from shakehead.api import parse_frames as parse_only
 from shakehead.diff import stats
 from shakehead.errors import UsageError
 from shakehead.output import frames
+from shakehead.ranges import parse_frames
 
 SIZE = ["--frames", "1", "--size", "64x48", "--spp", "64", "--no-video", "--no-progress"]
 HEAD = (ROOT / "scenes" / "head.ply").as_posix()
@@ -140,10 +140,10 @@ def test_update_rewrites_only_failed_frames(sets, tmp_path):
 
 
 def test_parse_only():
-    assert parse_only("0-3,7,9-10") == [0, 1, 2, 3, 7, 9, 10]
+    assert parse_frames("0-3,7,9-10") == [0, 1, 2, 3, 7, 9, 10]
     for bad in ("3-1", "a", "1,,2"):
         with pytest.raises(UsageError, match=r"argument --only: .* is not a frame or range"):
-            parse_only(bad)
+            parse_frames(bad, what="argument --only")
 
 
 def test_z_test_calibration():

@@ -199,7 +199,7 @@ def test_a_live_jobs_claim_is_respected_and_a_dead_ones_taken_over(folder_plan):
     try:
         write_record(p, claims.host_name(), other.pid, claims.pid_start(other.pid))
         write_claim(p, 2, claims.host_name(), other.pid)
-        f = claims.Folder(p)
+        f = claims.SharedFolder(p)
         f.join()
         assert not f.claim(2, lambda i: False)  # held by a live process
         assert f.claim(1, lambda i: False) and not f.claim(0, lambda i: True)  # free; done on disk
@@ -211,7 +211,7 @@ def test_a_live_jobs_claim_is_respected_and_a_dead_ones_taken_over(folder_plan):
         other.kill()
         other.wait()
     assert leftovers(p.out_dir) == [f"{claims.host_name()}-{other.pid}.json"]  # the dead job's record: cleared at
-    f = claims.Folder(p)  # the next join
+    f = claims.SharedFolder(p)  # the next join
     f.join()
     f.leave()
     assert leftovers(p.out_dir) == []
@@ -221,7 +221,7 @@ def test_a_reused_pid_is_not_the_job_that_claimed(folder_plan):
     p = folder_plan
     write_record(p, claims.host_name(), os.getppid(), start="1")  # a live pid, started at another time
     write_claim(p, 0, claims.host_name(), os.getppid())
-    f = claims.Folder(p)
+    f = claims.SharedFolder(p)
     f.join()
     assert f.claim(0, lambda i: False)
     f.leave()
@@ -231,7 +231,7 @@ def test_another_hosts_job_lives_by_its_lease(folder_plan):
     p = folder_plan
     path = write_record(p, "farm-node-7", 4242)
     write_claim(p, 0, "farm-node-7", 4242)
-    f = claims.Folder(p)
+    f = claims.SharedFolder(p)
     f.join()
     assert not f.claim(0, lambda i: False)  # its lease is fresh
     old = time.time() - claims.LEASE_SECONDS - 5
@@ -249,9 +249,9 @@ def test_another_hosts_job_of_other_settings_is_refused(folder_plan):
     (p.out_dir / ".shakehead" / "jobs").mkdir(parents=True)
     (p.out_dir / ".shakehead" / "jobs" / f"{rec.name}.json").write_text(json.dumps(rec.to_json()))
     with pytest.raises(RenderError, match=r"job farm-node-7:4242 .*render\.spp: 4 here, 99 there"):
-        claims.Folder(p).join()
+        claims.SharedFolder(p).join()
     assert [r.name for r in job_records(p.out_dir)] == ["farm-node-7-4242.json"]  # nothing of ours written
-    f = claims.Folder(p)
+    f = claims.SharedFolder(p)
     f.join(force=True)
     assert [r.name for r in f.leave()] == ["farm-node-7-4242"]
 

@@ -79,10 +79,11 @@ def test_a_huge_only_range_is_an_error_at_once_in_little_memory(tiny_scene, tmp_
 def test_only_is_checked_range_by_range():
     import pytest
 
-    from shakehead.api import frame_ranges, parse_frames
     from shakehead.errors import UsageError
+    from shakehead.ranges import format_ranges, parse_frames, parse_ranges
 
-    assert frame_ranges("0-2, 5 ,7-7") == [(0, 2), (5, 5), (7, 7)]
+    assert parse_ranges("0-2, 5 ,7-7") == [(0, 2), (5, 5), (7, 7)]
+    assert format_ranges(parse_frames("0-2, 5 ,7-7")) == "0-2,5,7"
     assert parse_frames("5,0-2,2", count=8) == [0, 1, 2, 5]
     with pytest.raises(UsageError, match=r"frame 8 is outside this job's frames 0-7"):
         parse_frames("9,3-999999999999", count=8)

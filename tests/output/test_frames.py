@@ -45,8 +45,12 @@ def test_atomic_path_leaves_nothing_on_failure(tmp_path):
     assert list(tmp_path.iterdir()) == []
 
 
-def test_frame_digits():
-    assert frames.frame_digits(320) == 4 and frames.frame_digits(10000) == 4 and frames.frame_digits(10001) == 5
+def test_frame_digits_and_stems():
+    from shakehead.ranges import frame_digits, frame_stem, stem_index
+
+    assert frame_digits(320) == 4 and frame_digits(10000) == 4 and frame_digits(10001) == 5
+    assert frame_stem(7, 4) == "0007" and stem_index("0007.exr") == 7 and stem_index("12345.png") == 12345
+    assert stem_index(".0007.exr.partial-x") is None and stem_index("007.exr") is None
 
 
 @pytest.mark.parametrize("w, h", [(32, 24), (33, 25)])

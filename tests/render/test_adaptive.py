@@ -130,9 +130,9 @@ def test_a_job_records_the_spp_map(tmp_path, tiny_scene):
 
 
 @pytest.mark.parametrize("flags, message", [
-    (["--min-spp", "1"], "[render] min_spp"),
-    (["--min-spp", "8", "--max-spp", "4"], "[render] max_spp"),
-    (["--noise-threshold", "2"], "[render] noise_threshold"),
+    (["--min-spp", "1"], "--min-spp 1 (render.min_spp): must be an integer >= 2"),
+    (["--min-spp", "8", "--max-spp", "4"], "--max-spp 4 (render.max_spp): must be at least render.min_spp (8)"),
+    (["--noise-threshold", "2"], "--noise-threshold 2 (render.noise_threshold): must be a finite number > 0.0"),
 ])
 def test_bad_adaptive_settings_are_one_line_errors(tmp_path, tiny_scene, flags, message):
     r = run_module("shakehead.render", str(tiny_scene()), "--adaptive", *flags, "--out", str(tmp_path / "o"))

@@ -9,7 +9,8 @@ import pytest
 from assets import write_figure
 
 from conftest import ROOT, require, require_module, run_module
-from shakehead.review.page import build_page, ranges, sheet_frames
+from shakehead.ranges import format_ranges
+from shakehead.review.page import build_page, sheet_frames
 from shakehead.scene.look import LOOKS
 
 CHROMIUM = Path("/usr/bin/chromium")
@@ -28,7 +29,8 @@ def turntable(tmp_path_factory):
 
 
 def test_ranges_and_sheet_frames():
-    assert ranges([0, 1, 2, 5, 7, 8]) == "0-2, 5, 7-8" and ranges([]) == "none"
+    ranges = format_ranges
+    assert ranges([0, 1, 2, 5, 7, 8], sep=", ") == "0-2, 5, 7-8" and ranges([]) == "none"
     assert sheet_frames(list(range(24)), 24, 24) == list(range(0, 24, 2))  # 12 angles, 30 degrees apart
     assert sheet_frames([0, 1, 9], 16, 16) == [0, 1, 9]
 
