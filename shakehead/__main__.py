@@ -9,6 +9,8 @@ from __future__ import annotations
 import importlib
 import sys
 
+from .version import __version__
+
 #: subcommand -> (module whose main(argv) runs it, one line of help)
 COMMANDS = {
     "render": ("shakehead.render.__main__", "render a scene to EXR/PNG frames, an MP4 and report.json"),
@@ -33,7 +35,6 @@ def main(argv: list[str] | None = None) -> int:
         print(usage())
         return 0
     if argv[0] in ("-V", "--version"):
-        from .version import __version__
 
         print(f"shakehead {__version__}")
         return 0

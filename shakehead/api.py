@@ -33,6 +33,7 @@ from .diff.compare import diff_folders as _diff_folders
 from .errors import SceneError, UsageError
 from .files import ensure_dir
 from .job import loop
+from .job.dask import DaskBackend  # imports Dask only when one is made (an optional extra)
 from .job.plan import plan
 from .motion import rotation
 from .motion.track import Track, build_track as _build_track
@@ -161,8 +162,6 @@ def render_job(scene: Scene | str | Path | Mapping[str, Any] | None = None, *, o
         raise UsageError(f"{_named('golden_batches', _flags)}: must be at least 2, got 1")
     backend = None
     if workers or scheduler:
-        from .job.dask import DaskBackend  # Dask: an optional extra
-
         backend = DaskBackend(scheduler=scheduler, workers=workers, chunk=chunk, retries=retries,
                               shared_output=shared_output)
     what = _named("only", _flags).rstrip("=")

@@ -26,6 +26,7 @@ from .options import (  # noqa: F401  (the command lines' argument types, from t
     positive_number,
     size,
 )
+from .render import mitsuba_log
 
 
 class ArgumentParser(argparse.ArgumentParser):
@@ -60,8 +61,6 @@ def run(main: Callable[[], int]) -> int:
     SIGTERM is Ctrl-C's twin here: before and after a job's frames it raises (nothing is being
     written then); during them the run loop notes it and stops between frames.
     """
-    from .render import mitsuba_log
-
     mitsuba_log.own_process()  # a command line: Mitsuba's log lines are shakehead's to word
     previous = signal.signal(signal.SIGTERM, _terminated) if _main_thread() else None
     try:

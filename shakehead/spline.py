@@ -13,6 +13,10 @@ import sys
 from pathlib import Path
 
 from . import api, cli, options
+from .files import ensure_dir
+from .motion import checks
+from .motion.io import transforms_json, write_track
+from .scene.camera import pinhole
 
 
 def build_parser() -> cli.ArgumentParser:
@@ -31,10 +35,6 @@ def build_parser() -> cli.ArgumentParser:
 
 
 def _main(argv: list[str] | None) -> int:
-    from .files import ensure_dir
-    from .motion import checks
-    from .motion.io import transforms_json, write_track
-    from .scene.camera import pinhole
 
     args = build_parser().parse_args(argv)
     scene = api.load_scene(args.scene, _flags=True, **options.given(args, "spline"))

@@ -7,6 +7,27 @@ import sys
 from conftest import ROOT, docs_example
 
 
+def _run_printing(code, cwd):
+    """Run an example; (what it printed, what its print lines' comments say it prints)."""
+    expected = [line.split("#", 1)[1].strip() for line in code.splitlines() if line.startswith("print(")]
+    r = subprocess.run([sys.executable, "-c", code], cwd=cwd, capture_output=True, text=True, timeout=600,
+                       env=dict(os.environ, PYTHONPATH=str(ROOT)))
+    assert r.returncode == 0, r.stderr
+    return r.stdout.splitlines(), expected
+
+
+def test_readme_python_example(tmp_path):
+    """The front door's five lines run in an empty folder and print what their comments say."""
+    import re
+
+    found = re.findall(r"<!-- readme example -->\n```python\n(.*?)```", (ROOT / "README.md").read_text(), re.S)
+    assert len(found) == 1
+    printed, expected = _run_printing(found[0], tmp_path)
+    assert len(expected) == 2 and printed == expected
+    out = tmp_path / "out" / "readme"
+    assert (out / "review.html").is_file() and len(list((out / "frames").glob("*.png"))) == 8
+
+
 def test_docs_api_example(tmp_path):
     code = docs_example("api")
     expected = [line.split("#", 1)[1].strip() for line in code.splitlines() if line.startswith("print(")]

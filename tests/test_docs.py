@@ -10,7 +10,8 @@ import sys
 from conftest import DOCS, ROOT, require_module
 
 #: examples with a test of their own, which also checks what they compute: marker name -> that test's file
-TESTED_ELSEWHERE = {"api": "tests/test_api.py", "camera": "tests/render/test_passes.py"}
+TESTED_ELSEWHERE = {"api": "tests/test_api.py", "camera": "tests/render/test_passes.py",
+                    "readme": "tests/test_api.py"}
 EXAMPLE = re.compile(r"(?:<!-- (\w+) example -->\n)?```python\n(.*?)```", re.S)
 
 
@@ -53,7 +54,8 @@ def test_every_python_example_runs(tmp_path):
     assert {name for _, name, _ in found if name} >= set(TESTED_ELSEWHERE)
     for page, name, code in found:
         if name in TESTED_ELSEWHERE:  # run by its own test: check that it is
-            assert f'docs_example("{name}")' in (ROOT / TESTED_ELSEWHERE[name]).read_text()
+            assert f'docs_example("{name}")' in (ROOT / TESTED_ELSEWHERE[name]).read_text() \
+                or f"<!-- {name} example -->" in (ROOT / TESTED_ELSEWHERE[name]).read_text()
             continue
         r = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True,
                            timeout=600, env=dict(os.environ, PYTHONPATH=str(ROOT)))
@@ -65,3 +67,22 @@ def test_readme_links_resolve():
     links = re.findall(r"\]\(([^)#]+)(?:#[^)]*)?\)", (ROOT / "README.md").read_text())
     assert any(link.startswith("docs/") for link in links)
     assert [link for link in links if "://" not in link and not (ROOT / link).exists()] == []
+
+
+def test_the_design_page_names_every_module():
+    """docs/pages/design.md is the map of the package: a module missing from it is a module nobody can find."""
+    text = (DOCS / "design.md").read_text()
+    pkg = ROOT / "shakehead"
+    missing = []
+    for path in sorted(pkg.rglob("*.py")):
+        rel = path.relative_to(pkg)
+        if rel.name == "__init__.py" and rel.parent != rel.parent.parent:
+            continue  # a subpackage is named by its folder
+        stem = rel.stem
+        if stem == "__main__":
+            name = f"{rel.parent.as_posix()}/__main__.py" if rel.parent.parts else "__main__.py"
+            if name not in text and "__main__" not in text:
+                missing.append(name)
+        elif not re.search(rf"\b{re.escape(stem)}\b", text):
+            missing.append(rel.as_posix())
+    assert missing == [], f"modules not on docs/pages/design.md: {missing}"

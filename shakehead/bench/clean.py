@@ -40,6 +40,13 @@ from typing import Any
 
 import numpy as np
 
+from ..job.plan import plan
+from ..render import frozen, integrator
+from ..render.export import export_mitsuba
+from ..render.renderer import Renderer
+from ..scene.parse import load_scene
+from .measure import ROOT, update_costs
+
 CHILD = r"""
 import importlib.util, json, sys, time
 import numpy as np
@@ -70,8 +77,6 @@ print(json.dumps({"seconds": seconds, "cpu": time.process_time() - c0, "modules"
 def clean_renders(xml: Path, variant: str, threads: int, llvm_path: str | None, lights: bool,
                   renders: int) -> dict[str, Any]:
     """A fresh Mitsuba-only process rendering ``xml`` ``renders`` times: its per-render seconds and CPU."""
-    from ..render import integrator
-
     env = dict(os.environ)
     if llvm_path:
         env["DRJIT_LIBLLVM_PATH"] = llvm_path
@@ -90,8 +95,6 @@ def clean_renders(xml: Path, variant: str, threads: int, llvm_path: str | None, 
 def job_run(args: list[str], out: Path, env: dict[str, str] | None = None) -> tuple[float, dict[str, Any]]:
     """``python -m shakehead.render args --out out`` as a fresh process (``env`` added to its environment):
     (its wall seconds, its report)."""
-    from .measure import ROOT
-
     env = dict(os.environ, **(env or {}), PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
     t0 = time.perf_counter()
     r = subprocess.run([sys.executable, "-m", "shakehead.render", *args, "--out", str(out), "--no-progress"],
@@ -119,13 +122,6 @@ def bench_clean(scene_path: Path, mesh_path: Path, label: str, integrator: str, 
                 variant_name: str, rounds: int, work: Path, short: int = 2, long: int = 8) -> dict[str, Any]:
     """The job against the clean process for one mesh and integrator (see the module doc); ``short`` and
     ``long`` are ``--frames`` (frames per key: the default scene's 4 keys make 8 and 32 frames)."""
-    from ..job.plan import plan
-    from ..render import frozen
-    from ..render.export import export_mitsuba
-    from ..render.renderer import Renderer
-    from ..scene.parse import load_scene
-    from .measure import update_costs
-
     common = [str(scene_path), "--size", f"{size[0]}x{size[1]}", "--spp", str(spp), "--integrator", integrator,
               "--variant", variant_name, "--mesh", str(mesh_path), "--sampler", "independent"]
     over = {"render.size": list(size), "render.spp": spp, "render.integrator": integrator,

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 from typing import Any
 
+from ..scene.parse import under_look
 from .quality import Option, at_error, bench_quality
 
 MJ = "multijitter"
@@ -28,8 +29,6 @@ def look_options(has_map: bool) -> list[Option]:
 
 
 def _look_scene(scene, look: str, mis: bool = False):
-    from ..scene.parse import under_look
-
     # mis: the other way from the default
     return under_look(scene, look, environment={"mis_compensation": False} if mis else None)
 

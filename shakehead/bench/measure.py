@@ -40,9 +40,14 @@ import numpy as np
 
 from ..files import ensure_dir
 from ..job.plan import plan
+from ..output.video import VideoWriter
+from ..render.export import export_mitsuba
+from ..render.fastpath import MODE_ENV
+from ..render.mitsuba_scene import bsdf_dict, scene_dict
 from ..render.pipeline import FramePipeline
 from ..render.renderer import Renderer
 from ..scene.parse import derive
+from . import interleave
 
 ROOT = Path(__file__).resolve().parent.parent.parent
 
@@ -96,8 +101,6 @@ def memory_record(short: tuple[dict[str, Any], int], long: tuple[dict[str, Any],
 @contextlib.contextmanager
 def instance_update(mode: str):
     """The renderers built inside use the ``mode`` instance update (auto, fast, standard)."""
-    from ..render.fastpath import MODE_ENV
-
     old = os.environ.get(MODE_ENV)
     os.environ[MODE_ENV] = mode
     try:
@@ -129,8 +132,6 @@ def write_cost(renderer, out: Path, frames: int = 4, passes: int = 3) -> dict[st
     """What the writer thread costs a frame, measured alone: process CPU and wall milliseconds of
     writing one frame's EXR and PNG and encoding it into the video (every thread of the process counted:
     OpenEXR compresses in a pool of its own). While rendering, that CPU is taken from the render."""
-    from ..output.video import VideoWriter
-
     p = replace(renderer.job, out_dir=ensure_dir(out / "frames").parent)
     results = list(FramePipeline(renderer).frames(range(1, 1 + frames)))
     scene = p.scene
@@ -150,10 +151,6 @@ def write_cost(renderer, out: Path, frames: int = 4, passes: int = 3) -> dict[st
 
 def bench_mesh(label: str, mesh_path: Path, scene, frames: int, rounds: int, workdir: Path) -> dict[str, Any]:
     """limit / naive / shakehead (both updates) for one mesh, in this process, ``rounds`` times interleaved."""
-    from ..render.export import export_mitsuba
-    from ..render.mitsuba_scene import bsdf_dict, scene_dict
-    from . import interleave
-
     # a loop of exactly ``frames`` frames (4 keys), so that the real loop streams its video
     scene = derive(scene, {"name": f"bench-{label}", "mesh.path": str(mesh_path),
                            "animation.frames_per_key": max(1, frames // len(scene.animation.keyframes))})

@@ -23,10 +23,15 @@ from typing import Protocol
 
 from ..errors import Interrupted, RenderError, ShakeheadError
 from ..motion.io import write_track
+from ..output.video import VideoWriter
 from ..render.samples import sampling_note
+from ..review.looks import render_look_sheet
+from ..review.page import write_page
+from ..review.views import render_views
 from ..scene.camera import pinhole
 from .claims import SharedFolder
 from .interrupt import noted_signals
+from .local import LocalBackend
 from .plan import Plan, disk_conflict, select_frames
 from .report import FailedFrame, FrameRecord, RunReport, Timing, collect_frames
 from .writer import FrameWriter
@@ -53,8 +58,6 @@ def progress_bar(total: int, name: str, enabled: bool, initial: int = 0):
 
 
 def _open_video(p: Plan):
-    from ..output.video import VideoWriter
-
     r = p.scene.render
     v = p.scene.video
     return VideoWriter(p.video_path, r.width, r.height, p.scene.animation.fps, v.crf, v.preset)
@@ -108,8 +111,6 @@ def run(p: Plan, backend: Backend | None = None, video: bool = True, progress: b
         On SIGINT or SIGTERM, once the frames already rendered are written (the one in flight is
         dropped, the streamed video too).
     """
-    from .local import LocalBackend
-
     started = time.perf_counter() if started is None else started
     log = log or (lambda s: print(s, file=sys.stderr))
     backend = backend or LocalBackend()
@@ -220,10 +221,6 @@ def _claimed(p: Plan, folder: SharedFolder, todo: Sequence[int], stop, left: lis
 
 def write_review(p: Plan, log: Callable[[str], None]) -> Path | None:
     """The orientation views (rendered here, small) and review.html; a failure is a note, not an error."""
-    from ..review.looks import render_look_sheet
-    from ..review.page import write_page
-    from ..review.views import render_views
-
     for what, make in (("orientation views", render_views), ("look sheet", render_look_sheet)):
         try:
             make(p)

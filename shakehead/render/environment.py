@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import RenderError
+from ..files import atomic_path
 
 DATA = Path(__file__).resolve().parent.parent / "data" / "environments"
 FILES = {"outdoor": "outdoor.exr", "forest": "forest.exr", "city": "city.exr", "courtyard": "courtyard.exr",
@@ -191,7 +192,6 @@ def _write_half(path: Path, img: np.ndarray) -> None:
     """A half-float zip EXR (the sun's 6e3 fits; a sixth of float32's bytes), written atomically."""
     import OpenImageIO as oiio
 
-    from ..files import atomic_path
 
     spec = oiio.ImageSpec(img.shape[1], img.shape[0], 3, "half")
     spec.attribute("compression", "zip")

@@ -17,6 +17,7 @@ from ..motion.track import Track
 from ..scene.camera import clip_range, eye_position, look_at_up
 from ..scene.model import Light, Scene
 from .channels import aov_spec
+from .environment import load
 from .materials import asset_bsdf, emitter_dict, mitsuba_uv
 
 
@@ -114,8 +115,6 @@ GROUND_HALF_SIZE = 200.0  # the ground plane's half side, in normalized units (t
 
 def environment_dict(mi, scene: Scene, yaw: float = 0.0) -> dict[str, Any]:
     """The ``envmap`` emitter of ``scene.environment``, turned by its rotation plus ``yaw`` radians about +Y."""
-    from .environment import load
-
     e = scene.environment
     if e.preset == "flat":  # even light: Mitsuba's constant emitter, found by BSDF sampling (a uniform map's
         return {"type": "constant", "radiance": _rgb([e.strength] * 3)}  # warp has nothing to importance-sample)

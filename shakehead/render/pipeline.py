@@ -21,6 +21,7 @@ import numpy as np
 from ..motion.track import frame_seeds
 from . import kernel_cache, passes as exact, shutter as blur
 from .channels import PASS_CHANNELS
+from .denoise import Denoiser  # imports pyoidn only when one is made (an optional extra)
 from .frame import FrameResult, spp_stats
 from .renderer import Renderer
 
@@ -38,8 +39,6 @@ class FramePipeline:
             else None
         self._denoiser = None
         if scene.render.denoise == "oidn":
-            from .denoise import Denoiser  # pyoidn: an optional extra
-
             self._denoiser = Denoiser(r.mi, scene.render.denoise_quality)
         self.background = scene.backdrop()
 

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 from functools import cache
 
 from ..errors import RenderError
+from . import mitsuba_log
 
 GOOD_LLVM = 19  # known to work with Dr.Jit 1.5 (Debian's libllvm19)
 BAD_LLVM = 16  # this and older: refused or abort the process
@@ -157,7 +158,6 @@ def activate(choice: Choice, threads: int = 0):
         mi.set_variant(choice.variant)
     except (ImportError, AttributeError, RuntimeError) as err:
         raise RenderError(f"variant {choice.variant} failed to start: {err}") from err
-    from . import mitsuba_log
 
     mitsuba_log.install(mi)
     return mi

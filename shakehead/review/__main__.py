@@ -6,6 +6,7 @@ import sys
 from pathlib import Path
 
 from .. import cli
+from .page import write_page
 
 
 def _main(argv: list[str] | None) -> int:
@@ -14,7 +15,6 @@ def _main(argv: list[str] | None) -> int:
                                        "plots and orientation views (no rendering).")
     p.add_argument("out_dir", type=Path, metavar="OUT_DIR", help="a render output folder")
     args = p.parse_args(argv)
-    from .page import write_page
 
     path = write_page(args.out_dir)
     print(f"shakehead: wrote {path}")

@@ -18,7 +18,7 @@ import numpy as np
 from ..motion.rotation import EULER_ORDERS
 from ..output.view import EXPOSURE_RANGE, VIEWS
 from .look import Environment, Ground
-from .values import _ByValue, frozen_array  # noqa: F401  (frozen_array: part of this module's interface)
+from .values import _ByValue, frozen_array
 
 #: The four keyframes of the original shake_head program, verbatim (radians).
 ORIGINAL_KEYFRAMES = (

@@ -47,10 +47,10 @@ from .model import (
     RenderSettings,
     Scene,
     VideoSettings,
-    frozen_array,
 )
 from .parse_animation import parse_animation
 from .parse_look import apply_look, parse_environment, parse_ground
+from .values import frozen_array
 
 # --------------------------------------------------------------------------
 # sections

@@ -14,8 +14,8 @@ from .model import (
     RELATIVE_KEYFRAMES,
     ROTATIONS,
     Animation,
-    frozen_array,
 )
+from .values import frozen_array
 
 
 def _parse_keyframes(ctx: Ctx, v: Any, fps: float, fpk: int, default_interp: str):
