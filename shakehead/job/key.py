@@ -27,6 +27,9 @@ from ..render import shutter as blur
 from ..scene.model import Scene
 from ..version import __version__
 
+#: the layout of what the key digests: frames on disk recorded under another (an older shakehead's allow-list
+#: of settings) are rendered again once, never refused as "other settings" (see job.plan.disk_conflict)
+KEY_SCHEMA = 2
 #: What of the scene (dotted paths into :meth:`Scene.to_dict`, a table and all under it) the key leaves out.
 KEY_EXCLUDED = {
     "name": "names the output folder and the video, never a pixel",
@@ -74,7 +77,8 @@ def render_settings(scene: Scene, mesh_digest: str, variant_name: str, golden_ba
     for dotted in KEY_EXCLUDED:
         _drop(d, dotted)
     env = scene.environment
-    extra = {"mesh_digest": mesh_digest, "variant": variant_name, "golden_batches": golden_batches,
+    extra = {"key_schema": KEY_SCHEMA, "mesh_digest": mesh_digest, "variant": variant_name,
+             "golden_batches": golden_batches,
              "environment_file": None if env is None or env.file is None else file_digest(env.file),
              "version": __version__}
     assert not set(extra) & set(d), "a scene section named like one of the key's own entries"

@@ -26,7 +26,7 @@ from ..render import shutter as blur, variant
 from ..scene.model import Scene
 from ..scene.parse import derive
 from ..version import __version__
-from .key import differences, frame_hash, frame_motion, render_settings
+from .key import KEY_SCHEMA, differences, frame_hash, frame_motion, render_settings
 
 
 @dataclass(frozen=True, eq=False)
@@ -207,7 +207,8 @@ def select_frames(p: Plan, only: Sequence[int] | None = None, force: bool = Fals
 def disk_conflict(p: Plan) -> str | None:
     """Why the frames on disk forbid this job, or None: a frame of this very track rendered with
     other settings (another render key) would be overwritten. Frames of another track (an edited
-    keyframe, another seed) or of an older version without a recorded key are simply rendered again."""
+    keyframe, another seed), or of an older version (no recorded key, or a key of another
+    :data:`~shakehead.job.key.KEY_SCHEMA`), are simply rendered again."""
     for i in range(len(p.track)):
         exr = p.stem(i).with_suffix(".exr")
         if not exr.is_file():
@@ -215,6 +216,8 @@ def disk_conflict(p: Plan) -> str | None:
         attrs = frames_io.read_attrs(exr)
         if not attrs or attrs.get("track_hash") != p.track.content_hash or attrs.get("render_key") in (None, p.key):
             continue
+        if (attrs.get("settings") or {}).get("key_schema") != KEY_SCHEMA:
+            continue  # an older shakehead's record: rendered again, once
         diff = differences(p.settings, attrs.get("settings") or {}) or ["the render settings"]
         return f"frames on disk ({exr.name} ...) were rendered with other settings ({'; '.join(diff[:3])})"
     return None

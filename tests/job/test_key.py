@@ -167,3 +167,17 @@ def test_the_command_line_refuses_a_look_change_in_one_line(tmp_path):
     assert r.returncode == 2, r.stdout + r.stderr
     last = r.stderr.strip().splitlines()[-1]
     assert "environment.rotation: 180.0 here, 0.0 there" in last and "Traceback" not in r.stderr
+
+
+def test_frames_of_an_older_key_layout_are_rendered_again_not_refused(tmp_path):
+    out = tmp_path / "o"
+    _job(out)
+    exr = out / "frames" / "0001.exr"
+    channels, attrs = frames_io.read_channels(exr)
+    # an older shakehead's record: its settings an allow-list without the key's layout, another key
+    attrs["settings"] = {k: v for k, v in attrs["settings"].items() if k != "key_schema"}
+    attrs["render_key"], attrs["frame_hash"] = "0" * 64, "0" * 64
+    frames_io.write_exr(exr, np.stack([channels[c] for c in "RGB"], axis=2), attrs)
+    again = _job(out)  # no refusal: that frame alone is rendered again
+    assert again.frames_reused == 3 and [f.index for f in again.frames if not f.reused] == [1]
+    assert frames_io.read_attrs(exr)["settings"]["key_schema"] == 2
