@@ -9,6 +9,7 @@ from __future__ import annotations
 import importlib
 import sys
 
+from . import signals
 from .version import __version__
 
 #: subcommand -> (module whose main(argv) runs it, one line of help)
@@ -46,6 +47,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"shakehead: error: unknown command {name!r}"
               + (f"; did you mean '{hint[0]}'?" if hint else f"; use one of {', '.join(COMMANDS)}"), file=sys.stderr)
         return 2
+    if name == "render":  # as python -m shakehead.render does, before its heavy imports (see shakehead.signals)
+        signals.defer()
     return importlib.import_module(COMMANDS[name][0]).main(rest)
 
 

@@ -29,6 +29,7 @@ from typing import Any
 
 import numpy as np
 
+from . import signals
 from .diff.compare import diff_folders as _diff_folders
 from .errors import SceneError, UsageError
 from .files import ensure_dir
@@ -156,6 +157,7 @@ def render_job(scene: Scene | str | Path | Mapping[str, Any] | None = None, *, o
     """
     started = time.perf_counter() if started is None else started
     scene = load_scene(scene, _flags=_flags, **options)
+    signals.check()  # a signal during start-up (see shakehead.signals) ends the job here
     if workers and scheduler:
         raise UsageError(f"{_named('scheduler', _flags)} and {_named('workers', _flags)}: use one or the other")
     if golden_batches == 1:
@@ -169,6 +171,7 @@ def render_job(scene: Scene | str | Path | Mapping[str, Any] | None = None, *, o
     frames = None if only is None or ranges is not None else [int(i) for i in only]
     out_dir = Path(out) if out is not None else Path("out") / scene.name
     p = plan(scene, out_dir, golden_batches=golden_batches)
+    signals.check()
     frames = parse_frames(ranges if ranges is not None else [(i, i) for i in frames], len(p.track), what) \
         if frames is not None or ranges is not None else None
     return loop.run(p, backend, video=video, progress=progress, frames=frames, force=force, log=log,
@@ -237,6 +240,7 @@ def diff_folders(golden: str | Path, test: str | Path, only: Sequence[int] | str
     UsageError
         On missing or unreadable folders or frames, different frame sets or sizes.
     """
-    frames = parse_frames(only, what="only") if isinstance(only, str) \
-        else (None if only is None else [int(i) for i in only])
-    return _diff_folders(Path(golden), Path(test), frames)
+    if isinstance(only, str):
+        parse_ranges(only, "only")  # a bad token: an error before the folders are read
+    return _diff_folders(Path(golden), Path(test), only if only is None or isinstance(only, str)
+                         else [int(i) for i in only])

@@ -10,10 +10,10 @@ import gc
 import re
 import signal
 import sys
-import threading
 from collections.abc import Callable
 from pathlib import Path
 
+from . import signals
 from .errors import Interrupted, ShakeheadError, UsageError
 from .options import (  # noqa: F401  (the command lines' argument types, from the one options table's module)
     axis,
@@ -56,15 +56,19 @@ def add_scene_argument(parser: argparse.ArgumentParser) -> None:
 
 def run(main: Callable[[], int]) -> int:
     """Call ``main``; turn a ShakeheadError into one line on stderr and exit code 2, an interrupt
-    into one line and 128 + the signal (130 for Ctrl-C).
+    into one line and 128 + the signal (130 for Ctrl-C, 143 for SIGTERM, 129 for SIGHUP).
 
-    SIGTERM is Ctrl-C's twin here: before and after a job's frames it raises (nothing is being
-    written then); during them the run loop notes it and stops between frames.
+    Under :func:`shakehead.signals.defer` (``python -m shakehead.render``) signals are noted and acted on
+    at the job's checkpoints; a signal noted when ``main`` returns still ends the process with its code.
+    Elsewhere SIGTERM and SIGHUP are Ctrl-C's twins: they raise.
     """
     mitsuba_log.own_process()  # a command line: Mitsuba's log lines are shakehead's to word
-    previous = signal.signal(signal.SIGTERM, _terminated) if _main_thread() else None
+    raising = signals.main_thread() and not signals.deferred()
+    previous = {s: signal.signal(s, _terminated) for s in (signal.SIGTERM, signal.SIGHUP)} if raising else {}
     try:
-        return main()
+        code = main()
+        signals.check()  # a signal that came after the last checkpoint is not lost
+        return code
     except ShakeheadError as err:
         print(f"shakehead: error: {err}", file=sys.stderr)
         return 2
@@ -78,12 +82,8 @@ def run(main: Callable[[], int]) -> int:
         # the error's traceback held Mitsuba's and OpenImageIO's objects in reference cycles: free them
         # now, while their modules are alive, or nanobind lists them as leaks at exit
         gc.collect()
-        if previous is not None:
-            signal.signal(signal.SIGTERM, previous)
-
-
-def _main_thread() -> bool:
-    return threading.current_thread() is threading.main_thread()
+        for s, handler in previous.items():
+            signal.signal(s, handler)
 
 
 def _terminated(signum, frame):

@@ -12,7 +12,7 @@ from pathlib import Path
 
 from .. import cli
 from ..files import ensure_dir, write_text
-from ..ranges import format_ranges, parse_frames
+from ..ranges import format_ranges, parse_ranges
 from . import ci
 from .compare import diff_folders
 from .update import select, update
@@ -39,8 +39,10 @@ def build_parser() -> cli.ArgumentParser:
 
 def _main(argv: list[str] | None) -> int:
     args = build_parser().parse_args(argv)
-    only = parse_frames(args.only, what="argument --only") if args.only else None
-    result = diff_folders(args.golden, args.test, only, allow_new=bool(args.update), config=args.config)
+    if args.only:
+        parse_ranges(args.only, "argument --only")  # a bad token: an error before the folders are read
+    result = diff_folders(args.golden, args.test, args.only or None, allow_new=bool(args.update), config=args.config,
+                          only_what="argument --only")
     print(result.table())
     summ = result.summary()
     if args.json:
@@ -67,7 +69,7 @@ def _main(argv: list[str] | None) -> int:
     print(f"shakehead.diff: {len(result.frames) - len(failed)} of {len(result.frames)} frames pass"
           + (f"; failed: {format_ranges(failed)}" if failed else ""))
     if args.update:
-        todo = select(list(result.frames), args.update, only)
+        todo = select(list(result.frames), args.update, [d.index for d in result.frames] if args.only else None)
         done = update(result.golden, result.test, todo, log=lambda s: print(s, file=sys.stderr),
                       results=list(result.frames))
         return 0 if set(failed) <= set(done) else 1

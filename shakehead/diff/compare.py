@@ -32,7 +32,7 @@ import numpy as np
 from ..errors import UsageError
 from ..files import ensure_dir, write_text
 from ..output import frames as frames_io
-from ..ranges import format_ranges
+from ..ranges import format_ranges, parse_frames
 from . import channels, stats
 from .ci import write_frame_images
 from .config import Config, load_config
@@ -106,10 +106,11 @@ def _rotation_deg(a, b) -> float:
     return math.degrees(math.acos(max(-1.0, min(1.0, c))))
 
 
-def diff(golden: Folder, test: Folder, only: list[int] | None = None, allow_new: bool = False,
-         config: Config | None = None) -> list[FrameDiff]:
+def diff(golden: Folder, test: Folder, only: str | list[int] | None = None, allow_new: bool = False,
+         config: Config | None = None, only_what: str = "only") -> list[FrameDiff]:
     """Compare the frames of ``test`` with ``golden`` (see the module docstring), under ``config``'s
-    masks and rules (:mod:`shakehead.diff.config`).
+    masks and rules (:mod:`shakehead.diff.config`). ``only``: frame indices, or frame tokens ('0-9,20')
+    checked against the folders' frames before any range is expanded (``only_what`` names it in errors).
 
     Raises
     ------
@@ -118,6 +119,8 @@ def diff(golden: Folder, test: Folder, only: list[int] | None = None, allow_new:
         GOLDEN without variance where settings differ.
     """
     expected = check_sequences(golden, test, allow_new)
+    if isinstance(only, str):
+        only = parse_frames(only, (max(expected) + 1) if expected else 0, only_what)
     if only is not None:
         missing = [i for i in only if i not in expected]
         if missing:
@@ -244,9 +247,9 @@ class DiffResult:
         return folder / "index.html"
 
 
-def diff_folders(golden: Path, test: Path, only: list[int] | None = None, allow_new: bool = False,
-                 config: Path | None = None) -> DiffResult:
+def diff_folders(golden: Path, test: Path, only: str | list[int] | None = None, allow_new: bool = False,
+                 config: Path | None = None, only_what: str = "only") -> DiffResult:
     """Load both folders and the rules (``config``, else GOLDEN's diff.toml) and diff them (see :func:`diff`)."""
     g, t = load_folder(Path(golden), "GOLDEN"), load_folder(Path(test), "TEST")
     cfg = load_config(config, g.path)
-    return DiffResult(g, t, tuple(diff(g, t, only, allow_new=allow_new, config=cfg)), cfg.path)
+    return DiffResult(g, t, tuple(diff(g, t, only, allow_new=allow_new, config=cfg, only_what=only_what)), cfg.path)

@@ -27,6 +27,7 @@ import contextlib
 import fcntl
 import json
 import os
+import sys
 import threading
 import time
 from collections.abc import Callable, Iterator
@@ -34,6 +35,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from .. import signals
 from ..errors import RenderError
 from ..files import ensure_dir, write_text
 from .key import differences
@@ -43,6 +45,7 @@ __all__ = ["LEASE_SECONDS", "SharedFolder", "JobRecord", "clean_partials", "diff
            "pid_start"]
 
 RENEW_SECONDS = 15.0  # how often a job renews its record
+LOCK_NOTICE_SECONDS = 2.0  # a wait for the folder's lock longer than this is said
 
 
 @dataclass(frozen=True)
@@ -87,10 +90,13 @@ class SharedFolder:
         What the job's render key is the digest of (``plan.settings``).
     clock : callable
         ``time.time``; injected for tests.
+    log : callable
+        Where a long wait says what it waits for (default: a line on stderr).
     """
 
-    def __init__(self, plan, clock: Callable[[], float] = time.time):
+    def __init__(self, plan, clock: Callable[[], float] = time.time, log: Callable[[str], None] | None = None):
         self.plan = plan
+        self.log = log or (lambda s: print(s, file=sys.stderr))
         self.root = Path(plan.out_dir) / ".shakehead"
         self.clock = clock
         self.me = JobRecord(host_name(), os.getpid(), pid_start(os.getpid()), clock(), plan.key,
@@ -104,8 +110,24 @@ class SharedFolder:
 
     @contextlib.contextmanager
     def _locked(self) -> Iterator[None]:
+        """The folder's lock, held for the block. Waited for in short tries, never in one blocking call: a
+        wait of more than :data:`LOCK_NOTICE_SECONDS` says what it waits for, and a signal ends it (see
+        :mod:`shakehead.signals`; the one noted is acted on at once)."""
         with self._mutex, open(self.root / "lock", "a+b") as f:
-            fcntl.flock(f, fcntl.LOCK_EX)
+            t0, said = time.monotonic(), False
+            while True:
+                try:
+                    fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                    break
+                except BlockingIOError:
+                    pass
+                if signals.main_thread():  # the heartbeat thread waits on; the job's own thread acts
+                    signals.check(f"interrupted while waiting for the folder's lock ({self.root / 'lock'})")
+                if not said and time.monotonic() - t0 > LOCK_NOTICE_SECONDS:
+                    self.log(f"shakehead: waiting for the folder's lock ({self.root / 'lock'}): another job "
+                             "holds it (a stopped job holds it until it goes on or ends)")
+                    said = True
+                time.sleep(0.05)
             try:
                 yield
             finally:
@@ -148,8 +170,9 @@ class SharedFolder:
         """Enter the folder: refuse a live job of other settings (unless ``force``), write our record,
         clear what dead jobs left (records, claims, partial files) and start renewing our lease.
 
-        ``conflict`` (called under the lock, unless ``force``) says why the frames on disk forbid
-        this job, or None.
+        ``conflict`` (called before the lock is taken, unless ``force``: it reads every frame's header,
+        which other jobs need not wait for; a live job of other settings is refused under the lock) says
+        why the frames on disk forbid this job, or None.
 
         Raises
         ------
@@ -159,10 +182,10 @@ class SharedFolder:
         """
         for d in ("jobs", "claims"):
             ensure_dir(self.root / d)
+        why = conflict() if conflict is not None and not force else None
         with self._locked():
             if not force:
                 self._refuse_others()
-                why = conflict() if conflict is not None else None
                 if why:
                     raise RenderError(f"{self.plan.out_dir}: {why}; use --force to replace them, or another --out")
             self._clear_dead()

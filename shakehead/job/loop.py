@@ -21,6 +21,7 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Protocol
 
+from .. import signals
 from ..errors import Interrupted, RenderError, ShakeheadError
 from ..motion.io import write_track
 from ..output.video import VideoWriter
@@ -116,7 +117,7 @@ def run(p: Plan, backend: Backend | None = None, video: bool = True, progress: b
     backend = backend or LocalBackend()
     scene, track = p.scene, p.track
     todo, done = select_frames(p, frames, force)
-    folder = SharedFolder(p)
+    folder = SharedFolder(p, log=log)
     folder.join(force=force, conflict=lambda: disk_conflict(p))  # refuses before anything is written
     log(f"shakehead: variant {p.choice.variant} ({p.choice.reason})")
     if p.mesh.upright is not None:
@@ -138,7 +139,7 @@ def run(p: Plan, backend: Backend | None = None, video: bool = True, progress: b
             if done:
                 log(f"shakehead: {len(done)} frames already rendered with these settings, {len(todo)} to go")
             write_track(track, p.out_dir, camera=pinhole(scene), shutter=scene.render.shutter)
-            if todo:  # nothing to render: no scene build
+            if todo and not stop:  # nothing to render (or a signal at start-up): no scene build
                 backend.start(p, todo, log)
             startup = time.perf_counter() - started
             encoder = _open_video(p) if stream else None
@@ -204,7 +205,9 @@ def run(p: Plan, backend: Backend | None = None, video: bool = True, progress: b
 
 
 def _interrupted(stop, written: int, total: int) -> Interrupted:
-    return Interrupted(f"interrupted: {written} of {total} frames written; run again to resume", stop.signum)
+    signum = stop.signum
+    signals.take()  # acted on: a program that goes on after this job starts afresh
+    return Interrupted(f"interrupted: {written} of {total} frames written; run again to resume", signum)
 
 
 def _claimed(p: Plan, folder: SharedFolder, todo: Sequence[int], stop, left: list[int], force: bool) -> Iterator[int]:

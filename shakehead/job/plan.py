@@ -115,12 +115,17 @@ class Plan:
                 "settings": self.settings}
 
     def is_done(self, i: int) -> bool:
-        """Frame ``i`` is on disk, complete, and was made by exactly this job's settings."""
+        """Frame ``i`` is on disk, complete, and made by exactly this job's settings: its EXR and its PNG
+        both carry this job's frame hash (a kill between their renames leaves one of another render)."""
         stem = self.stem(i)
         if not stem.with_suffix(".png").is_file() or not stem.with_suffix(".exr").is_file():
             return False
-        attrs = frames_io.read_attrs(stem.with_suffix(".exr"))
-        return attrs is not None and attrs.get("frame_hash") == self.frame_hash(i)
+        want = self.frame_hash(i)
+        for suffix in (".exr", ".png"):
+            attrs = frames_io.read_attrs(stem.with_suffix(suffix))
+            if attrs is None or attrs.get("frame_hash") != want:
+                return False
+        return True
 
     def display8(self, rgb: np.ndarray) -> np.ndarray:
         """(H, W, 3) linear -> uint8 sRGB through the scene's view transform and exposure."""
@@ -151,13 +156,14 @@ class Plan:
         if result.raw is not None:  # the render before denoising
             extra.update(zip(frames_io.RAW_CHANNELS, np.moveaxis(result.raw, 2, 0), strict=True))
         frames_io.write_exr(stem.with_suffix(".exr"), result.rgb, attrs, result.variance, result.alpha, extra)
+        png = {"frame": result.index, "frame_hash": attrs["frame_hash"]}  # the EXR's: one render, both files
         if result.alpha is None:
             srgb8 = self.display8(result.rgb)
-            frames_io.write_png(stem.with_suffix(".png"), srgb8)
+            frames_io.write_png(stem.with_suffix(".png"), srgb8, png)
             return srgb8
         r = self.scene.render
         frames_io.write_png(stem.with_suffix(".png"),
-                            frames_io.straight_srgb8(result.rgb, result.alpha, r.view, r.exposure))
+                            frames_io.straight_srgb8(result.rgb, result.alpha, r.view, r.exposure), png)
         return self.display8(frames_io.over(result.rgb, result.alpha, result.background))  # the video
 
 

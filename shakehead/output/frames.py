@@ -101,9 +101,10 @@ def write_exr(path: Path, rgb: np.ndarray, attrs: Mapping[str, Any], variance: n
            tuple(names) if len(names) > 3 else None)
 
 
-def write_png(path: Path, srgb8: np.ndarray) -> None:
-    """(H, W, 3) uint8 sRGB, or (H, W, 4) with straight (not premultiplied) alpha -> PNG."""
-    _write(path, "png", srgb8, {}, "zip", ("R", "G", "B", "A") if srgb8.shape[2] == 4 else None)
+def write_png(path: Path, srgb8: np.ndarray, attrs: Mapping[str, Any] | None = None) -> None:
+    """(H, W, 3) uint8 sRGB, or (H, W, 4) with straight (not premultiplied) alpha -> PNG, with ``attrs`` as
+    ``shakehead:`` text chunks (a frame's hash: :func:`read_attrs` reads them back)."""
+    _write(path, "png", srgb8, attrs or {}, "zip", ("R", "G", "B", "A") if srgb8.shape[2] == 4 else None)
 
 
 def png_data_uri(png: bytes | np.ndarray) -> str:
@@ -171,7 +172,7 @@ def _decode(spec) -> dict[str, Any]:
 
 
 def read_attrs(path: Path) -> dict[str, Any] | None:
-    """The ``shakehead:*`` header attributes of an EXR (pixels unread), or None if unreadable."""
+    """The ``shakehead:*`` header attributes of an EXR or a PNG (pixels unread), or None if unreadable."""
     import OpenImageIO as oiio
 
     inp = oiio.ImageInput.open(str(path))

@@ -9,6 +9,11 @@ import time
 
 _STARTED = time.perf_counter()
 
+from .. import signals  # noqa: E402
+
+if __name__ == "__main__":  # the command line (`shakehead render` defers in shakehead.__main__), not an import
+    signals.defer()  # before the heavy imports: a signal from now on is noted, and ends the job at a checkpoint
+
 import sys  # noqa: E402
 from pathlib import Path  # noqa: E402
 

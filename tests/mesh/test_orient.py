@@ -2,8 +2,8 @@
 
 import numpy as np
 import pytest
-from assets import AXES, write_figure
 
+from assets import AXES, write_figure
 from shakehead.errors import MeshError
 from shakehead.mesh.load import load_mesh
 from shakehead.mesh.orient import resolve

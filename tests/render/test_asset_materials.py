@@ -3,6 +3,7 @@ right under rotation, several geometries with their node transforms, bad texture
 
 import numpy as np
 import pytest
+
 from assets import (
     face_colored_box,
     textured_plane_glb,
@@ -11,7 +12,6 @@ from assets import (
     two_tone_sphere,
     write_figure,
 )
-
 from conftest import ROOT, run_module
 from shakehead.mesh.load import load_mesh
 
@@ -151,10 +151,10 @@ def test_a_textured_figure_in_a_z_up_stl_has_no_material(tmp_path):
 def test_gltf_pbr_maps_alpha_mask_and_double_sided(tmp_path):
     """metallicRoughness, normal map, alpha MASK and double-sided survive the glTF round trip and become
     mask(twosided(normalmap(principled))); the masked-out half shows the backdrop."""
-    from assets import plane
     from PIL import Image
     from trimesh.visual.material import PBRMaterial
 
+    from assets import plane
     from shakehead.render import variant
     from shakehead.render.materials import asset_bsdf
 

@@ -2,9 +2,9 @@
 
 import numpy as np
 import pytest
-from assets import textured_plane_glb
 
 import shakehead
+from assets import textured_plane_glb
 from shakehead.errors import RenderError
 from shakehead.output import frames as frames_io
 from shakehead.render.channels import CATCHER_CHANNELS, ChannelLayout

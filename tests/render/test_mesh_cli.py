@@ -4,8 +4,8 @@ import json
 
 import numpy as np
 import pytest
-from assets import write_figure
 
+from assets import write_figure
 from conftest import run_module
 from shakehead.output import frames
 

@@ -6,8 +6,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from assets import write_figure
 
+from assets import write_figure
 from conftest import ROOT, require, require_module, run_module
 from shakehead.ranges import format_ranges
 from shakehead.review.page import build_page, sheet_frames

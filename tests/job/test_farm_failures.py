@@ -1,0 +1,144 @@
+"""A render farm's failure modes: a kill between a frame's files, lost signals, waits, huge ranges."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from conftest import ROOT, run_module
+from killer import KillOnRename
+from shakehead.output import frames
+
+ENV = dict(os.environ, PYTHONPATH=str(ROOT))
+
+
+def _cmd(scene, out, *args):
+    return [sys.executable, "-m", "shakehead.render", str(scene), "--out", str(out), "--no-progress", *args]
+
+
+def _render(scene, out, *args):
+    r = run_module("shakehead.render", str(scene), "--out", str(out), "--no-progress", *args)
+    assert r.returncode == 0, r.stderr
+    return json.loads((out / "report.json").read_text())
+
+
+def _pictures(out):
+    return {p.name: frames.read_png(p) for p in sorted((out / "frames").glob("*.png"))}
+
+
+def test_a_kill_between_a_frames_exr_and_png_never_leaves_a_stale_png(tiny_scene, tmp_path):
+    """--frames 2 into a folder, then --frames 3 killed the moment frames/0003.exr is renamed in: the
+    PNG beside it is still the first run's. The rerun must render frame 3 again, not take it as done."""
+    scene = tiny_scene(w=48, h=48)
+    out = tmp_path / "o"
+    _render(scene, out, "--frames", "2")
+    with KillOnRename(out / "frames", "0003.exr", signal.SIGKILL) as kill:
+        proc = subprocess.Popen(_cmd(scene, out, "--frames", "3"), env=ENV, stdout=subprocess.DEVNULL,
+                                stderr=subprocess.DEVNULL)
+        kill.start(proc.pid)
+        proc.wait(timeout=300)
+    assert kill.fired.is_set() and proc.returncode == -signal.SIGKILL
+    stale = frames.read_attrs(out / "frames" / "0003.png")
+    assert stale.get("frame_hash") != frames.read_attrs(out / "frames" / "0003.exr")["frame_hash"]
+    rep = _render(scene, out, "--frames", "3")
+    assert rep["frames_reused"] == 3 and rep["frame_count"] == 9  # 0-2 kept; 3 rendered again, once
+    clean = tmp_path / "clean"
+    _render(scene, clean, "--frames", "3")
+    got, want = _pictures(out), _pictures(clean)
+    assert sorted(got) == sorted(want) and len(got) == 12
+    for name in want:
+        np.testing.assert_array_equal(got[name], want[name], err_msg=name)
+        assert frames.read_attrs(out / "frames" / name)["frame_hash"] == \
+            frames.read_attrs(clean / "frames" / name.replace(".png", ".exr"))["frame_hash"]
+
+
+def _wait_for(path, timeout=120.0):
+    deadline = time.time() + timeout
+    while time.time() < deadline:
+        if path.exists():
+            return
+        time.sleep(0.02)
+    raise AssertionError(f"{path} never appeared")
+
+
+@pytest.mark.parametrize("signum, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143), (signal.SIGHUP, 129)],
+                         ids=["SIGINT", "SIGTERM", "SIGHUP"])
+def test_a_signal_mid_job_stops_it_cleanly_and_a_rerun_resumes(tiny_scene, tmp_path, signum, code):
+    """SIGHUP (a closed terminal) is SIGTERM's twin: the frames rendered are kept, nothing is left behind."""
+    scene = tiny_scene(fpk=6, w=48, h=48)  # 24 frames
+    out = tmp_path / "o"
+    (out / "frames").mkdir(parents=True)
+    with KillOnRename(out / "frames", "0004.png", signum) as kill:
+        proc = subprocess.Popen(_cmd(scene, out), env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        kill.start(proc.pid)
+        _, err = proc.communicate(timeout=300)
+    assert kill.fired.is_set()
+    assert proc.returncode == code, err
+    assert err.strip().splitlines()[-1].startswith("shakehead: interrupted"), err
+    assert "Traceback" not in err
+    left = [p.name for p in (out / ".shakehead" / "jobs").glob("*")] if (out / ".shakehead").exists() else []
+    assert left == [] and not list(out.glob(".*.partial-*")) and not list((out / "frames").glob(".*"))
+    rep = _render(scene, out)
+    assert rep["frames_reused"] >= 5 and rep["frames_reused"] + rep["frame_count"] == 24
+
+
+@pytest.mark.parametrize("signum, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)], ids=["SIGINT", "SIGTERM"])
+@pytest.mark.parametrize("delay", [0.05, 0.3, 0.6, 0.9, 1.2])
+def test_a_signal_during_start_up_is_never_lost(tiny_scene, tmp_path, signum, code, delay):
+    """From the first instant to the first frame (imports, trimesh's, which swallow a KeyboardInterrupt,
+    included) a signal ends the job: no traceback, no numpy 'broken install' message, never exit 0."""
+    scene = tiny_scene(fpk=4, w=32, h=24)
+    proc = subprocess.Popen(_cmd(scene, tmp_path / "o"), env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+    time.sleep(delay)
+    proc.send_signal(signum)
+    _, err = proc.communicate(timeout=300)
+    assert proc.returncode == code, (proc.returncode, err)
+    assert "Traceback" not in err and "numpy" not in err.lower(), err
+    assert err.strip().splitlines()[-1].startswith("shakehead: interrupted"), err
+
+
+def test_a_job_waiting_for_the_folders_lock_says_so_and_stays_interruptible(tiny_scene, tmp_path):
+    import fcntl
+    import threading
+
+    scene = tiny_scene(w=32, h=24)
+    out = tmp_path / "o"
+    (out / ".shakehead").mkdir(parents=True)
+    lines: list[str] = []
+    with open(out / ".shakehead" / "lock", "a+b") as held:
+        fcntl.flock(held, fcntl.LOCK_EX)  # another process (here: this one) holds the folder's lock
+        proc = subprocess.Popen(_cmd(scene, out), env=ENV, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                                text=True)
+        reader = threading.Thread(target=lambda: lines.extend(proc.stderr), daemon=True)
+        reader.start()
+        deadline = time.time() + 120
+        while time.time() < deadline and not any("waiting for" in x for x in lines):
+            time.sleep(0.1)
+        assert any("waiting for the folder's lock" in x for x in lines), lines
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            raise AssertionError("the wait ignored SIGINT") from None
+        reader.join(timeout=10)
+    assert proc.returncode == 130, lines
+    assert not any("Traceback" in x for x in lines) and lines[-1].startswith("shakehead: interrupted"), lines
+
+
+def test_diff_only_with_a_huge_range_is_an_error_at_once(tmp_path):
+    """shakehead diff --only 0-99999999999: checked against the folders' frames, never expanded first."""
+    from shakehead import api
+
+    a = tmp_path / "a"
+    api.render_job(frames=1, size=[16, 12], spp=1, out=a, video=False, review=False)
+    r = run_module("shakehead.diff", str(a), str(a), "--only", "0-99999999999", timeout=120)
+    assert r.returncode == 2, r.stderr
+    assert r.stderr.strip().splitlines() == [
+        "shakehead: error: argument --only: frame 4 is outside this job's frames 0-3"], r.stderr
