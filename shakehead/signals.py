@@ -14,8 +14,10 @@ wait) and stops there with exit code 128 + the signal (130, 143, 129).
 
 from __future__ import annotations
 
+import contextlib
 import signal
 import threading
+from collections.abc import Iterator
 
 from .errors import Interrupted
 
@@ -64,3 +66,26 @@ def check(message: str = "interrupted") -> None:
     signum = take()
     if signum is not None:
         raise Interrupted(message, signum)
+
+
+def ignore() -> None:
+    """Ignore :data:`SIGNALS` in this process from now on (main thread only): a job's local worker process."""
+    if main_thread():
+        for s in SIGNALS:
+            signal.signal(s, signal.SIG_IGN)
+
+
+@contextlib.contextmanager
+def blocked() -> Iterator[None]:
+    """:data:`SIGNALS` blocked in this thread within the block: a signal that comes meanwhile waits, and is
+    delivered (noted) once the block ends; threads and child processes started in the block inherit the
+    mask, so a job's local Dask workers (and the cluster's own thread) never take a signal meant for the
+    job (a terminal's Ctrl-C goes to the whole process group)."""
+    if not main_thread():
+        yield
+        return
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, SIGNALS)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)

@@ -23,6 +23,7 @@ from collections.abc import Callable, Iterator, Sequence
 from dataclasses import replace
 from typing import Any
 
+from .. import signals
 from ..errors import RenderError
 from ..files import json_digest
 from .plan import Plan
@@ -58,8 +59,13 @@ class DaskBackend:
         self._config = dask.config.set({"distributed.scheduler.allowed-failures": self.retries})
         self._config.__enter__()
         if self.workers:
-            self._cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1, processes=True,
-                                         dashboard_address=None, silence_logs=logging.ERROR)
+            # the local workers are this job's children, in its process group: a terminal's Ctrl-C (or a
+            # SIGTERM/SIGHUP to the group) must reach this process alone, which stops the job between frames
+            # and closes the cluster. Started with the signals blocked, the workers and the cluster's thread
+            # inherit the mask (a signal meanwhile waits for this thread); the job plugin ignores them too.
+            with signals.blocked():
+                self._cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1, processes=True,
+                                             dashboard_address=None, silence_logs=logging.ERROR)
             self._client = Client(self._cluster)
         else:
             try:
@@ -72,7 +78,8 @@ class DaskBackend:
         # the job value goes as it is; with shared_output the workers write into the folder at its absolute path
         job = replace(plan, out_dir=plan.out_dir.resolve())
         spec = {"key": plan.key, "track": plan.track.content_hash, "out_dir": str(job.out_dir),
-                "golden_batches": plan.golden_batches, "threads": threads, "shared_output": self.writes_frames}
+                "golden_batches": plan.golden_batches, "threads": threads, "shared_output": self.writes_frames,
+                "local": bool(self.workers)}
         spec["id"] = json_digest(spec)[:16]
         self._spec = spec
         from .dask_worker import JobPlugin  # imports distributed (an optional extra)

@@ -11,6 +11,7 @@ from typing import Any
 
 from distributed import WorkerPlugin
 
+from .. import signals
 from .._faults import fault
 from ..render.pipeline import FramePipeline
 from ..render.renderer import Renderer
@@ -35,6 +36,8 @@ class JobPlugin(WorkerPlugin):
 
     def setup(self, worker=None) -> None:
         _JOBS[self.spec["id"]] = (self.spec, self.plan)
+        if self.spec.get("local"):  # a worker of the job's own LocalCluster: the job's signals are not its
+            signals.ignore()
 
     def teardown(self, worker=None) -> None:
         _JOBS.pop(self.spec["id"], None)

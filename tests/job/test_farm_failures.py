@@ -142,3 +142,24 @@ def test_diff_only_with_a_huge_range_is_an_error_at_once(tmp_path):
     assert r.returncode == 2, r.stderr
     assert r.stderr.strip().splitlines() == [
         "shakehead: error: argument --only: frame 4 is outside this job's frames 0-3"], r.stderr
+
+
+def test_ctrl_c_to_the_process_group_of_a_workers_job_stops_it_and_a_rerun_resumes(tiny_scene, tmp_path):
+    """A terminal's Ctrl-C reaches the job and its local Dask workers alike: the job stops between frames
+    (exit 130, one line), the workers do not die with a traceback, the job never hangs."""
+    scene = tiny_scene(fpk=5, w=32, h=24)  # 20 frames
+    out = tmp_path / "o"
+    (out / "frames").mkdir(parents=True)
+    with KillOnRename(out / "frames", "0005.png", signal.SIGINT, group=True) as kill:
+        proc = subprocess.Popen(_cmd(scene, out, "--workers", "1", "--chunk", "2"), env=ENV,
+                                stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, start_new_session=True)
+        kill.start(proc.pid)
+        try:
+            _, err = proc.communicate(timeout=240)
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)
+            raise AssertionError("the job hung after Ctrl-C to its process group") from None
+    assert kill.fired.is_set() and proc.returncode == 130, err
+    assert "Traceback" not in err and err.strip().splitlines()[-1].startswith("shakehead: interrupted"), err
+    rep = _render(scene, out, "--workers", "1")
+    assert rep["frames_reused"] >= 6 and rep["frames_reused"] + rep["frame_count"] == 20
