@@ -7,7 +7,9 @@ machine never takes:
 - ``fastpath_mismatch``: the fast instance update's self-check moves the
   object without telling Embree (the self-check must then fail);
 - ``worker_exit=FRAME:MARKER``: the Dask worker about to finish frame FRAME
-  exits hard, once (the file MARKER records that it did).
+  exits hard, once (the file MARKER records that it did);
+- ``renew_seconds=S``: a job renews its record in a shared folder every S
+  seconds (a heartbeat a test can watch), not every 15.
 
 A malformed item (an unknown name, a bad value) is ignored with one warning
 line on stderr: a stray variable must never break a render.
@@ -22,7 +24,7 @@ from functools import lru_cache
 
 ENV = "SHAKEHEAD_TEST_FAULTS"
 #: fault name -> the pattern its value must match in full ("" = no value)
-KNOWN = {"fastpath_mismatch": "", "worker_exit": r"\d+:.+"}
+KNOWN = {"fastpath_mismatch": "", "worker_exit": r"\d+:.+", "renew_seconds": r"\d+(\.\d+)?"}
 
 
 @lru_cache(maxsize=8)

@@ -13,6 +13,7 @@ import contextlib
 import hashlib
 import json
 import os
+import secrets
 import socket
 from collections.abc import Iterator
 from pathlib import Path
@@ -20,12 +21,26 @@ from typing import Any
 
 from .errors import RenderError
 
+_OWNER = [secrets.token_hex(6)]  # this process's token (a list: set_owner_token changes it in place)
+
+
+def owner_token() -> str:
+    """The random token that names this process's job (its record, its claims, its partial files): unique
+    where host names and pids are not (containers of one hostname, each pid 1 in its own namespace)."""
+    return _OWNER[0]
+
+
+def set_owner_token(token: str) -> None:
+    """Write partial files as ``token``'s (a Dask worker writing the frames of the client's job)."""
+    _OWNER[0] = token
+
 
 def partial_path(path: str | Path) -> Path:
     """The hidden temporary name beside ``path`` that this process writes before renaming:
-    ``.NAME.partial-HOST-PID``, so that a job sharing the folder knows whose it is."""
+    ``.NAME.partial-HOST-PID-TOKEN``, so that a job sharing the folder knows whose it is (the token,
+    :func:`owner_token`) and a person which host made it."""
     path = Path(path)
-    return path.with_name(f".{path.name}.partial-{socket.gethostname()}-{os.getpid()}")
+    return path.with_name(f".{path.name}.partial-{socket.gethostname()}-{os.getpid()}-{owner_token()}")
 
 
 @contextlib.contextmanager

@@ -5,20 +5,27 @@ render disjoint or overlapping frames of one job into one folder, as a
 render farm does with ``--only``. They cooperate through ``.shakehead/`` in
 the folder:
 
-- ``jobs/HOST-PID.json``: one record per running job (its host, pid, the
-  start time of that pid, its render settings and track). The job renews the
-  file's mtime every :data:`RENEW_SECONDS`; that is its lease.
-- ``claims/NNNN.json``: the claim of frame NNNN, naming the job that renders
-  it. A frame is claimed just before it is rendered.
+- ``jobs/HOST-PID-TOKEN.json``: one record per running job: its random token
+  (:func:`shakehead.files.owner_token`, the job's identity: host names and
+  pids repeat across containers), its host and pid (for people, and for
+  liveness on the same machine), the machine it runs on (boot id and PID
+  namespace), its heartbeat counter, its render settings and track. The job
+  rewrites the record with the counter one higher every
+  :data:`RENEW_SECONDS`; that is its lease. A job whose record vanished (taken
+  for dead by a job with a broken view, or removed by hand) writes it again
+  and gives up the claims that others took meanwhile.
+- ``claims/NNNNNN.json``: the claim of frame NNNNNN, naming the job that
+  renders it. A frame is claimed just before it is rendered.
 - ``lock``: an exclusive ``flock`` held for the few milliseconds of every
   claim, take-over or check, so that two jobs never both take a frame.
 
-A job is alive when its record exists and, on this host, its pid runs (and
-is the same process: the pid's start time matches) or, on another host, its
-lease is younger than :data:`LEASE_SECONDS`. Claims and partial files of a
-dead job are taken over or removed; a live job's never are. The last job to
-leave the folder (no other live job remains) is the one that writes the
-video and report.json.
+A job is alive when its record exists and, on the same machine (see
+:mod:`.liveness`), its pid runs and is the same process; elsewhere, while its
+heartbeat counter keeps changing within :data:`LEASE_SECONDS` of this job's
+own monotonic clock (wall clocks are never compared across hosts). Claims and
+partial files of a dead job are taken over or removed; a live job's never
+are. The last job to leave the folder (no other live job remains) is the one
+that writes the video and report.json.
 """
 
 from __future__ import annotations
@@ -26,58 +33,80 @@ from __future__ import annotations
 import contextlib
 import fcntl
 import json
+import math
 import os
 import sys
 import threading
 import time
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
 from .. import signals
+from .._faults import fault
 from ..errors import RenderError
-from ..files import ensure_dir, write_text
+from ..files import ensure_dir, owner_token, write_text
 from .key import differences
-from .liveness import LEASE_SECONDS, clean_partials, host_name, pid_alive, pid_start
+from .liveness import LEASE_SECONDS, clean_partials, host_name, machine_id, pid_alive, pid_start
 
-__all__ = ["LEASE_SECONDS", "SharedFolder", "JobRecord", "clean_partials", "differences", "host_name", "pid_alive",
-           "pid_start"]
+__all__ = ["LEASE_SECONDS", "RENEW_SECONDS", "SharedFolder", "JobRecord"]
 
-RENEW_SECONDS = 15.0  # how often a job renews its record
+#: how often a job renews its record (the test suite's fault ``renew_seconds=S`` shortens it)
+RENEW_SECONDS = 15.0
 LOCK_NOTICE_SECONDS = 2.0  # a wait for the folder's lock longer than this is said
+
+
+def _finite(v: Any, default: float = 0.0) -> float:
+    try:
+        f = float(v)
+    except (TypeError, ValueError):
+        return default
+    return f if math.isfinite(f) else default
 
 
 @dataclass(frozen=True)
 class JobRecord:
-    """A job in the folder, as its record says."""
+    """A job in the folder, as its record says (values checked when read: a damaged record is a record of
+    a job with no settings, never a traceback)."""
 
     host: str
     pid: int
     pid_start: str | None
-    started: float  # time.time() at its start
+    started: float  # time.time() at its start, on its own clock: for people only
     key: str  # render key
     track_hash: str
     settings: dict[str, Any]  # what the render key is the digest of
     animation: dict[str, Any]
-    renewed: float = 0.0  # the record's mtime
+    token: str = ""  # the job's identity ("" in an older version's record: its host and pid then)
+    machine: str | None = None  # liveness.machine_id() of its process
+    beat: int = 0  # the heartbeat counter, one higher at every renewal
 
     @property
     def name(self) -> str:
-        return f"{self.host}-{self.pid}"
+        return f"{self.host}-{self.pid}-{self.token}" if self.token else f"{self.host}-{self.pid}"
 
     def describe(self) -> str:
-        return f"job {self.host}:{self.pid} (started {time.strftime('%H:%M:%S', time.localtime(self.started))})"
-
-    def alive(self, now: float | None = None) -> bool:
-        if self.host == host_name():
-            return pid_alive(self.pid, self.pid_start)
-        return (time.time() if now is None else now) - self.renewed < LEASE_SECONDS
+        try:
+            when = time.strftime("%H:%M:%S", time.localtime(self.started))
+        except (OverflowError, OSError, ValueError):
+            when = "at an unknown time"
+        return f"job {self.host}:{self.pid} (started {when})"
 
     def to_json(self) -> dict[str, Any]:
         return {"host": self.host, "pid": self.pid, "pid_start": self.pid_start, "started": self.started,
                 "key": self.key, "track_hash": self.track_hash, "settings": self.settings,
-                "animation": self.animation}
+                "animation": self.animation, "token": self.token, "machine": self.machine, "beat": self.beat}
+
+    @classmethod
+    def from_json(cls, d: dict[str, Any]) -> JobRecord:
+        """A record as read from disk: KeyError / ValueError / TypeError when it is no record at all."""
+        settings, animation = d.get("settings"), d.get("animation")
+        return cls(str(d["host"]), int(d["pid"]), d.get("pid_start") if isinstance(d.get("pid_start"), str) else None,
+                   _finite(d.get("started")), str(d["key"]), str(d["track_hash"]),
+                   settings if isinstance(settings, dict) else {}, animation if isinstance(animation, dict) else {},
+                   str(d.get("token") or ""), d.get("machine") if isinstance(d.get("machine"), str) else None,
+                   int(_finite(d.get("beat"))))
 
 
 class SharedFolder:
@@ -89,18 +118,24 @@ class SharedFolder:
     settings : dict
         What the job's render key is the digest of (``plan.settings``).
     clock : callable
-        ``time.time``; injected for tests.
+        ``time.time``: the start time in our record (for people) and the age of record-less partial files.
+    monotonic : callable
+        ``time.monotonic``: how long another machine's heartbeat has stood still. Both injected for tests.
     log : callable
-        Where a long wait says what it waits for (default: a line on stderr).
+        Where a long wait, or a record written again, is said (default: a line on stderr).
     """
 
-    def __init__(self, plan, clock: Callable[[], float] = time.time, log: Callable[[str], None] | None = None):
+    def __init__(self, plan, clock: Callable[[], float] = time.time, log: Callable[[str], None] | None = None,
+                 monotonic: Callable[[], float] = time.monotonic):
         self.plan = plan
         self.log = log or (lambda s: print(s, file=sys.stderr))
         self.root = Path(plan.out_dir) / ".shakehead"
-        self.clock = clock
+        self.clock, self.monotonic = clock, monotonic
+        self.machine = machine_id()
         self.me = JobRecord(host_name(), os.getpid(), pid_start(os.getpid()), clock(), plan.key,
-                            plan.track.content_hash, plan.settings, plan.scene.to_dict()["animation"])
+                            plan.track.content_hash, plan.settings, plan.scene.to_dict()["animation"],
+                            token=owner_token(), machine=self.machine)
+        self._seen: dict[str, tuple[int, float]] = {}  # another machine's record -> (its beat, when first seen)
         self._claimed: set[int] = set()
         self._stop = threading.Event()
         self._heart: threading.Thread | None = None
@@ -144,18 +179,28 @@ class SharedFolder:
         out = []
         for f in sorted((self.root / "jobs").glob("*.json")):
             try:
-                d = json.loads(f.read_text())
-                out.append(JobRecord(d["host"], int(d["pid"]), d.get("pid_start"), float(d["started"]),
-                                     d["key"], d["track_hash"], d.get("settings", {}), d.get("animation", {}),
-                                     f.stat().st_mtime))
-            except (OSError, ValueError, KeyError, TypeError):
-                continue  # being written, or not ours to read: never a reason to fail
+                out.append(JobRecord.from_json(json.loads(f.read_text())))
+            except (OSError, ValueError, KeyError, TypeError, AttributeError):
+                continue  # being written, damaged, or not ours to read: never a reason to fail
         return out
+
+    def alive(self, rec: JobRecord) -> bool:
+        """Whether the job of ``rec`` runs (see the module doc): by its pid where it is on this machine, by
+        its heartbeat elsewhere (dead once the counter stood still for the lease, on our own clock)."""
+        if rec.machine is not None and rec.machine == self.machine:
+            return pid_alive(rec.pid, rec.pid_start)
+        if rec.machine is None and not rec.token and rec.host == host_name():  # an older version's record
+            return pid_alive(rec.pid, rec.pid_start)
+        now = self.monotonic()
+        beat, since = self._seen.get(rec.name, (None, now))
+        if beat != rec.beat:
+            self._seen[rec.name] = (rec.beat, now)
+            return True
+        return now - since < LEASE_SECONDS
 
     def others(self) -> list[JobRecord]:
         """The other live jobs in the folder."""
-        now = self.clock()
-        return [r for r in self.jobs() if r.name != self.me.name and r.alive(now)]
+        return [r for r in self.jobs() if r.name != self.me.name and self.alive(r)]
 
     def _owner(self, i: int) -> str | None:
         """The job name in frame ``i``'s claim, None if unclaimed."""
@@ -204,25 +249,49 @@ class SharedFolder:
                               f"settings ({'; '.join(diff[:3])}); wait for it, use another --out, or --force")
 
     def _clear_dead(self) -> None:
-        """Remove the records and claims of dead jobs, and the partial files whose writer is gone."""
-        now, live = self.clock(), set()
+        """Remove the records and claims of dead jobs, damaged records older than the lease, and the
+        partial files whose writer is gone."""
+        now, live, dead = self.clock(), {self.me.name}, set()
+        tokens, dead_tokens = {self.me.token}, set()
         for rec in self.jobs():
-            if rec.name == self.me.name or rec.alive(now):
+            if rec.name == self.me.name or self.alive(rec):
                 live.add(rec.name)
+                tokens.add(rec.token)
             else:
+                dead.add(rec.name)
+                dead_tokens.add(rec.token)
                 with contextlib.suppress(OSError):
                     self._record_path(rec).unlink()
+        readable = {f"{n}.json" for n in live | dead}
+        for f in (self.root / "jobs").glob("*.json"):  # no record at all, for a lease: garbage
+            with contextlib.suppress(OSError):
+                if f.name not in readable and now - f.stat().st_mtime > LEASE_SECONDS:
+                    f.unlink()
         for f in (self.root / "claims").glob("*.json"):
             with contextlib.suppress(OSError, ValueError, KeyError, TypeError):
                 if json.loads(f.read_text())["job"] not in live:
                     f.unlink()
-        clean_partials(Path(self.plan.out_dir), live, now)
+        clean_partials(Path(self.plan.out_dir), tokens - {""}, dead_tokens - {""}, now)
 
     def _renew(self) -> None:
+        """The heartbeat: every :data:`RENEW_SECONDS` the record is written again with its counter one
+        higher. A record found gone is written again (said in a line), and the claims that another job took
+        meanwhile are its now."""
+        every = float(fault("renew_seconds") or RENEW_SECONDS)
         path = self._record_path(self.me)
-        while not self._stop.wait(RENEW_SECONDS):
-            with contextlib.suppress(OSError):
-                os.utime(path)
+        while not self._stop.wait(every):
+            with contextlib.suppress(OSError, RenderError), self._locked():
+                if self._stop.is_set():
+                    return
+                gone = not path.exists()
+                self.me = replace(self.me, beat=self.me.beat + 1)
+                _write(path, self.me.to_json())
+                if gone:
+                    taken = sorted(i for i in self._claimed if self._owner(i) != self.me.name)
+                    self._claimed.difference_update(taken)
+                    self.log(f"shakehead: this job's record in {self.root} was gone (another job took it for dead, "
+                             f"or it was removed); written again" + (f", {len(taken)} claimed frames left to the "
+                                                                      "job that took them" if taken else ""))
 
     def claim(self, i: int, done: Callable[[int], bool]) -> bool:
         """Take frame ``i`` for this job: False if ``done(i)`` (on disk with this job's record) or a

@@ -25,7 +25,7 @@ from typing import Any
 
 from .. import signals
 from ..errors import RenderError
-from ..files import json_digest
+from ..files import json_digest, owner_token
 from .plan import Plan
 from .report import FailedFrame, FrameRecord
 
@@ -79,7 +79,7 @@ class DaskBackend:
         job = replace(plan, out_dir=plan.out_dir.resolve())
         spec = {"key": plan.key, "track": plan.track.content_hash, "out_dir": str(job.out_dir),
                 "golden_batches": plan.golden_batches, "threads": threads, "shared_output": self.writes_frames,
-                "local": bool(self.workers)}
+                "local": bool(self.workers), "token": owner_token()}
         spec["id"] = json_digest(spec)[:16]
         self._spec = spec
         from .dask_worker import JobPlugin  # imports distributed (an optional extra)

@@ -13,6 +13,7 @@ from distributed import WorkerPlugin
 
 from .. import signals
 from .._faults import fault
+from ..files import set_owner_token
 from ..render.pipeline import FramePipeline
 from ..render.renderer import Renderer
 from .plan import Plan
@@ -50,6 +51,7 @@ def _worker_job(job_id: str) -> tuple[dict[str, Any], Plan, FramePipeline]:
     spec, plan = _JOBS[job_id]
     if _WORKER.get("id") != job_id:
         _WORKER.clear()
+        set_owner_token(spec["token"])  # its partial files in a shared output folder are the client job's
         # the client's variant (in the plan), not each worker's own choice: one job, one frame record
         _WORKER.update(id=job_id, plan=plan, pipeline=FramePipeline(Renderer(plan, threads=spec["threads"])))
     return spec, _WORKER["plan"], _WORKER["pipeline"]

@@ -1,5 +1,16 @@
-"""Whether the writer of a job record or a partial file still runs: on this host by its pid (and the
-pid's start time, so that a reused pid is not taken for the old process), elsewhere by a lease."""
+"""Whether the writer of a job record or a partial file still runs, without trusting host names or clocks.
+
+A job is known by a random token of its process (:func:`shakehead.files.owner_token`), never by its host
+name: containers of a farm often share one, and in PID namespaces of their own they can all be pid 1.
+
+- Where a record proves it comes from this very kernel and PID namespace (its :func:`machine_id`: the
+  boot id and the PID namespace), its pid tells (and the pid's start time, so that a reused pid is not
+  taken for the old process).
+- Elsewhere the record's own heartbeat counter tells: its job rewrites the record with the counter one
+  higher every few seconds, and a reader judges it dead only when the counter has not changed for
+  :data:`LEASE_SECONDS` of the reader's own monotonic clock, as lease systems (etcd, ZooKeeper, Chubby)
+  do. Wall clocks are never compared across hosts: a clock minutes ahead takes no live job for dead.
+"""
 
 from __future__ import annotations
 
@@ -9,11 +20,24 @@ import socket
 import time
 from pathlib import Path
 
-LEASE_SECONDS = 120.0  # a job (or a partial file) of another host older than this is dead
+from ..files import owner_token
+
+LEASE_SECONDS = 120.0  # a record of another machine whose heartbeat stood still this long is dead
 
 
 def host_name() -> str:
+    """This host's name: for people (messages, record names), never for liveness."""
     return socket.gethostname()
+
+
+def machine_id() -> str | None:
+    """The kernel boot and PID namespace this process runs in (``BOOT-ID:pid:[NS]``), or None where /proc
+    does not tell: two processes with one machine id can see each other's pids."""
+    try:
+        boot = Path("/proc/sys/kernel/random/boot_id").read_text().strip()
+        return f"{boot}:{os.readlink('/proc/self/ns/pid')}"
+    except OSError:
+        return None
 
 
 def pid_start(pid: int) -> str | None:
@@ -27,7 +51,7 @@ def pid_start(pid: int) -> str | None:
 
 
 def pid_alive(pid: int, start: str | None = None) -> bool:
-    """Process ``pid`` of this host runs (and, given its recorded ``start``, is still that process)."""
+    """Process ``pid`` of this machine runs (and, given its recorded ``start``, is still that process)."""
     if pid <= 0:
         return False
     if Path("/proc/self/stat").exists():
@@ -42,37 +66,34 @@ def pid_alive(pid: int, start: str | None = None) -> bool:
     return True
 
 
-def _partial_owner(name: str) -> tuple[str, int] | None:
-    """(host, pid) from a partial file's name ``.NAME.partial-HOST-PID`` (or the older ``-PID``)."""
-    tail = name.rsplit(".partial-", 1)[-1]
-    host, _, pid = tail.rpartition("-")
-    if not pid.isdigit():
+def partial_owner(name: str) -> str | None:
+    """The owner token of a partial file ``.NAME.partial-HOST-PID-TOKEN``; None for other names (and the
+    token-less names of older versions)."""
+    if ".partial-" not in name:
         return None
-    return host or host_name(), int(pid)
+    tail = name.rsplit(".partial-", 1)[-1]
+    parts = tail.rsplit("-", 2)
+    return parts[2] if len(parts) == 3 and parts[1].isdigit() and parts[2] else None
 
 
-def clean_partials(out_dir: Path, live_jobs: set[str] | None = None, now: float | None = None) -> int:
+def clean_partials(out_dir: Path, live: set[str], dead: set[str], now: float | None = None) -> int:
     """Remove the hidden partial files whose writer is gone; returns how many.
 
-    A partial file of this host is removed when its pid no longer runs; one of another host when no
-    live job of that host and pid is in ``live_jobs`` and the file is older than the lease (a Dask
-    worker writing into a shared folder has no record of its own, and its partials are fresh).
+    A partial file is kept while its owner token is a live job's (``live``) or this process's; removed when
+    it is a dead job's (``dead``); a partial of no job in the folder (a Dask worker writing a shared output
+    folder has no record of its own, nor has an older version's) is removed only when older than the lease.
     """
     now = time.time() if now is None else now
-    me, n = host_name(), 0
+    mine, n = owner_token(), 0
     for d in (out_dir, out_dir / "frames", out_dir / "review"):
         for f in d.glob(".*.partial-*"):
-            owner = _partial_owner(f.name)
-            if owner is None:
+            owner = partial_owner(f.name)
+            if owner == mine or owner in live:
                 continue
-            host, pid = owner
-            if host == me:
-                gone = pid != os.getpid() and not pid_alive(pid)
-            else:
-                age = 0.0
+            gone = owner in dead
+            if not gone:
                 with contextlib.suppress(OSError):
-                    age = now - f.stat().st_mtime
-                gone = f"{host}-{pid}" not in (live_jobs or set()) and age > LEASE_SECONDS
+                    gone = now - f.stat().st_mtime > LEASE_SECONDS
             if gone:
                 with contextlib.suppress(OSError):
                     f.unlink()

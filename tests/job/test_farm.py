@@ -14,7 +14,7 @@ import pytest
 
 from conftest import ROOT, tiny_text
 from shakehead.errors import RenderError
-from shakehead.job import claims, plan as planning
+from shakehead.job import claims, liveness, plan as planning
 from shakehead.output import frames
 from shakehead.output.video import count_frames
 from shakehead.scene.parse import load_scene
@@ -155,7 +155,7 @@ def test_a_killed_jobs_claims_are_taken_over(reference, tmp_path):
     a.stderr.close()
     held = [json.loads(p.read_text()) for p in (out / ".shakehead" / "claims").glob("*.json")]
     assert held and all(c["pid"] == a.pid for c in held)  # the dead job's claims are still there
-    assert [r.name for r in job_records(out)] == [f"{claims.host_name()}-{a.pid}.json"]
+    assert [json.loads(r.read_text())["pid"] for r in job_records(out)] == [a.pid]
     names = {f.name for f in (out / "frames").iterdir()}
     whole = sum(1 for n in names if n.endswith(".exr") and n[:-4] + ".png" in names)  # EXR and PNG written
     code, stdout, err = finish(start(scene, out))
@@ -178,9 +178,11 @@ def sleeper():
     return subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
 
 
-def write_record(p, host, pid, start=None, key=None):
+def write_record(p, host, pid, start=None, key=None, machine="here", beat=0):
+    """A job's record: of this machine (its pid tells) when ``machine`` is "here", else of another."""
     rec = claims.JobRecord(host, pid, start, time.time(), key or p.key, p.track.content_hash, p.settings,
-                           p.scene.to_dict()["animation"])
+                           p.scene.to_dict()["animation"], token=f"t{pid}",
+                           machine=liveness.machine_id() if machine == "here" else machine, beat=beat)
     path = p.out_dir / ".shakehead" / "jobs" / f"{rec.name}.json"
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(rec.to_json()))
@@ -190,7 +192,7 @@ def write_record(p, host, pid, start=None, key=None):
 def write_claim(p, i, host, pid):
     path = p.out_dir / ".shakehead" / "claims" / f"{i:06d}.json"
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps({"job": f"{host}-{pid}", "host": host, "pid": pid, "time": time.time()}))
+    path.write_text(json.dumps({"job": f"{host}-{pid}-t{pid}", "host": host, "pid": pid, "time": time.time()}))
 
 
 def test_a_live_jobs_claim_is_respected_and_a_dead_ones_taken_over(folder_plan):
@@ -210,7 +212,7 @@ def test_a_live_jobs_claim_is_respected_and_a_dead_ones_taken_over(folder_plan):
     finally:
         other.kill()
         other.wait()
-    assert leftovers(p.out_dir) == [f"{claims.host_name()}-{other.pid}.json"]  # the dead job's record: cleared at
+    assert leftovers(p.out_dir) == [f"{claims.host_name()}-{other.pid}-t{other.pid}.json"]  # cleared at
     f = claims.SharedFolder(p)  # the next join
     f.join()
     f.leave()
@@ -227,15 +229,23 @@ def test_a_reused_pid_is_not_the_job_that_claimed(folder_plan):
     f.leave()
 
 
-def test_another_hosts_job_lives_by_its_lease(folder_plan):
+def test_another_machines_job_lives_by_its_heartbeat_on_our_own_clock(folder_plan):
     p = folder_plan
-    path = write_record(p, "farm-node-7", 4242)
+    path = write_record(p, "farm-node-7", 4242, machine="elsewhere")
     write_claim(p, 0, "farm-node-7", 4242)
-    f = claims.SharedFolder(p)
+    now = [1000.0]
+    f = claims.SharedFolder(p, monotonic=lambda: now[0], clock=lambda: time.time() + 1e6)  # a wild wall clock
     f.join()
-    assert not f.claim(0, lambda i: False)  # its lease is fresh
-    old = time.time() - claims.LEASE_SECONDS - 5
-    os.utime(path, (old, old))  # it stopped renewing
+    assert not f.claim(0, lambda i: False)  # first seen: alive
+    now[0] += claims.LEASE_SECONDS - 5
+    write_record(p, "farm-node-7", 4242, machine="elsewhere", beat=1)  # it renewed: its counter moved
+    assert not f.claim(0, lambda i: False)
+    now[0] += claims.LEASE_SECONDS - 5  # counted from the new beat: still within the lease
+    assert not f.claim(0, lambda i: False)
+    old = time.time() - 1e6
+    os.utime(path, (old, old))  # a file's times (another host's clock) count for nothing
+    assert not f.claim(0, lambda i: False)
+    now[0] += 10  # the counter stood still for the lease, on our clock: dead
     assert f.claim(0, lambda i: False)
     f.leave()
 
@@ -257,20 +267,29 @@ def test_another_hosts_job_of_other_settings_is_refused(folder_plan):
 
 
 def test_partial_files_are_removed_only_when_their_writer_is_gone(folder_plan):
+    """A partial file names its job by token (never by host: containers share one): a live job's is kept,
+    a dead job's removed at once, one of no job in the folder (a Dask worker's, an older version's) only
+    when older than the lease."""
     p = folder_plan
     other = sleeper()
     try:
         host = claims.host_name()
-        live = p.out_dir / "frames" / f".0001.exr.partial-{host}-{other.pid}"
-        dead = p.out_dir / "frames" / f".0002.exr.partial-{host}-{2**22 + 17}"
-        fresh_remote = p.out_dir / "frames" / ".0003.exr.partial-farm-node-7-99"
-        old_remote = p.out_dir / "frames" / ".0004.exr.partial-farm-node-7-98"
-        for f in (live, dead, fresh_remote, old_remote):
+        write_record(p, host, other.pid, liveness.pid_start(other.pid))  # a live job of this machine
+        write_record(p, host, 2**22 + 17)  # a dead one
+        live = p.out_dir / "frames" / f".0001.exr.partial-{host}-{other.pid}-t{other.pid}"
+        dead = p.out_dir / "frames" / f".0002.exr.partial-{host}-{2**22 + 17}-t{2**22 + 17}"
+        fresh_remote = p.out_dir / "frames" / ".0003.exr.partial-farm-node-7-99-abc"
+        old_remote = p.out_dir / "frames" / ".0004.exr.partial-farm-node-7-98-abd"
+        same_host_other_job = p.out_dir / "frames" / f".0005.exr.partial-{host}-{other.pid}-other"
+        for f in (live, dead, fresh_remote, old_remote, same_host_other_job):
             f.write_bytes(b"x")
         old = time.time() - claims.LEASE_SECONDS - 5
         os.utime(old_remote, (old, old))
-        assert claims.clean_partials(p.out_dir) == 2
-        assert live.exists() and fresh_remote.exists() and not dead.exists() and not old_remote.exists()
+        f = claims.SharedFolder(p)
+        f.join()  # clears what dead jobs left
+        f.leave()
+        assert live.exists() and fresh_remote.exists() and same_host_other_job.exists()
+        assert not dead.exists() and not old_remote.exists()
     finally:
         other.kill()
         other.wait()

@@ -163,3 +163,79 @@ def test_ctrl_c_to_the_process_group_of_a_workers_job_stops_it_and_a_rerun_resum
     assert "Traceback" not in err and err.strip().splitlines()[-1].startswith("shakehead: interrupted"), err
     rep = _render(scene, out, "--workers", "1")
     assert rep["frames_reused"] >= 6 and rep["frames_reused"] + rep["frame_count"] == 20
+
+
+def _rendered(stderr_and_stdout: str) -> int:
+    line = [s for s in stderr_and_stdout.splitlines() if " frames in " in s][-1]
+    return int(line.split("shakehead: ")[1].split()[0])
+
+
+def _in_namespace(hostname, scene, out, *args, env=None):
+    """A job in PID and UTS namespaces of its own (root): ``hostname`` as its host, pid 1 as its pid."""
+    script = ('hostname "$0"; py="$1"; scene="$2"; out="$3"; shift 3; '
+              'exec "$py" -m shakehead.render "$scene" --out "$out" --no-progress "$@"')
+    return subprocess.Popen(["unshare", "-upf", "--mount-proc", "sh", "-c", script, hostname, sys.executable,
+                             str(scene), str(out), *args], env=env or ENV, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+
+
+def _two_jobs_share_the_folder(tiny_scene, tmp_path, hostnames, envs):
+    import shutil
+
+    from conftest import require
+
+    require(shutil.which("unshare") is not None and os.geteuid() == 0, "needs root and unshare (util-linux)")
+    scene = tiny_scene(fpk=8, w=40, h=30)  # 32 frames
+    out = tmp_path / "o"
+    procs = [_in_namespace(h, scene, out, env=e) for h, e in zip(hostnames, envs, strict=True)]
+    results = [p.communicate(timeout=600) for p in procs]
+    for p, (_, e) in zip(procs, results, strict=True):
+        assert p.returncode == 0, e
+        assert "Traceback" not in e, e
+    assert sum(_rendered(o) for o, _ in results) == 32  # every frame rendered once, by one of them
+    assert (out / "tiny.mp4").is_file() and len(json.loads((out / "report.json").read_text())["frames"]) == 32
+    clean = tmp_path / "clean"
+    _render(scene, clean)
+    got, want = _pictures(out), _pictures(clean)
+    assert sorted(got) == sorted(want) and len(want) == 32
+    for name in want:
+        np.testing.assert_array_equal(got[name], want[name], err_msg=name)
+    assert not [p.name for p in (out / ".shakehead").glob("*/*.json")]  # no record, no claim left
+
+
+def test_two_machines_with_one_hostname_and_pid_share_a_folder(tiny_scene, tmp_path):
+    """Containers of a farm: one hostname, each job pid 1 in its own PID namespace."""
+    _two_jobs_share_the_folder(tiny_scene, tmp_path, ["farm", "farm"], [ENV, ENV])
+
+
+def test_a_clock_minutes_ahead_takes_no_live_job_for_dead(tiny_scene, tmp_path):
+    """Two machines, one with its wall clock 130 s ahead: liveness never compares wall clocks."""
+    site = tmp_path / "skew"
+    site.mkdir()
+    (site / "sitecustomize.py").write_text("import time\n_t = time.time\ntime.time = lambda: _t() + 130.0\n")
+    ahead = dict(ENV, PYTHONPATH=f"{site}{os.pathsep}{ENV['PYTHONPATH']}",
+                 SHAKEHEAD_TEST_FAULTS="renew_seconds=0.5")
+    _two_jobs_share_the_folder(tiny_scene, tmp_path, ["node-a", "node-b"],
+                               [dict(ENV, SHAKEHEAD_TEST_FAULTS="renew_seconds=0.5"), ahead])
+
+
+def test_a_job_whose_record_vanished_writes_it_again(tiny_scene, tmp_path):
+    """A record removed (by hand, or by a job with a broken view) is written again by its live job, and a
+    second job then leaves that job's frames to it: every frame rendered once."""
+    scene = tiny_scene(fpk=10, w=48, h=36)  # 40 frames
+    out = tmp_path / "o"
+    env = dict(ENV, SHAKEHEAD_TEST_FAULTS="renew_seconds=0.3")
+    a = subprocess.Popen(_cmd(scene, out, "--spp", "16"), env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                         text=True)
+    jobs = out / ".shakehead" / "jobs"
+    _wait_for(out / "frames" / "0003.png")
+    (record,) = list(jobs.glob("*.json"))
+    record.unlink()
+    _wait_for(record, timeout=30)  # written again within a heartbeat
+    b = subprocess.Popen(_cmd(scene, out, "--spp", "16"), env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                         text=True)
+    (oa, ea), (ob, eb) = a.communicate(timeout=600), b.communicate(timeout=600)
+    assert a.returncode == 0 and b.returncode == 0, ea + eb
+    assert "record" in ea and "written again" in ea, ea
+    assert _rendered(oa) + _rendered(ob) == 40, (oa, ob)
+    assert len(json.loads((out / "report.json").read_text())["frames"]) == 40
