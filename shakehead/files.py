@@ -19,7 +19,7 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
-from .errors import RenderError
+from .errors import RenderError, UsageError
 
 _OWNER = [secrets.token_hex(6)]  # this process's token (a list: set_owner_token changes it in place)
 
@@ -64,6 +64,33 @@ def write_text(path: str | Path, text: str) -> None:
     """Write ``text`` (UTF-8) to ``path`` atomically."""
     with atomic_path(path) as tmp:
         tmp.write_text(text, encoding="utf-8")
+
+
+def write_output(path: str | Path, text: str, what: str = "output") -> None:
+    """Write a report the way tools write them, to ``path`` as given: a regular file (or a new one)
+    atomically; a symlink followed and its target written so; a device or a pipe (``/dev/stdout``,
+    ``/dev/full``) written in place, never replaced by a file.
+
+    Raises
+    ------
+    UsageError
+        If ``path`` is a folder, or cannot be written (naming it and why, in one line).
+    """
+    path = Path(path)
+    try:
+        target = path.resolve() if path.is_symlink() else path
+        if target.is_dir():
+            raise UsageError(f"{what} {path}: is a folder; give a file name")
+        if target.exists() and not target.is_file():
+            with open(target, "w", encoding="utf-8") as f:
+                f.write(text)
+            return
+        ensure_dir(target.parent)
+        write_text(target, text)
+    except RenderError as err:
+        raise UsageError(f"{what} {path}: {err}") from None
+    except OSError as err:
+        raise UsageError(f"{what} {path}: cannot write ({err.strerror or err})") from None
 
 
 def ensure_dir(path: str | Path) -> Path:

@@ -37,7 +37,8 @@ def _number(text: str) -> float:
 
 
 def _plain(v: float) -> float | int:
-    return int(v) if v.is_integer() else v
+    """A whole number as an int (``180``, not ``180.0``) where it is one a person would write."""
+    return int(v) if v.is_integer() and abs(v) < 1e15 else v
 
 
 def positive_int(text: str) -> int:

@@ -11,7 +11,7 @@ import sys
 from pathlib import Path
 
 from .. import cli
-from ..files import ensure_dir, write_text
+from ..files import write_output
 from ..ranges import format_ranges, parse_ranges
 from . import ci
 from .compare import diff_folders
@@ -46,22 +46,21 @@ def _main(argv: list[str] | None) -> int:
     print(result.table())
     summ = result.summary()
     if args.json:
-        ensure_dir(args.json.parent)
-        write_text(args.json, json.dumps(summ, indent=1) + "\n")
+        write_output(args.json, json.dumps(summ, indent=1) + "\n", "--json")
     if args.report:
         result.write_report(args.report)
     if args.junit:
-        ensure_dir(args.junit.parent)
-        write_text(args.junit, ci.junit(result, args.report))
+        write_output(args.junit, ci.junit(result, args.report), "--junit")
     summary_to = args.summary or (Path(os.environ["GITHUB_STEP_SUMMARY"]) if os.environ.get("GITHUB_STEP_SUMMARY")
                                   else None)
-    if summary_to:
-        ensure_dir(summary_to.parent)
-        if args.summary:
-            write_text(summary_to, ci.summary_markdown(result, result.config))
-        else:  # GitHub's file of the step: other steps' summaries stay
+    if args.summary:
+        write_output(summary_to, ci.summary_markdown(result, result.config), "--summary")
+    elif summary_to:  # GitHub's file of the step: other steps' summaries stay
+        try:
             with open(summary_to, "a", encoding="utf-8") as f:
                 f.write(ci.summary_markdown(result, result.config))
+        except OSError as err:
+            raise cli.UsageError(f"GITHUB_STEP_SUMMARY {summary_to}: cannot write ({err.strerror or err})") from None
     if os.environ.get("GITHUB_ACTIONS") == "true":
         for line in ci.annotations(result):
             print(line)

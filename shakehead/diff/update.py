@@ -55,7 +55,8 @@ def update(golden: Folder, test: Folder, todo: list[int], log, results: list[Fra
     if not todo:
         log("shakehead.diff: no golden frame to update")
         return []
-    staging = golden.path.parent / f".{golden.path.name}.update-{os.getpid()}"
+    # staged inside GOLDEN, beside its frames: one file system (GOLDEN may be a mount point), one rename each
+    staging = golden.path / f".update-{os.getpid()}"
     shutil.rmtree(staging, ignore_errors=True)
     try:
         how = _stage(golden, test, todo, staging, log)

@@ -148,7 +148,7 @@ class SharedFolder:
         """The folder's lock, held for the block. Waited for in short tries, never in one blocking call: a
         wait of more than :data:`LOCK_NOTICE_SECONDS` says what it waits for, and a signal ends it (see
         :mod:`shakehead.signals`; the one noted is acted on at once)."""
-        with self._mutex, open(self.root / "lock", "a+b") as f:
+        with self._mutex, self._lock_file() as f:
             t0, said = time.monotonic(), False
             while True:
                 try:
@@ -167,6 +167,19 @@ class SharedFolder:
                 yield
             finally:
                 fcntl.flock(f, fcntl.LOCK_UN)
+
+    @contextlib.contextmanager
+    def _lock_file(self):
+        """The lock file, open (``.shakehead/`` made again if it was removed mid-run); a one-line error when
+        it cannot be (a read-only folder, ``lock`` a folder)."""
+        path = self.root / "lock"
+        try:
+            ensure_dir(self.root)
+            f = open(path, "a+b")  # noqa: SIM115  (closed below)
+        except OSError as err:
+            raise RenderError(f"{path}: cannot open the folder's lock ({err.strerror or err})") from None
+        with f:
+            yield f
 
     def _record_path(self, rec: JobRecord) -> Path:
         return self.root / "jobs" / f"{rec.name}.json"
@@ -326,8 +339,10 @@ class SharedFolder:
 
 
 def _write(path: Path, obj: dict[str, Any]) -> None:
-    """Write a record or claim atomically; a full or read-only disk is the user's one-line error."""
+    """Write a record or claim atomically (its folder made again if ``.shakehead/`` was removed mid-run); a
+    full or read-only disk is the user's one-line error."""
     try:
+        ensure_dir(path.parent)
         write_text(path, json.dumps(obj))
     except OSError as err:
         raise RenderError(f"{path}: cannot write ({err.strerror or err})") from err

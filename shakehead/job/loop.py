@@ -138,7 +138,11 @@ def run(p: Plan, backend: Backend | None = None, video: bool = True, progress: b
         try:
             if done:
                 log(f"shakehead: {len(done)} frames already rendered with these settings, {len(todo)} to go")
-            write_track(track, p.out_dir, camera=pinhole(scene), shutter=scene.render.shutter)
+            try:
+                write_track(track, p.out_dir, camera=pinhole(scene), shutter=scene.render.shutter)
+            except OSError as err:  # a full or read-only disk: the user's one line
+                raise RenderError(f"{p.out_dir}: cannot write transforms.json and the plots "
+                                  f"({err.strerror or err})") from None
             if todo and not stop:  # nothing to render (or a signal at start-up): no scene build
                 backend.start(p, todo, log)
             startup = time.perf_counter() - started

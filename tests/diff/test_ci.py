@@ -211,7 +211,7 @@ def test_update_rewrites_only_what_failed(sets, tmp_path):
     assert all((gold / "frames" / n).read_bytes() == b for n, b in before.items() if not n.startswith("0002"))
     _, var, attrs = frames.read_exr(gold / "frames" / "0002.exr", variance=True)
     assert var is not None and attrs["golden_batches"] == 4  # still a reference frame, of GOLDEN's batches
-    assert not list(tmp_path.glob(".gold.update-*"))
+    assert not list(gold.glob(".update-*")) and not list(tmp_path.glob(".gold.update-*"))  # staged in GOLDEN, gone
     gold = _aged_copy(sets["golden"], tmp_path / "gold2")
     assert diff(gold, sets["artifact"], "--update", "--only", "1,3").returncode == 0
     assert _rewritten(gold) == ["0001.exr", "0001.png", "0003.exr", "0003.png"]
@@ -256,7 +256,7 @@ def test_update_never_half_writes(plain_and_more, tmp_path, monkeypatch):
     with pytest.raises(KeyboardInterrupt):
         upd.update(res.golden, res.test, [1, 4], log=print)
     assert _rewritten(gold) == [] and not (gold / "frames" / "0004.exr").exists()
-    assert not list(tmp_path.glob(".gold2.update-*"))
+    assert not list(gold.glob(".update-*"))
 
 
 def test_different_sequences_exit_2_naming_both(sets, tmp_path):

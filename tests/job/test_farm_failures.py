@@ -6,6 +6,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -239,3 +240,47 @@ def test_a_job_whose_record_vanished_writes_it_again(tiny_scene, tmp_path):
     assert "record" in ea and "written again" in ea, ea
     assert _rendered(oa) + _rendered(ob) == 40, (oa, ob)
     assert len(json.loads((out / "report.json").read_text())["frames"]) == 40
+
+
+def _one_line_exit_2(r, needle):
+    assert r.returncode == 2, r.stdout + r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("shakehead: error: ") and needle in lines[0], r.stderr
+    assert "Traceback" not in r.stderr
+
+
+def test_errors_a_farm_manager_reads_are_one_line_and_exit_2(tiny_scene, tmp_path):
+    scene = tiny_scene(fpk=1, w=16, h=12)
+    # a number beyond the range: named as given, not printed as 309 digits
+    r = run_module("shakehead.render", str(scene), "--env-rotation", "1e308", "--out", str(tmp_path / "a"))
+    _one_line_exit_2(r, "--env-rotation 1e+308 (environment.rotation): must be a finite number")
+    # the folder's lock is a folder
+    (tmp_path / "b" / ".shakehead" / "lock").mkdir(parents=True)
+    r = run_module("shakehead.render", str(scene), "--out", str(tmp_path / "b"), "--no-progress")
+    _one_line_exit_2(r, "cannot open the folder's lock (Is a directory)")
+    # the diff's outputs: a folder is refused; a device is written in place, never replaced; a link followed
+    a = tmp_path / "frames-a"
+    assert run_module("shakehead.render", str(scene), "--out", str(a), "--no-progress", "--no-video").returncode == 0
+    r = run_module("shakehead.diff", str(a), str(a), "--junit", str(tmp_path))
+    _one_line_exit_2(r, f"--junit {tmp_path}: is a folder")
+    r = run_module("shakehead.diff", str(a), str(a), "--json", "/dev/full")
+    _one_line_exit_2(r, "--json /dev/full: cannot write (No space left on device)")
+    assert Path("/dev/full").is_char_device()
+    link = tmp_path / "link.xml"
+    link.symlink_to(tmp_path / "real.xml")
+    assert run_module("shakehead.diff", str(a), str(a), "--junit", str(link)).returncode == 0
+    assert link.is_symlink() and "<testsuite" in (tmp_path / "real.xml").read_text()
+
+
+def test_the_state_folder_removed_mid_run_is_made_again(tiny_scene, tmp_path):
+    import shutil
+
+    scene = tiny_scene(fpk=6, w=48, h=36)  # 24 frames
+    out = tmp_path / "o"
+    proc = subprocess.Popen(_cmd(scene, out, "--spp", "16"), env=ENV, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    _wait_for(out / "frames" / "0003.png")
+    shutil.rmtree(out / ".shakehead")
+    _, err = proc.communicate(timeout=300)
+    assert proc.returncode == 0 and "Traceback" not in err, err
+    assert len(list((out / "frames").glob("*.png"))) == 24 and (out / "tiny.mp4").is_file()
