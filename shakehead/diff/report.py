@@ -120,7 +120,8 @@ def frame_data(d, summ: dict[str, Any], frames_tested: int) -> dict[str, Any]:
               flip=uri(heat(d.images["flip"])))
     fail = d.images.get("fail")
     if d.images.get("z") is not None:
-        zc = stats.critical_z(stats.sidak(stats.ALPHA, h * w * 3))
+        zc = (d._stats.pixel_z_crit if d._stats is not None else 0.0) or stats.critical_z(
+            stats.sidak(stats.ALPHA, h * w * 3))
         im["z"] = uri(heat(np.log1p(d.images["z"]) / math.log1p(4 * zc)))
     if fail is not None:
         dim = to_srgb8(g) // 3

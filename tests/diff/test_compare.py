@@ -170,3 +170,34 @@ def test_frames_out_of_order_fail(sets, tmp_path):
     r = diff(sets["golden"], swapped, "--json", str(tmp_path / "o.json"))
     assert r.returncode == 1
     assert set(json.loads((tmp_path / "o.json").read_text())["failed_frames"]) >= {1, 3}
+
+
+@pytest.mark.parametrize("batches", [2, 4, 16])
+def test_few_golden_batches_raise_no_false_alarm(tmp_path, batches):
+    """The golden variance of K batches has K - 1 degrees of freedom: z is Student's t, whose tails at
+    K = 2 or 4 are far heavier than the normal's. Correct re-renders with other seeds pass at any K; a
+    real change (the material 10% darker) still fails."""
+    import shakehead
+
+    common = dict(frames=1, size=[32, 24], spp=4, video=False, review=False)
+    golden = tmp_path / "golden"
+    shakehead.render_job(out=golden, golden_batches=batches, **common)
+    for seed in (1, 2, 3, 4):
+        shakehead.render_job(out=tmp_path / f"s{seed}", seed=seed, **common)
+        result = shakehead.diff_folders(golden, tmp_path / f"s{seed}")
+        assert result.passed, (batches, seed, result.table())
+    dark = shakehead.load_scene(overrides={"material.color": [0.72, 0.504, 0.414]}, seed=1, frames=1,
+                                size=[32, 24], spp=4)
+    shakehead.render_job(dark, out=tmp_path / "dark", video=False, review=False)
+    if batches >= 4:  # two batches know the noise too poorly to see it
+        assert not shakehead.diff_folders(golden, tmp_path / "dark").passed
+
+
+def test_the_t_quantiles_are_scipys():
+    from scipy import stats as sps
+
+    for dof in (1, 3, 15, 60):
+        for alpha in (0.05, 1e-4, 1e-8):
+            assert stats.critical_t(alpha, dof) == pytest.approx(sps.t.isf(alpha / 2, dof), rel=1e-9)
+            assert stats.t_tail(sps.t.isf(alpha / 2, dof), dof) == pytest.approx(alpha, rel=1e-8)
+    assert stats.critical_t(1e-6, None) == stats.critical_z(1e-6)
