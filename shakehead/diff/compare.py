@@ -151,6 +151,9 @@ def diff(golden: Folder, test: Folder, only: str | list[int] | None = None, allo
         h, w = mu.shape[:2]
         cmask = np.stack([config.mask(i, h, w, c) for c in "RGB"], axis=2)
         ignored = np.all(cmask, axis=2)
+        if ignored.all():
+            raise UsageError(f"{config.path}: the masks cover every pixel of frame {i}: nothing would be tested; "
+                             "narrow them, or leave the frame out with --only or the mask's frames")
         d.masked_fraction = float(np.mean(ignored))
         if config.masks:
             d.images["mask"] = np.any(cmask, axis=2)

@@ -60,6 +60,9 @@ class Mask:
         """(H, W) bool, True where ignored."""
         if self.rect is not None:
             x, y, rw, rh = self.rect
+            if x < 0 or y < 0 or x + rw > w or y + rh > h:
+                raise UsageError(f"{where}: rect = {list(self.rect)} reaches outside the frames ({w}x{h} pixels); "
+                                 f"x + width must be at most {w}, y + height at most {h}")
             m = np.zeros((h, w), bool)
             m[max(y, 0):max(y + rh, 0), max(x, 0):max(x + rw, 0)] = True
             return m

@@ -110,8 +110,9 @@ def read_map(path: Path) -> np.ndarray:
     buf = oiio.ImageBuf(str(path))
     px = None if buf.has_error else buf.get_pixels(oiio.FLOAT)
     if px is None or buf.has_error or px.ndim != 3 or px.shape[2] < 3:
-        raise RenderError(f"{path}: cannot read the environment map ({buf.geterror() or 'not an RGB image'}); "
-                          "need a lat-long .exr or .hdr")
+        lines = (buf.geterror() or "not an RGB image").splitlines()  # OIIO's, often one line twice
+        why = "; ".join(dict.fromkeys(s.strip() for s in lines if s.strip()))
+        raise RenderError(f"{path}: cannot read the environment map ({why}); need a lat-long .exr or .hdr")
     h, w = px.shape[:2]
     if not 1.9 <= w / h <= 2.1:
         raise RenderError(f"{path}: the environment map is {w}x{h}; a lat-long map is twice as wide as high")

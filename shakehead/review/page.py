@@ -14,6 +14,7 @@ from __future__ import annotations
 import html
 import json
 from pathlib import Path
+from urllib.parse import quote
 
 import numpy as np
 
@@ -222,7 +223,8 @@ def build_page(out_dir: str | Path) -> str:
     video = out_dir / (report.get("outputs", {}).get("video") or f"{name}.mp4")
     parts.append("<h2>Video</h2>")
     if video.is_file() and report.get("outputs", {}).get("video"):
-        parts.append(f"<video id='video' src='{esc(video.name)}' loop muted autoplay playsinline controls></video>"
+        parts.append(f"<video id='video' src='{esc(quote(video.name))}' loop muted autoplay playsinline controls>"
+                     "</video>"
                      "<div id='readout'></div><div class='note' style='color:#aaa'>, . or the arrow keys step one "
                      "frame</div>")
     else:

@@ -121,6 +121,17 @@ def test_mask_over_a_changed_region(sets, tmp_path):
     assert diff(gold, sets["again"]).returncode == 0  # an unchanged re-render (the same settings) passes
 
 
+@pytest.mark.parametrize("rect, needle", [([30, 4, 8, 6], "reaches outside the frames (32x24 pixels)"),
+                                          ([-1, 0, 4, 4], "reaches outside the frames"),
+                                          ([0, 0, 32, 24], "the masks cover every pixel of frame 0")])
+def test_a_mask_off_the_frames_or_over_all_of_them_is_refused_in_one_line(sets, tmp_path, rect, needle):
+    cfg = tmp_path / "diff.toml"
+    cfg.write_text(f"[[mask]]\nrect = {rect}\n")
+    r = diff(sets["golden"], sets["artifact"], "--config", str(cfg))
+    assert r.returncode == 2 and "Traceback" not in r.stderr and "Warning" not in r.stderr, r.stderr
+    assert needle in r.stderr.strip().splitlines()[-1], r.stderr
+
+
 def test_rules_name_themselves_in_failures(sets, tmp_path):
     cfg = tmp_path / "rules.toml"
     cfg.write_text('[[rule]]\nname = "close-up"\nframes = "2-3"\nflip_mean = 0.5\n'

@@ -160,3 +160,14 @@ def test_a_look_job_writes_its_look_and_the_look_sheet(tmp_path):
     png = frames.read_png(out / "frames" / "0000.png")
     assert np.abs(png.astype(int) - view.display8(rgb, "neutral", 0.0)).max() <= 1
     assert np.allclose(rgb[0, 0], [0.045, 0.045, 0.05], atol=1e-6)  # the look's background colour, in the corner
+
+
+def test_a_truncated_hdr_is_one_line(tmp_path):
+    bad = tmp_path / "cut.hdr"
+    bad.write_bytes(b"#?RADIANCE\nFORMAT=32-bit_rle_rgbe\n\n-Y 8 +X 16\nabc")
+    r = run_module("shakehead.render", "--mesh", str(HEAD), "--env", str(bad), "--frames", "1", "--size", "16x16",
+                   "--out", str(tmp_path / "o"))
+    assert r.returncode == 2 and "Traceback" not in r.stderr, r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert "cannot read the environment map" in lines[-1] and lines[-1].endswith("need a lat-long .exr or .hdr")
+    assert not any(line.startswith("Read error") for line in lines), r.stderr

@@ -140,3 +140,14 @@ def test_views_are_rgb_whatever_the_jobs_passes_and_alpha(tiny_scene, tmp_path):
         for a, b in zip(views["plain"], views[name], strict=True):
             np.testing.assert_array_equal(a, b)
     assert max(np.ptp(v) for v in views["plain"]) > 50  # the head is there, not a flat picture
+
+
+def test_the_video_link_is_url_encoded(tmp_path):
+    """A scene name with URL characters (take#2 50%?) still links its video: the src is percent-encoded."""
+    import shakehead
+
+    out = tmp_path / "o"
+    shakehead.render_job(overrides={"name": "take#2 50%?"}, frames=1, size=[16, 12], spp=1, out=out)
+    page = (out / "review.html").read_text()
+    assert (out / "take#2 50%?.mp4").is_file()
+    assert "src='take%232%2050%25%3F.mp4'" in page
