@@ -81,6 +81,7 @@ class JobRecord:
     token: str = ""  # the job's identity ("" in an older version's record: its host and pid then)
     machine: str | None = None  # liveness.machine_id() of its process
     beat: int = 0  # the heartbeat counter, one higher at every renewal
+    finishing: bool = False  # the last job in the folder, writing its video and report
 
     @property
     def name(self) -> str:
@@ -96,7 +97,8 @@ class JobRecord:
     def to_json(self) -> dict[str, Any]:
         return {"host": self.host, "pid": self.pid, "pid_start": self.pid_start, "started": self.started,
                 "key": self.key, "track_hash": self.track_hash, "settings": self.settings,
-                "animation": self.animation, "token": self.token, "machine": self.machine, "beat": self.beat}
+                "animation": self.animation, "token": self.token, "machine": self.machine, "beat": self.beat,
+                "finishing": self.finishing}
 
     @classmethod
     def from_json(cls, d: dict[str, Any]) -> JobRecord:
@@ -106,7 +108,7 @@ class JobRecord:
                    _finite(d.get("started")), str(d["key"]), str(d["track_hash"]),
                    settings if isinstance(settings, dict) else {}, animation if isinstance(animation, dict) else {},
                    str(d.get("token") or ""), d.get("machine") if isinstance(d.get("machine"), str) else None,
-                   int(_finite(d.get("beat"))))
+                   int(_finite(d.get("beat"))), d.get("finishing") is True)
 
 
 class SharedFolder:
@@ -321,21 +323,44 @@ class SharedFolder:
             self._claimed.add(i)
             return True
 
-    def leave(self) -> list[JobRecord]:
-        """Drop our claims and record, stop the lease; returns the other live jobs at that moment (none:
-        this job is the last in the folder and writes the video and report)."""
+    def leave(self, rendered: bool = True, finishing: bool = False) -> list[JobRecord]:
+        """Drop our claims and stop the lease; returns the other live jobs at that moment. None left: this job
+        is the last in the folder; with ``finishing`` (it goes on to write the video and report) its record
+        is kept, marked finishing, until :meth:`done` (a job that comes meanwhile leaves the folder's last
+        files to it), else it goes now. When the only others are finishing and this job ``rendered``
+        frames, it waits for them and finishes after them (their video may have been made without its
+        frames)."""
         self._stop.set()
         if self._heart is not None:
             self._heart.join()
-        with self._locked():
-            for i in sorted(self._claimed):
-                if self._owner(i) == self.me.name:
+        waited = False
+        while True:
+            with self._locked():
+                for i in sorted(self._claimed):
+                    if self._owner(i) == self.me.name:
+                        with contextlib.suppress(OSError):
+                            self._claim_path(i).unlink()
+                self._claimed.clear()
+                others = self.others()
+                if not others and finishing:
+                    self.me = replace(self.me, finishing=True)
+                    _write(self._record_path(self.me), self.me.to_json())
+                    return []
+                if not others or not (finishing and rendered and all(o.finishing for o in others)):
                     with contextlib.suppress(OSError):
-                        self._claim_path(i).unlink()
-            self._claimed.clear()
-            with contextlib.suppress(OSError):
-                self._record_path(self.me).unlink()
-            return self.others()
+                        self._record_path(self.me).unlink()
+                    return others
+            if not waited:
+                self.log(f"shakehead: waiting for {others[0].describe()} to finish the folder's video and report "
+                         "(then this job finishes them, with its own frames)")
+                waited = True
+            signals.check("interrupted while waiting for another job to finish the folder")
+            time.sleep(0.2)
+
+    def done(self) -> None:
+        """After the last job's video, report and review page: its record goes (see :meth:`leave`)."""
+        with contextlib.suppress(OSError, RenderError), self._locked():
+            self._record_path(self.me).unlink()
 
 
 def _write(path: Path, obj: dict[str, Any]) -> None:

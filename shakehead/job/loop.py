@@ -25,6 +25,7 @@ from .. import signals
 from ..errors import Interrupted, RenderError, ShakeheadError
 from ..motion.io import write_track
 from ..output.video import VideoWriter
+from ..ranges import format_ranges
 from ..render.samples import sampling_note
 from ..review.looks import render_look_sheet
 from ..review.page import write_page
@@ -62,6 +63,22 @@ def _open_video(p: Plan):
     r = p.scene.render
     v = p.scene.video
     return VideoWriter(p.video_path, r.width, r.height, p.scene.animation.fps, v.crf, v.preset)
+
+
+def not_ready(p: Plan, fresh: set[int]) -> str:
+    """Why the frames on disk make no video: which are missing, which were rendered with other settings."""
+    missing, other = [], []
+    for i in range(len(p.track)):
+        if i in fresh or p.is_done(i):
+            continue
+        (other if p.stem(i).with_suffix(".exr").is_file() else missing).append(i)
+    parts = []
+    if missing:
+        parts.append(f"frames {format_ranges(missing)} of {len(p.track)} are not rendered yet")
+    if other:
+        parts.append(f"frames {format_ranges(other)} on disk were rendered with other settings (render them again "
+                     "with these: --force --only " + format_ranges(other) + ")")
+    return "; ".join(parts) or "every frame is on disk"
 
 
 def encode_from_disk(p: Plan, fresh: set[int]) -> Path | None:
@@ -134,6 +151,7 @@ def run(p: Plan, backend: Backend | None = None, video: bool = True, progress: b
     stream = want_video and backend.ordered and not backend.writes_frames and todo == list(range(len(track)))
     spp = None
     encoder = writer = None
+    finished = False  # the frames' part ran to its end: the job goes on to the folder's last files
     with noted_signals() as stop:  # a signal is noted, and acted on between frames
         try:
             if done:
@@ -173,6 +191,7 @@ def run(p: Plan, backend: Backend | None = None, video: bool = True, progress: b
                 else:
                     encoder.close()
             loop_seconds = time.perf_counter() - t_loop
+            finished = not stop
         except BaseException:
             if encoder is not None:
                 encoder.abort()
@@ -181,31 +200,36 @@ def run(p: Plan, backend: Backend | None = None, video: bool = True, progress: b
             if writer is not None:
                 writer.close()
             backend.close()
-            others = folder.leave()
-        if stop:
-            raise _interrupted(stop, len(done) + len(records), len(done) + len(todo))
-        if left:
-            log(f"shakehead: {len(left)} frames left to the other jobs in this folder (claimed or done by them)")
-        if others:
-            log(f"shakehead: {others[0].describe()} is still rendering this folder: the last job to finish writes "
-                "the video and report.json")
-        if encoder is not None and encoder.done:
-            video_path = p.video_path
-        else:
-            video_path = encode_from_disk(p, set(records)) if want_video and not others else None
-        if want_video and video_path is None and not others:
-            log(f"shakehead: video not written: some of the {len(track)} frames are not rendered yet")
-        timing = Timing(startup_seconds=startup, loop_seconds=loop_seconds, write_cpu_seconds=writer.cpu_seconds,
-                        total_seconds=time.perf_counter() - started)
-        report = RunReport(plan=p, spp=spp, frames=collect_frames(p, records), timing=timing, video=video_path,
-                           failed=tuple(sorted(failed, key=lambda f: f.index)), backend=backend.describe())
-        if not others:
-            report.write()
-            if review and not p.golden_batches:
-                write_review(p, log)
-        if stop:  # during the video, report or review page: they are complete
-            raise _interrupted(stop, len(done) + len(records), len(done) + len(todo))
-        return report
+            others = folder.leave(rendered=bool(records), finishing=finished)
+        try:
+            if stop:
+                raise _interrupted(stop, len(done) + len(records), len(done) + len(todo))
+            if left:
+                log(f"shakehead: {len(left)} frames left to the other jobs in this folder (claimed or done by them)")
+            if others:
+                doing = "finishing" if all(o.finishing for o in others) else "still rendering"
+                log(f"shakehead: {others[0].describe()} is {doing} this folder: the last job to finish writes "
+                    "the video and report.json")
+            if encoder is not None and encoder.done:
+                video_path = p.video_path
+            else:
+                video_path = encode_from_disk(p, set(records)) if want_video and not others else None
+            if want_video and video_path is None and not others:
+                log(f"shakehead: video not written: {not_ready(p, set(records))}")
+            timing = Timing(startup_seconds=startup, loop_seconds=loop_seconds,
+                            write_cpu_seconds=writer.cpu_seconds, total_seconds=time.perf_counter() - started)
+            report = RunReport(plan=p, spp=spp, frames=collect_frames(p, records), timing=timing, video=video_path,
+                               failed=tuple(sorted(failed, key=lambda f: f.index)), backend=backend.describe())
+            if not others:
+                report.write()
+                if review and not p.golden_batches:
+                    write_review(p, log)
+            if stop:  # during the video, report or review page: they are complete
+                raise _interrupted(stop, len(done) + len(records), len(done) + len(todo))
+            return report
+        finally:
+            if not others and finished:
+                folder.done()
 
 
 def _interrupted(stop, written: int, total: int) -> Interrupted:

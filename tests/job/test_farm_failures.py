@@ -284,3 +284,47 @@ def test_the_state_folder_removed_mid_run_is_made_again(tiny_scene, tmp_path):
     _, err = proc.communicate(timeout=300)
     assert proc.returncode == 0 and "Traceback" not in err, err
     assert len(list((out / "frames").glob("*.png"))) == 24 and (out / "tiny.mp4").is_file()
+
+
+def test_a_job_started_during_anothers_final_phase_leaves_the_folder_to_it(tiny_scene, tmp_path):
+    """The last job keeps its record, marked finishing, while it writes the video, report.json and the
+    review page: a job that arrives meanwhile, with nothing to render, neither encodes again nor replaces
+    the report with one of its own."""
+    scene = tiny_scene(fpk=2, w=32, h=24)  # 8 frames
+    out = tmp_path / "o"
+    a = subprocess.Popen(_cmd(scene, out), env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    jobs = out / ".shakehead" / "jobs"
+    deadline = time.time() + 120
+    finishing = False
+    while time.time() < deadline and not finishing and a.poll() is None:
+        for f in jobs.glob("*.json") if jobs.is_dir() else ():
+            try:
+                finishing = finishing or json.loads(f.read_text()).get("finishing") is True
+            except (OSError, ValueError):
+                pass
+        time.sleep(0.01)
+    assert finishing, "the last job's record was never marked finishing"
+    import fcntl
+
+    with open(out / ".shakehead" / "lock", "a+b") as lock:  # past its leave (it takes the lock next in done())
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        a.send_signal(signal.SIGSTOP)  # held in its final phase while the second job comes and goes
+    try:
+        r = run_module("shakehead.render", str(scene), "--out", str(out), "--no-progress", timeout=120)
+    finally:
+        a.send_signal(signal.SIGCONT)
+    oa, ea = a.communicate(timeout=120)
+    assert a.returncode == 0 and r.returncode == 0, ea + r.stderr
+    assert "is finishing this folder" in r.stderr, r.stderr
+    assert json.loads((out / "report.json").read_text())["frame_count"] == 8  # the job that rendered them
+    assert not list(jobs.glob("*.json"))
+
+
+def test_a_video_not_written_says_which_frames_and_why(tiny_scene, tmp_path):
+    scene = tiny_scene(fpk=2, w=32, h=24)  # 8 frames
+    out = tmp_path / "o"
+    _render(scene, out, "--only", "0-3", "--spp", "8")
+    r = run_module("shakehead.render", str(scene), "--out", str(out), "--no-progress", "--force", "--only", "4-7")
+    assert r.returncode == 0, r.stderr
+    assert ("video not written: frames 0-3 on disk were rendered with other settings (render them again with "
+            "these: --force --only 0-3)") in r.stderr, r.stderr
