@@ -6,6 +6,7 @@ names; render, diff, the review page and the reports all use it. Pure Python.
 
 from __future__ import annotations
 
+import bisect
 import re
 from collections.abc import Sequence
 
@@ -95,3 +96,27 @@ def stem_index(name: str) -> int | None:
     """The frame a file name stands for (``0007.exr``, ``12345.png`` -> 7, 12345), None for other names."""
     m = re.fullmatch(rf"(\d{{{MIN_DIGITS},}})\.[A-Za-z0-9]+", name)
     return int(m.group(1)) if m else None
+
+
+class FrameSet:
+    """Frames as ranges, never expanded: ``i in FrameSet(parse_ranges("0-99999999999"))`` costs nothing."""
+
+    def __init__(self, ranges: Sequence[tuple[int, int]]):
+        merged: list[list[int]] = []
+        for a, b in sorted(ranges):
+            if merged and a <= merged[-1][1] + 1:
+                merged[-1][1] = max(merged[-1][1], b)
+            else:
+                merged.append([a, b])
+        self._starts = [a for a, _ in merged]
+        self._ends = [b for _, b in merged]
+
+    def __contains__(self, i: object) -> bool:
+        if not isinstance(i, int):
+            return False
+        k = bisect.bisect_right(self._starts, i) - 1
+        return k >= 0 and i <= self._ends[k]
+
+    def __repr__(self) -> str:
+        spans = (str(a) if a == b else f"{a}-{b}" for a, b in zip(self._starts, self._ends, strict=True))
+        return f"FrameSet({','.join(spans)!r})"

@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import ShakeheadError, UsageError
-from ..ranges import parse_frames
+from ..ranges import FrameSet, parse_ranges
 from . import stats
 
 CONFIG_NAME = "diff.toml"
@@ -50,7 +50,7 @@ class Thresholds:
 
 @dataclass
 class Mask:
-    frames: set[int] | None
+    frames: FrameSet | None
     channels: tuple[str, ...] | None
     rect: tuple[int, int, int, int] | None = None
     image: Path | None = None
@@ -118,15 +118,16 @@ def _check_keys(file: Path, section: str, table: dict[str, Any]) -> None:
             raise UsageError(f"{file}: {where}unknown key '{key}'{tail}")
 
 
-def _frames(where: str, v: Any) -> set[int] | None:
+def _frames(where: str, v: Any) -> FrameSet | None:
+    """A rule's or a mask's frames, as ranges (a huge range is no list of a billion frames)."""
     if v is None:
         return None
     if isinstance(v, int) and not isinstance(v, bool) and v >= 0:
-        return {v}
+        return FrameSet([(v, v)])
     try:
         if not isinstance(v, str):
             raise ShakeheadError("not a string")
-        return set(parse_frames(v))
+        return FrameSet(parse_ranges(v))
     except ShakeheadError:
         raise UsageError(f"{where}: frames = {v!r}: must be frames and ranges such as \"0-9,20\"") from None
 

@@ -303,3 +303,11 @@ def test_different_sequences_exit_2_naming_both(sets, tmp_path):
     r = diff(sets["golden"], gone, "--junit", str(tmp_path / "j.xml"))
     assert r.returncode == 1 and "missing in TEST" in r.stdout and r.stderr == ""
     assert (tmp_path / "j.xml").read_text().count("<failure") == 1
+
+
+def test_a_rules_huge_frame_range_is_never_expanded(sets, tmp_path):
+    """diff.toml's frames = "0-99999999999": ranges kept as ranges (once a MemoryError)."""
+    cfg = tmp_path / "diff.toml"
+    cfg.write_text('[[rule]]\nname = "all"\nframes = "0-99999999999"\npixel_fail_fraction = 0.5\n')
+    r = diff(sets["golden"], sets["again"], "--config", str(cfg))
+    assert r.returncode == 0 and "Traceback" not in r.stderr, r.stderr
