@@ -175,11 +175,17 @@ class SharedFolder:
         """The lock file, open (``.shakehead/`` made again if it was removed mid-run); a one-line error when
         it cannot be (a read-only folder, ``lock`` a folder)."""
         path = self.root / "lock"
-        try:
-            ensure_dir(self.root)
-            f = open(path, "a+b")  # noqa: SIM115  (closed below)
-        except OSError as err:
-            raise RenderError(f"{path}: cannot open the folder's lock ({err.strerror or err})") from None
+        for attempt in range(5):
+            try:
+                ensure_dir(self.root)
+                f = open(path, "a+b")  # noqa: SIM115  (closed below)
+                break
+            except FileNotFoundError as err:  # the folder went again (a removal still going on)
+                if attempt == 4:
+                    raise RenderError(f"{path}: cannot open the folder's lock ({err.strerror or err})") from None
+                time.sleep(0.05)
+            except OSError as err:
+                raise RenderError(f"{path}: cannot open the folder's lock ({err.strerror or err})") from None
         with f:
             yield f
 
@@ -364,10 +370,16 @@ class SharedFolder:
 
 
 def _write(path: Path, obj: dict[str, Any]) -> None:
-    """Write a record or claim atomically (its folder made again if ``.shakehead/`` was removed mid-run); a
-    full or read-only disk is the user's one-line error."""
-    try:
-        ensure_dir(path.parent)
-        write_text(path, json.dumps(obj))
-    except OSError as err:
-        raise RenderError(f"{path}: cannot write ({err.strerror or err})") from err
+    """Write a record or claim atomically (its folder made again if ``.shakehead/`` was removed mid-run,
+    even while the removal is still going on); a full or read-only disk is the user's one-line error."""
+    for attempt in range(5):
+        try:
+            ensure_dir(path.parent)
+            write_text(path, json.dumps(obj))
+            return
+        except FileNotFoundError as err:  # the folder went again between making it and the rename
+            if attempt == 4:
+                raise RenderError(f"{path}: cannot write ({err.strerror or err})") from err
+            time.sleep(0.05)
+        except OSError as err:
+            raise RenderError(f"{path}: cannot write ({err.strerror or err})") from err
