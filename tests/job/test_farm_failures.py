@@ -328,3 +328,27 @@ def test_a_video_not_written_says_which_frames_and_why(tiny_scene, tmp_path):
     assert r.returncode == 0, r.stderr
     assert ("video not written: frames 0-3 on disk were rendered with other settings (render them again with "
             "these: --force --only 0-3)") in r.stderr, r.stderr
+
+
+@pytest.mark.parametrize("size, needle", [("24k", "cannot write transforms.json and the plots (No space left"),
+                                          ("200k", "(disk full?)")], ids=["at-start", "mid-frames"])
+def test_a_full_disk_at_start_or_mid_job_is_one_line_and_leaves_nothing_half_written(tiny_scene, tmp_path, size,
+                                                                                      needle):
+    """The output folder on a tiny tmpfs (a mount namespace of its own: root): a one-line error with exit
+    code 2, and no partial file under any name."""
+    import shutil
+
+    from conftest import require
+
+    require(shutil.which("unshare") is not None and os.geteuid() == 0, "needs root and unshare (util-linux)")
+    scene = tiny_scene(w=32, h=24)
+    disk = tmp_path / "disk"
+    disk.mkdir()
+    script = ('mount -t tmpfs -o size="$0" tmpfs "$1" || exit 99; "$2" -m shakehead.render "$3" --out "$1/o" '
+              '--no-progress; code=$?; find "$1/o" -name ".*partial*"; exit $code')
+    r = subprocess.run(["unshare", "-m", "sh", "-c", script, size, str(disk), sys.executable, str(scene)], env=ENV,
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 2, r.stdout + r.stderr
+    assert r.stdout.strip() == "", f"partial files left: {r.stdout}"
+    lines = r.stderr.strip().splitlines()
+    assert lines[-1].startswith("shakehead: error: ") and needle in lines[-1] and "Traceback" not in r.stderr
