@@ -48,7 +48,7 @@ from .._faults import fault
 from ..errors import RenderError
 from ..files import ensure_dir, owner_token, write_text
 from .key import differences
-from .liveness import LEASE_SECONDS, clean_partials, host_name, machine_id, pid_alive, pid_start
+from .liveness import LEASE_SECONDS, clean_partials, host_name, machine_id, pid_alive, pid_start, pid_stopped
 
 __all__ = ["LEASE_SECONDS", "RENEW_SECONDS", "SharedFolder", "JobRecord"]
 
@@ -208,8 +208,8 @@ class SharedFolder:
     def alive(self, rec: JobRecord) -> bool:
         """Whether the job of ``rec`` runs (see the module doc): by its pid where it is on this machine, by
         its heartbeat elsewhere (dead once the counter stood still for the lease, on our own clock)."""
-        if rec.machine is not None and rec.machine == self.machine:
-            return pid_alive(rec.pid, rec.pid_start)
+        if rec.machine is not None and rec.machine == self.machine and rec.pid_start is not None:
+            return pid_alive(rec.pid, rec.pid_start)  # (no start time: the pid proves nothing; its heartbeat does)
         if rec.machine is None and not rec.token and rec.host == host_name():  # an older version's record
             return pid_alive(rec.pid, rec.pid_start)
         now = self.monotonic()
@@ -218,6 +218,21 @@ class SharedFolder:
             self._seen[rec.name] = (rec.beat, now)
             return True
         return now - since < LEASE_SECONDS
+
+    def stopped(self, rec: JobRecord) -> bool:
+        """The job of ``rec`` runs on this machine but is stopped (SIGSTOP): alive, holding its frames,
+        rendering none."""
+        return rec.machine is not None and rec.machine == self.machine and pid_stopped(rec.pid)
+
+    def held_by_stopped(self, frames: list[int]) -> dict[str, tuple[JobRecord, list[int]]]:
+        """Of ``frames``, those claimed by a live job that is stopped, by that job's name."""
+        by_name = {r.name: r for r in self.others()}
+        out: dict[str, tuple[JobRecord, list[int]]] = {}
+        for i in frames:
+            rec = by_name.get(self._owner(i) or "")
+            if rec is not None and self.stopped(rec):
+                out.setdefault(rec.name, (rec, []))[1].append(i)
+        return out
 
     def others(self) -> list[JobRecord]:
         """The other live jobs in the folder."""

@@ -50,6 +50,15 @@ def pid_start(pid: int) -> str | None:
     return None if fields[0] in ("Z", "X") else fields[19]
 
 
+def pid_stopped(pid: int) -> bool:
+    """Process ``pid`` of this machine is stopped (SIGSTOP, or a debugger's stop): alive, but not working."""
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return False
+    return stat[stat.rindex(")") + 2:].split()[0] in ("T", "t")
+
+
 def pid_alive(pid: int, start: str | None = None) -> bool:
     """Process ``pid`` of this machine runs (and, given its recorded ``start``, is still that process)."""
     if pid <= 0:

@@ -206,6 +206,10 @@ def run(p: Plan, backend: Backend | None = None, video: bool = True, progress: b
                 raise _interrupted(stop, len(done) + len(records), len(done) + len(todo))
             if left:
                 log(f"shakehead: {len(left)} frames left to the other jobs in this folder (claimed or done by them)")
+            stuck = folder.held_by_stopped([i for i in left if not p.is_done(i)])
+            for rec, frames_held in stuck.values():
+                log(f"shakehead: frames {format_ranges(frames_held)} are held by {rec.describe()}, which is stopped: "
+                    "nobody renders them until it goes on (SIGCONT) or ends; then run again")
             if others:
                 doing = "finishing" if all(o.finishing for o in others) else "still rendering"
                 log(f"shakehead: {others[0].describe()} is {doing} this folder: the last job to finish writes "
@@ -219,7 +223,8 @@ def run(p: Plan, backend: Backend | None = None, video: bool = True, progress: b
             timing = Timing(startup_seconds=startup, loop_seconds=loop_seconds,
                             write_cpu_seconds=writer.cpu_seconds, total_seconds=time.perf_counter() - started)
             report = RunReport(plan=p, spp=spp, frames=collect_frames(p, records), timing=timing, video=video_path,
-                               failed=tuple(sorted(failed, key=lambda f: f.index)), backend=backend.describe())
+                               failed=tuple(sorted(failed, key=lambda f: f.index)), backend=backend.describe(),
+                               held=tuple(sorted(i for _, fr in stuck.values() for i in fr)))
             if not others:
                 report.write()
                 if review and not p.golden_batches:

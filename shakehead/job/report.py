@@ -95,6 +95,13 @@ class RunReport:
     video: Path | None
     failed: tuple[FailedFrame, ...] = ()
     backend: dict[str, Any] = field(default_factory=dict)  # how frames were rendered (Dask: scheduler, chunk)
+    held: tuple[int, ...] = ()  # frames of this job left to another job that is stopped: nobody renders them
+
+    @property
+    def exit_code(self) -> int:
+        """The command line's: 1 when frames failed, 3 when frames are held by a stopped job (no one renders
+        them), else 0 (every frame on disk, or another live job completing the folder)."""
+        return 1 if self.failed else 3 if self.held else 0
 
     @property
     def out_dir(self) -> Path:
@@ -166,6 +173,7 @@ class RunReport:
             "fps": self.fps,
             **self.backend,
             "failed_frames": [{"index": f.index, "error": f.error} for f in self.failed],
+            **({"held_by_stopped_jobs": list(self.held)} if self.held else {}),
             "outputs": {"frames": "frames/", "transforms": "transforms.json", "euler_csv": "euler.csv",
                         "euler_plot": "euler.png", "motion_plot": "motion.png",
                         "video": self.video.name if self.video else None, "review": "review.html"},

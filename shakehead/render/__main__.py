@@ -75,7 +75,7 @@ def _main(argv: list[str] | None) -> int:
     print(f"shakehead: {n} frames in {t.total_seconds:.1f} s "
           f"({report.fps or 0:.2f} fps, {report.render_seconds / max(n, 1):.3f} s "
           f"per frame rendering, {t.startup_seconds:.1f} s start-up{reused}){where}")
-    return 1 if report.failed else 0
+    return report.exit_code
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -275,7 +275,7 @@ def test_partial_files_are_removed_only_when_their_writer_is_gone(folder_plan):
     try:
         host = claims.host_name()
         write_record(p, host, other.pid, liveness.pid_start(other.pid))  # a live job of this machine
-        write_record(p, host, 2**22 + 17)  # a dead one
+        write_record(p, host, 2**22 + 17, start="1")  # a dead one (its pid runs no more)
         live = p.out_dir / "frames" / f".0001.exr.partial-{host}-{other.pid}-t{other.pid}"
         dead = p.out_dir / "frames" / f".0002.exr.partial-{host}-{2**22 + 17}-t{2**22 + 17}"
         fresh_remote = p.out_dir / "frames" / ".0003.exr.partial-farm-node-7-99-abc"
@@ -293,3 +293,18 @@ def test_partial_files_are_removed_only_when_their_writer_is_gone(folder_plan):
     finally:
         other.kill()
         other.wait()
+
+
+def test_a_record_of_a_live_pid_without_its_start_time_lives_by_its_heartbeat(folder_plan):
+    """Without the pid's start time the pid proves nothing (it may be another process's now): such a
+    record is judged by its heartbeat, as another machine's, and is not alive forever."""
+    p = folder_plan
+    write_record(p, claims.host_name(), os.getppid(), start=None)
+    write_claim(p, 0, claims.host_name(), os.getppid())
+    now = [0.0]
+    f = claims.SharedFolder(p, monotonic=lambda: now[0])
+    f.join()
+    assert not f.claim(0, lambda i: False)
+    now[0] += claims.LEASE_SECONDS + 1  # its counter never moved
+    assert f.claim(0, lambda i: False)
+    f.leave()

@@ -352,3 +352,27 @@ def test_a_full_disk_at_start_or_mid_job_is_one_line_and_leaves_nothing_half_wri
     assert r.stdout.strip() == "", f"partial files left: {r.stdout}"
     lines = r.stderr.strip().splitlines()
     assert lines[-1].startswith("shakehead: error: ") and needle in lines[-1] and "Traceback" not in r.stderr
+
+
+def test_frames_held_by_a_stopped_job_give_exit_code_3(tiny_scene, tmp_path):
+    """A job stopped (SIGSTOP) mid-frame holds its claim: a second job renders the rest, says which frames
+    nobody renders and why, and exits 3, not 0. Once the first goes on, the folder completes."""
+    scene = tiny_scene(fpk=4, w=64, h=48)  # 16 frames
+    out = tmp_path / "o"
+    a = subprocess.Popen(_cmd(scene, out, "--spp", "64"), env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                         text=True)
+    _wait_for(out / "frames" / "0002.png")
+    import fcntl
+
+    with open(out / ".shakehead" / "lock", "a+b") as lock:  # stopped outside the lock (it holds it for a claim)
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        a.send_signal(signal.SIGSTOP)
+    try:
+        r = run_module("shakehead.render", str(scene), "--out", str(out), "--no-progress", "--spp", "64", timeout=300)
+    finally:
+        a.send_signal(signal.SIGCONT)
+    a.communicate(timeout=300)
+    assert r.returncode == 3, r.stderr
+    assert "which is stopped: nobody renders them until it goes on (SIGCONT) or ends" in r.stderr, r.stderr
+    assert a.returncode == 0
+    assert len(list((out / "frames").glob("*.png"))) == 16 and (out / "tiny.mp4").is_file()
