@@ -3,10 +3,12 @@
 import json
 import os
 import shutil
+import subprocess
+import sys
 
 import pytest
 
-from conftest import require_module, run_module, tiny_text
+from conftest import ROOT, require_module, run_module, tiny_text
 from shakehead.output import frames
 
 RENDER = ["--no-video", "--no-progress"]
@@ -311,3 +313,21 @@ def test_a_rules_huge_frame_range_is_never_expanded(sets, tmp_path):
     cfg.write_text('[[rule]]\nname = "all"\nframes = "0-99999999999"\npixel_fail_fraction = 0.5\n')
     r = diff(sets["golden"], sets["again"], "--config", str(cfg))
     assert r.returncode == 0 and "Traceback" not in r.stderr, r.stderr
+
+
+def test_update_of_a_golden_folder_that_is_a_mount_point(sets, tmp_path):
+    """GOLDEN a file system of its own (a tmpfs in a mount namespace: root): the new frames are staged inside
+    GOLDEN and renamed in, never moved across file systems ("Invalid cross-device link")."""
+    from conftest import require
+
+    require(shutil.which("unshare") is not None and os.geteuid() == 0, "needs root and unshare (util-linux)")
+    gold = tmp_path / "gold"
+    gold.mkdir()
+    script = ('mount -t tmpfs tmpfs "$0" || exit 99; cp -r "$1"/. "$0"/; "$2" -m shakehead.diff "$0" "$3" --update; '
+              'code=$?; ls -a "$0"; exit $code')
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    r = subprocess.run(["unshare", "-m", "sh", "-c", script, str(gold), str(sets["golden"]), sys.executable,
+                        str(sets["artifact"])], env=env, capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "Traceback" not in r.stderr and "cross-device" not in r.stderr, r.stderr
+    assert "1 golden frames (2)" in r.stderr and ".update-" not in r.stdout, r.stdout + r.stderr
