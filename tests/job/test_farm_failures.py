@@ -1,5 +1,6 @@
 """A render farm's failure modes: a kill between a frame's files, lost signals, waits, huge ranges."""
 
+import errno
 import json
 import os
 import signal
@@ -280,7 +281,18 @@ def test_the_state_folder_removed_mid_run_is_made_again(tiny_scene, tmp_path):
     proc = subprocess.Popen(_cmd(scene, out, "--spp", "16"), env=ENV, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
     _wait_for(out / "frames" / "0003.png")
-    shutil.rmtree(out / ".shakehead")
+    for _ in range(100):  # the job writes claims while the tree goes: remove until it is gone
+        try:
+            shutil.rmtree(out / ".shakehead")
+        except FileNotFoundError:
+            pass
+        except OSError as e:
+            if e.errno != errno.ENOTEMPTY:
+                raise
+        if not (out / ".shakehead").exists():
+            break
+    else:
+        pytest.fail("could not remove .shakehead/ while the job ran")
     _, err = proc.communicate(timeout=300)
     assert proc.returncode == 0 and "Traceback" not in err, err
     assert len(list((out / "frames").glob("*.png"))) == 24 and (out / "tiny.mp4").is_file()
@@ -376,3 +388,94 @@ def test_frames_held_by_a_stopped_job_give_exit_code_3(tiny_scene, tmp_path):
     assert "which is stopped: nobody renders them until it goes on (SIGCONT) or ends" in r.stderr, r.stderr
     assert a.returncode == 0
     assert len(list((out / "frames").glob("*.png"))) == 16 and (out / "tiny.mp4").is_file()
+
+
+def test_the_folder_turning_read_only_mid_job_is_one_line(tiny_scene, tmp_path):
+    """The output folder's file system remounted read-only between two frames (a tmpfs in a mount namespace:
+    root): one line, exit 2, no traceback (once two chained OSErrors on .shakehead/lock)."""
+    import shutil
+
+    from conftest import require
+
+    require(shutil.which("unshare") is not None and os.geteuid() == 0, "needs root and unshare (util-linux)")
+    scene = tiny_scene(fpk=8, w=32, h=24)
+    disk = tmp_path / "disk"
+    disk.mkdir()
+    # no video: a file open for writing would keep the remount from happening ("busy")
+    script = ('mount -t tmpfs -o size=50m tmpfs "$0" || exit 99; '
+              '"$1" -m shakehead.render "$2" --out "$0/o" --no-progress --no-video --spp 32 & pid=$!; '
+              'while [ ! -f "$0/o/frames/0003.png" ]; do sleep 0.01; done; '
+              'n=0; until mount -o remount,ro "$0" 2>/dev/null; do n=$((n+1)); [ $n -gt 5000 ] && exit 98; '
+              'sleep 0.002; done; wait $pid')
+    r = subprocess.run(["unshare", "-m", "sh", "-c", script, str(disk), sys.executable, str(scene)], env=ENV,
+                       capture_output=True, text=True, timeout=300, cwd=tmp_path)
+    assert r.returncode == 2, r.stdout + r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert lines[-1].startswith("shakehead: error: ") and "not writable" in lines[-1], r.stderr
+    assert "Traceback" not in r.stderr
+
+
+def test_damaged_and_garbage_job_records_never_stop_a_job(tiny_scene, tmp_path):
+    """A live record with a NaN or 1e300 start time or null settings is read as what it says it can; a file
+    that is no record at all, older than the lease, is removed."""
+    scene = tiny_scene(fpk=1, w=16, h=12)
+    out = tmp_path / "o"
+    jobs = out / ".shakehead" / "jobs"
+    jobs.mkdir(parents=True)
+    base = {"host": "farm-node-7", "pid": 7, "pid_start": None, "key": "k", "track_hash": "t", "token": "x",
+            "machine": "elsewhere", "beat": 0}
+    (jobs / "farm-node-7-7-x.json").write_text(json.dumps({**base, "started": float("nan"), "settings": None}))
+    (jobs / "farm-node-7-8-y.json").write_text(json.dumps({**base, "pid": 8, "token": "y", "started": 1e300}))
+    garbage = jobs / "garbage.json"
+    garbage.write_text("{not json")
+    old = time.time() - 10_000
+    os.utime(garbage, (old, old))
+    r = run_module("shakehead.render", str(scene), "--out", str(out), "--no-progress", "--force")
+    assert r.returncode == 0 and "Traceback" not in r.stderr, r.stderr
+    assert "is still rendering this folder" in r.stderr  # the live records of another machine, read
+    assert not garbage.exists()
+
+
+def test_the_disk_check_runs_outside_the_folders_lock(folder_plan_lock):
+    p = folder_plan_lock
+    import fcntl
+
+    from shakehead.job import claims
+
+    seen = []
+
+    def conflict():
+        with open(p.out_dir / ".shakehead" / "lock", "a+b") as f:  # another process's view: free?
+            try:
+                fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                seen.append("free")
+                fcntl.flock(f, fcntl.LOCK_UN)
+            except BlockingIOError:
+                seen.append("held")
+        return None
+
+    f = claims.SharedFolder(p)
+    f.join(conflict=conflict)
+    f.leave()
+    assert seen == ["free"]
+
+
+@pytest.fixture
+def folder_plan_lock(tiny_scene, tmp_path):
+    from shakehead.job import plan as planning
+    from shakehead.scene.parse import load_scene
+
+    p = planning.plan(load_scene(tiny_scene(fpk=1)), tmp_path / "o")
+    (p.out_dir / ".shakehead").mkdir(parents=True, exist_ok=True)
+    return p
+
+
+def test_env_errors_name_the_flag_never_the_installed_scene_file(tmp_path):
+    head = str(ROOT / "scenes" / "head.ply")
+    for env, needle in (("/nonexistent/sky.hdr", "--env /nonexistent/sky.hdr (environment.file): environment "
+                                                 "file not found"),
+                        (str(tmp_path), f"--env {tmp_path} (environment.file): must be a lat-long .exr or .hdr"),
+                        ("bogus", "--env bogus: neither a preset (studio, product")):
+        r = run_module("shakehead.render", "--mesh", head, "--env", env, "--out", str(tmp_path / "o"))
+        _one_line_exit_2(r, needle)
+        assert "data/scenes" not in r.stderr and "shakehead.toml" not in r.stderr

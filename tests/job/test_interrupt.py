@@ -58,7 +58,10 @@ def test_a_signal_at_a_random_frame_stops_cleanly_and_resume_is_exact(slow, tmp_
     assert not (out / "slow.mp4").exists() and not list(out.glob(".*partial*"))  # no video, whole or half
     rc, stdout, err = finish(start(scene, out))
     assert rc == 0, err
-    assert f"{kept} frames already rendered with these settings, {N - kept} to go" in err
+    if kept:
+        assert f"{kept} frames already rendered with these settings, {N - kept} to go" in err
+    else:  # stopped before its first frame: the rerun is a fresh job and says nothing of frames on disk
+        assert "already rendered" not in err, err
     assert f"shakehead: {N - kept} frames in " in stdout
     assert_same_as(out, ref)
 
