@@ -9,7 +9,11 @@ from Python, and the samples summed per pixel deterministically:
    stratified within the pixel), and from them an estimate of its relative
    variance, sigma^2 = mean over R, G, B of var / (mean^2 + 0.01) (the
    weighting of the bench's relRMSE), averaged over its 5x5 neighbourhood
-   (:func:`neighbourhood`: deciding on a pixel's own few samples biases it);
+   (:func:`neighbourhood`: deciding on a pixel's own few samples biases it).
+   On a shadow catcher the picture is the background times the shadow
+   S / U, a ratio of the same samples' means: its variance is the ratio's
+   (:func:`shadow_variance`, the delta method), in the picture's units, so
+   that a lit ground, where S = U sample by sample, takes no more samples;
 2. each pixel's share of samples is n_i = sigma_i * mean(sigma) /
    ``noise_threshold``^2 (at most ``render.max_spp``): the allocation that
    minimises the frame's mean squared relative error for its number of
@@ -59,6 +63,29 @@ def relative_variance(total: np.ndarray, squares: np.ndarray, n: np.ndarray, cha
         var = np.maximum(squares[row].astype(np.float32) / nf - m2, 0.0) * unbiased
         out += var / (m2 + FLOOR)
     return out / len(channels)
+
+
+def shadow_variance(total: np.ndarray, squares: np.ndarray, n: np.ndarray, at, level) -> np.ndarray:
+    """(P,) per-sample relative variance of the shadow catcher's part of each pixel's picture.
+
+    ``at``: :attr:`ChannelLayout.shadow_light`; ``squares`` (3, P): the sums of S^2, U^2 and S U of the
+    samples' light (the mean of R, G, B); ``level``: the background's brightness behind each pixel (P,) or
+    one for all (1 where the shadow lives in alpha). The picture there is ``level`` cov S/U, whose estimate
+    is the ratio of the sums; its per-sample variance, by the delta method, is
+    (E[S^2] - 2 R E[SU] + R^2 E[U^2]) / E[U]^2 with R = E[S] / E[U], zero where S = U in every sample."""
+    nf = n.astype(np.float64)
+    s_idx, u_idx = at
+    m_s = sum(total[c] for c in s_idx) / (3.0 * nf)
+    m_u = sum(total[c] for c in u_idx) / (3.0 * nf)
+    lit = m_u > 0
+    ratio = np.where(lit, m_s / np.where(lit, m_u, 1.0), 1.0)
+    e_ss, e_uu, e_su = squares[0] / nf, squares[1] / nf, squares[2] / nf
+    var = np.maximum(e_ss - 2.0 * ratio * e_su + ratio * ratio * e_uu, 0.0) / np.where(lit, m_u * m_u, 1.0)
+    var = np.where(lit, var, 0.0) * (nf / np.maximum(nf - 1.0, 1.0))
+    cov = total[s_idx[0] - 1] / nf  # the fraction of the pixel's samples on the catcher
+    scale = np.asarray(level, np.float64) * cov
+    picture = scale * ratio
+    return (scale * scale * var / (picture * picture + FLOOR)).astype(np.float32)
 
 
 def neighbourhood(a: np.ndarray, radius: int = NEIGHBOURHOOD) -> np.ndarray:
@@ -114,7 +141,8 @@ class AdaptiveSampler:
         aovs = list(self.integrator.aov_names())
         # Mitsuba's aov integrator lists its inner integrator's R, G, B, A among its AOVs; its film does not
         self.keep = [i for i, name in enumerate(aovs) if name not in ("beauty.R", "beauty.G", "beauty.B", "beauty.A")]
-        self.noisy = list(layout.noisy)
+        self.noisy = [0, 1, 2]  # R, G, B: the object's picture
+        self.shadow = layout.shadow_light  # the catcher's S and U: the shadow's ratio (shadow_variance)
         # each pass size is a kernel of its own (the sampler's count is a constant in it): compile them all now,
         # on one pixel, so that no frame but the first compiles
         for k in self.sizes():
@@ -146,24 +174,38 @@ class AdaptiveSampler:
         L = weight * L
         channels = [L[0], L[1], L[2]] + ([dr.select(valid, 1.0, 0.0)] if self.alpha else [])
         channels += [aovs[i] for i in self.keep]
-        channels += [channels[c] * channels[c] for c in self.noisy]
+        squares = [channels[c] * channels[c] for c in self.noisy]
+        if self.shadow is not None:  # each sample's shadowed and unshadowed light (the mean of R, G, B)
+            s_light, u_light = (sum(channels[c] for c in idx) / 3.0 for idx in self.shadow)
+            squares += [s_light * s_light, u_light * u_light, s_light * u_light]
+        channels += squares
         dr.eval(*channels)  # one kernel for all channels, then each pixel's k samples summed in order
         sums = [dr.block_sum(c, k, mode="evaluated") for c in channels]
         dr.eval(*sums)
         out = np.stack([np.asarray(c) for c in sums]).astype(np.float64)
-        m = len(self.noisy)
+        m = len(squares)
         return out[:-m], out[-m:]
 
-    def render(self, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    def variance(self, total: np.ndarray, squares: np.ndarray, n: np.ndarray, level) -> np.ndarray:
+        """(P,) each pixel's per-sample relative variance: its colour's, plus its shadow's on a catcher."""
+        k = len(self.noisy)
+        out = relative_variance(total, squares[:k], n, self.noisy)
+        if self.shadow is not None:
+            out = out + shadow_variance(total, squares[k:], n, self.shadow, level)
+        return out
+
+    def render(self, seed: int, level=1.0) -> tuple[np.ndarray, np.ndarray]:
         """One frame: (H, W, C) float32 channel stack as Mitsuba's film gives it (R, G, B, [A], AOVs),
-        and (H, W) uint32 samples each pixel took."""
+        and (H, W) uint32 samples each pixel took. ``level``: the background's brightness behind the
+        shadow catcher, (H, W) or one value (see :func:`shadow_variance`)."""
+        level = np.broadcast_to(np.asarray(level, np.float64), (self.height, self.width)).ravel()
         st = self.settings
         w, h = self.width, self.height
         seeds = frame_seeds(int(seed), np.arange(len(PASS_SIZES) + 1))
         total, squares = self._pass(np.arange(w * h, dtype=np.int64), self.first, int(seeds[0]))
         n = np.full(w * h, self.first, np.int64)
         for p, k in enumerate(self.sizes()[1:], start=1):
-            sigma2 = neighbourhood(relative_variance(total, squares, n, self.noisy).reshape(h, w)).ravel()
+            sigma2 = neighbourhood(self.variance(total, squares, n, level).reshape(h, w)).ravel()
             short = np.flatnonzero((shares(sigma2, st.noise_threshold, st.max_spp) > n) & (n + k <= st.max_spp))
             if len(short) == 0:
                 break

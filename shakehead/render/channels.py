@@ -91,11 +91,13 @@ class ChannelLayout:
         return len(CATCHER_CHANNELS) if self.catcher else 0
 
     @property
-    def noisy(self) -> tuple[int, ...]:
-        """The channels whose noise is the picture's: R, G, B, and the catcher's shadowed light (the shadow's
-        numerator; R, G, B are 0 on the catcher)."""
-        s = (self.base + 1, self.base + 2, self.base + 3) if self.catcher else ()
-        return (0, 1, 2, *s)
+    def shadow_light(self) -> tuple[tuple[int, int, int], tuple[int, int, int]] | None:
+        """Where the catcher's shadowed (S) and unshadowed (U) light sit, R, G, B each; None without a
+        catcher. The picture's shadow is their ratio (R, G, B are 0 on the catcher)."""
+        if not self.catcher:
+            return None
+        b = self.base
+        return (b + 1, b + 2, b + 3), (b + 4, b + 5, b + 6)
 
     def widths(self) -> tuple[int, ...]:
         """The channel counts a stack of this layout may have: the catcher's once, or (inside the aov

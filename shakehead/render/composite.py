@@ -92,6 +92,12 @@ class Compositor:
             params["to_world"] = to_world(self.yaw(matrix))
             params.update()
 
+    def shadow_level(self, matrix: np.ndarray):
+        """How bright the catcher's shadow shows behind each pixel at ``matrix``: the background's mean over
+        R, G, B, (H, W) or (1, 1); 1 where the shadow lives in alpha (transparent, or ``render.alpha``)."""
+        bg = self.background.image(self.yaw(matrix))
+        return 1.0 if bg is None or self.scene.render.alpha else bg.mean(axis=-1)
+
     def compose(self, parts: Channels, matrix) -> tuple[np.ndarray, np.ndarray | None]:
         """(rgb, alpha or None) of a frame rendered at ``matrix``, from its stack's :class:`Channels`."""
         return compose(parts.rgb, parts.alpha, parts.catcher, self.background.image(self.yaw(matrix)),

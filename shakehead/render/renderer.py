@@ -150,7 +150,8 @@ class Renderer:
         recorded in :attr:`spp_map`)."""
         self.set_pose(matrix)
         if spp is None and self.adaptive is not None:
-            stack, self.spp_map = self.adaptive.render(int(seed))
+            level = 1.0 if self.compositor is None else self.compositor.shadow_level(matrix)
+            stack, self.spp_map = self.adaptive.render(int(seed), level)
             return stack
         if (spp is None or spp == self.spp) and self._frozen is not None:  # recorded once, replayed (no tracing)
             return self._frozen(seed)

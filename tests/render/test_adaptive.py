@@ -156,3 +156,57 @@ def test_no_bias_from_stopping_where_the_first_samples_agree(matched, reference)
     a = structured(adaptive)
     fixed = structured(_renderer(matched, spp=36))
     assert a < 1.5 * fixed, (a, fixed)
+
+
+def test_shadow_variance_is_the_variance_of_the_ratio_the_picture_shows():
+    """The catcher's picture is level * S / U: its per-sample variance by the delta method is zero where every
+    sample is lit (S = U), p (1 - p) level^2 in a penumbra where a fraction p of the samples is shadowed,
+    and matches the variance of the ratio estimate over many trials where S and U both vary."""
+    from shakehead.render.adaptive import FLOOR, shadow_variance
+
+    at = ((1, 2, 3), (4, 5, 6))  # the channels after R, G, B: cov, S.RGB, U.RGB (alpha-less layout)
+    rng = np.random.default_rng(3)
+    n_samples, trials = 64, 4000
+
+    def sums(s, u):  # s, u: (trials, n_samples) per-sample light; the catcher covers every sample
+        total = np.zeros((7, s.shape[0]))
+        total[0] = s.shape[1]
+        total[1:4] = s.sum(axis=1)
+        total[4:7] = u.sum(axis=1)
+        squares = np.stack([(s * s).sum(axis=1), (u * u).sum(axis=1), (s * u).sum(axis=1)])
+        return total, squares, np.full(s.shape[0], s.shape[1])
+
+    u = rng.uniform(0.5, 3.0, (trials, n_samples))
+    lit = shadow_variance(*sums(u, u), at, 0.8)
+    assert np.all(lit == 0.0)  # a noisy light, but every sample unshadowed: the picture is exact
+    p = 0.3
+    shadowed = u * (rng.random(u.shape) >= p)
+    var = shadow_variance(*sums(shadowed, u), at, 0.8)
+    ratio = shadowed.sum(axis=1) / u.sum(axis=1)
+    picture = 0.8 * ratio
+    # the estimate, per sample, against the spread of the ratio over the trials (times the samples taken)
+    measured = np.var(picture) * n_samples / (np.mean(picture) ** 2 + FLOOR)
+    assert np.median(var) == pytest.approx(measured, rel=0.15)
+    const = np.full_like(u, 2.0)
+    var_const = shadow_variance(*sums(const * (rng.random(u.shape) >= p), const), at, 1.0)
+    assert np.median(var_const) == pytest.approx(p * (1 - p) / ((1 - p) ** 2 + FLOOR), rel=0.2)
+
+
+def test_a_shadow_catcher_takes_samples_for_its_shadows_noise_not_its_lights():
+    """Under a look the ground is a shadow catcher, its picture the dark background times S / U: a lit
+    ground is exact, a penumbra's noise is a fraction's: the ground gets far fewer samples than the object
+    (the shadowed light alone, as the estimate once was, is as noisy as any light's, and spent samples over
+    the whole ground)."""
+    from shakehead.render.renderer import Renderer
+    from shakehead.scene.parse import load_scene
+
+    scene = load_scene(ROOT / "scenes" / "shakehead.toml", {"render.size": [64, 48], "look": "studio",
+                                                           "render.adaptive": True, "render.min_spp": 4,
+                                                           "render.noise_threshold": 0.02})
+    r = Renderer(job_of(scene))
+    parts = r.layout.split(r.render(r.job.track.matrix[0], 5))
+    cov = parts.catcher[..., 0]
+    ground, obj = cov == 1.0, parts.alpha - cov > 0.99
+    assert ground.mean() > 0.2 and obj.mean() > 0.1, (ground.mean(), obj.mean())
+    spp = r.spp_map
+    assert spp[ground].mean() < 0.4 * spp[obj].mean(), (spp[ground].mean(), spp[obj].mean())
