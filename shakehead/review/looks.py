@@ -3,7 +3,9 @@
 Only for a job that uses an environment (a look-dev job): four small renders
 cost seconds that the default job does not spend. Each look is the job's
 scene with ``look = NAME`` (the job's own environment, ground and view keys
-give way to the look's, its camera, mesh, material and size stay); images go
+give way to the look's, its camera, mesh, material and size stay), at the
+job's own quality settings (integrator, sampler, spp or adaptive sampling,
+denoiser), so that the sheet is never grainier than the frames; images go
 to ``review/look_<name>.png``, rendered again only when the job's settings
 change.
 """
@@ -23,20 +25,19 @@ from ..scene.parse import under_look
 from .stamp import is_current, stamp_key, write_stamp
 
 LOOK_SIZE = 160  # pixels, the larger side
-LOOK_SPP = 16
 
 
 def look_path(out_dir: Path, name: str) -> Path:
     return Path(out_dir) / "review" / f"look_{name}.png"
 
 
-def look_scene(scene, name: str, size: int = LOOK_SIZE, spp: int = LOOK_SPP):
-    """``scene`` under the look ``name``, small: no passes, no alpha, no blur, no denoising."""
+def look_scene(scene, name: str, size: int = LOOK_SIZE):
+    """``scene`` under the look ``name``, small: no passes, no alpha, no blur; its sampling and denoising
+    as the job's."""
     r = scene.render
     k = size / max(r.width, r.height)
     return under_look(scene, name, render={"size": [max(1, round(r.width * k)), max(1, round(r.height * k))],
-                                           "spp": spp, "sampler": "independent", "passes": [], "alpha": False,
-                                           "shutter": 0.0, "denoise": "none"})
+                                           "passes": [], "alpha": False, "shutter": 0.0})
 
 
 def render_look_sheet(plan) -> list[Path]:
@@ -45,7 +46,7 @@ def render_look_sheet(plan) -> list[Path]:
         return []
     paths = [look_path(plan.out_dir, name) for name in LOOKS]
     stamp = Path(plan.out_dir) / "review" / "looks.json"
-    key = stamp_key(plan, size=LOOK_SIZE, spp=LOOK_SPP)
+    key = stamp_key(plan, size=LOOK_SIZE, sampling="the job's")  # the render key holds the job's sampling
     if is_current(stamp, key, paths):
         return paths
     ensure_dir(Path(plan.out_dir) / "review")

@@ -151,3 +151,21 @@ def test_the_video_link_is_url_encoded(tmp_path):
     page = (out / "review.html").read_text()
     assert (out / "take#2 50%?.mp4").is_file()
     assert "src='take%232%2050%25%3F.mp4'" in page
+
+
+def test_the_look_sheet_renders_at_the_jobs_quality_settings():
+    """The look sheet is small, but never grainier than the frames: each look keeps the job's integrator,
+    sampler, spp, adaptive sampling and denoiser (it once took 16 spp of the independent sampler, undenoised,
+    whatever the job asked for); only its size, passes, alpha and shutter are its own."""
+    from shakehead.review.looks import LOOK_SIZE, look_scene
+    from shakehead.scene.parse import load_scene
+
+    scene = load_scene(ROOT / "scenes" / "shakehead.toml", {
+        "look": "studio", "render.size": [480, 360], "render.spp": 48, "render.sampler": "ldsampler",
+        "render.denoise": "oidn", "render.denoise_quality": "high", "render.adaptive": True,
+        "render.noise_threshold": 0.02, "render.passes": ["depth"], "render.alpha": True})
+    for name in LOOKS:
+        r = look_scene(scene, name).render
+        assert (r.width, r.height) == (LOOK_SIZE, 120) and r.passes == () and not r.alpha
+        assert (r.spp, r.sampler, r.denoise, r.denoise_quality, r.adaptive, r.noise_threshold, r.integrator) == (
+            48, "ldsampler", "oidn", "high", True, 0.02, "lights"), name
