@@ -19,6 +19,7 @@ nav:
       - Outputs and the transform list: outputs.md
       - The review page: review-page.md
       - Any asset: assets.md
+      - Asset libraries: library.md
       - Motion: motion.md
   - Pictures:
       - Passes and the camera: passes-camera.md

@@ -22,6 +22,7 @@ frames already rendered are written.
 
 from __future__ import annotations
 
+import sys
 import time
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
@@ -29,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-from . import signals
+from . import library, signals
 from .diff.compare import diff_folders as _diff_folders
 from .errors import SceneError, UsageError
 from .files import ensure_dir
@@ -48,7 +49,7 @@ from .scene.model import Scene
 from .scene.parse import derive, load_scene as _load_file, parse_scene
 
 __all__ = ["DEFAULT_SCENE", "build_track", "default_scene", "diff_folders", "export_mitsuba", "load_scene",
-           "parse_frames", "render_job", "render_pose"]
+           "parse_frames", "render_job", "render_library", "render_pose"]
 
 #: the default scene, package data (scenes/shakehead.toml in a checkout is the same file)
 DEFAULT_SCENE = Path(__file__).resolve().parent / "data" / "scenes" / "shakehead.toml"
@@ -116,7 +117,7 @@ def render_job(scene: Scene | str | Path | Mapping[str, Any] | None = None, *, o
                progress: bool = False, workers: int | None = None, scheduler: str | None = None,
                chunk: int = 8, retries: int = 2, shared_output: bool = False, golden_batches: int = 0,
                log: Callable[[str], None] | None = None, started: float | None = None, review: bool = True,
-               _flags: bool = False, **options: Any):
+               replace_stale: bool = False, _flags: bool = False, **options: Any):
     """Render a job: frames (EXR + PNG), transforms, plots, the MP4, report.json and review.html.
 
     Parameters
@@ -140,6 +141,10 @@ def render_job(scene: Scene | str | Path | Mapping[str, Any] | None = None, *, o
         least 2).
     review : bool
         Write review.html beside the frames (with six small orientation views of frame 0).
+    replace_stale : bool
+        Render again the frames on disk that other settings made, instead of refusing the job (what
+        :func:`render_library` does for an asset whose file or settings changed); ``force`` renders
+        every frame.
 
     Returns
     -------
@@ -175,7 +180,58 @@ def render_job(scene: Scene | str | Path | Mapping[str, Any] | None = None, *, o
     frames = parse_frames(ranges if ranges is not None else [(i, i) for i in frames], len(p.track), what) \
         if frames is not None or ranges is not None else None
     return loop.run(p, backend, video=video, progress=progress, frames=frames, force=force, log=log,
-                    started=started, review=review)
+                    started=started, review=review, replace_stale=replace_stale)
+
+
+def render_library(meshes: Sequence[str | Path] | str | Path,
+                   scene: Scene | str | Path | Mapping[str, Any] | None = None, *, out: str | Path | None = None,
+                   log: Callable[[str], None] | None = None, started: float | None = None, _flags: bool = False,
+                   **options: Any) -> library.LibraryReport:
+    """Render an asset library: every mesh file of ``meshes`` (files, or folders searched for every format
+    shakehead reads) as its own job, in this process, into ``out/<name>/`` (see :mod:`shakehead.library`),
+    and the gallery ``out/index.html``. An asset whose frames on disk match its file and settings is kept;
+    one whose file or settings changed is rendered again (``replace_stale``).
+
+    Parameters
+    ----------
+    meshes : paths
+        Mesh files and folders.
+    scene : Scene, path or mapping, optional
+        The settings every asset is rendered with (as for :func:`load_scene`; default: a bare mesh's, the
+        studio look); ``**options`` are :func:`render_job`'s keywords and the scene options.
+    out : path, optional
+        The library's folder; default out/library.
+
+    Returns
+    -------
+    shakehead.library.LibraryReport
+        Per asset its exit code or its one-line error; ``exit_code`` 1 when one is broken.
+
+    Raises
+    ------
+    UsageError
+        On bad input to the command (a path that is not there, a folder without meshes, a bad option),
+        before any frame is written.
+    Interrupted
+        On SIGINT or SIGTERM, once the asset being rendered has written its frames and the gallery is written.
+    """
+    if "mesh" in options:
+        raise UsageError(f"{_named('mesh', _flags)}: give the library's files as meshes")
+    files = library.find_assets([meshes] if isinstance(meshes, (str, Path)) else meshes)
+    # the settings, checked once (bad input to the command, before any asset): every asset is that scene
+    load_scene(scene, _flags=_flags, mesh=files[0], **{k: v for k, v in options.items() if k in OPTIONS})
+    out_dir = Path(out) if out is not None else Path("out") / "library"
+    say = log or (lambda line: print(line, file=sys.stderr))
+    first = [started]
+
+    def one(path: Path, folder: Path) -> int:
+        report = render_job(scene, out=folder, log=log, started=first.pop() if first else None, _flags=_flags,
+                            replace_stale=True, mesh=path, **options)
+        n, t = report.frame_count, report.timing
+        say(f"shakehead: {n} frames in {t.total_seconds:.1f} s -> {report.video or report.out_dir}")
+        return report.exit_code
+
+    return library.render_library(files, out_dir, one, log=say)
 
 
 def render_pose(scene: Scene | str | Path | Mapping[str, Any] | None = None, *, frame: int | None = None,

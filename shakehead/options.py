@@ -141,6 +141,7 @@ class Option:
     switch: bool = False
     negatable: bool = False
     commands: tuple[str, ...] = ("render",)
+    nargs: str | None = None  # "+": the command line takes one or more (``--mesh A.glb B.obj models/``)
 
     @property
     def flag(self) -> str:
@@ -161,8 +162,9 @@ OPTIONS: dict[str, Option] = {o.name: o for o in (
     Option("turns", "animation.turns", "turns of a turntable (default 1)", positive_int, metavar="N",
            commands=_BOTH),
     # the asset
-    Option("mesh", "mesh.path", "the mesh file to render; without a SCENE, every other setting is the default",
-           Path, metavar="PATH"),
+    Option("mesh", "mesh.path", "the mesh file to render; without a SCENE, every other setting is the default; "
+           "several files or folders: a library, each asset in OUT/<name>/ and a gallery, OUT/index.html",
+           Path, metavar="PATH", nargs="+"),
     Option("up", "mesh.up", "the mesh's up axis: auto, +x, -x, +y, -y, +z, -z (auto: +Y for glTF, OBJ, PLY, OFF, "
            "+Z for STL, 3MF)", axis, metavar="AXIS"),
     Option("front", "mesh.front", "the mesh's front: an axis, or a yaw in degrees from the default front",
@@ -224,7 +226,8 @@ def add_arguments(parser: argparse.ArgumentParser, command: str) -> None:
             action = argparse.BooleanOptionalAction if o.negatable else "store_true"
             parser.add_argument(o.flag, action=action, default=None, help=help_)
         else:
-            parser.add_argument(o.flag, type=o.type, choices=o.choices, metavar=o.metavar, help=help_)
+            parser.add_argument(o.flag, type=o.type, choices=o.choices, metavar=o.metavar, help=help_,
+                                **({"nargs": o.nargs} if o.nargs else {}))
 
 
 def given(args: argparse.Namespace, command: str) -> dict[str, Any]:

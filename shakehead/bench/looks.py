@@ -3,7 +3,8 @@
 Each look is the default scene's frame 0 under that look (``look = NAME``),
 measured as :mod:`.quality` measures the default scene: against its own
 converged reference, at several spp of the default integrator and sampler,
-with the denoiser, and (for maps) without Mitsuba's ``mis_compensation`` (on by default). The
+with the denoiser, with adaptive sampling at two thresholds, and (for maps) without Mitsuba's
+``mis_compensation`` (on by default). The
 figure a user compares is the seconds per frame at which a look reaches the
 error of today's rig at its default (``lights`` 16 spp), and the spp that
 take it there, both interpolated log-log between the nearest measured spp.
@@ -18,11 +19,14 @@ from .quality import Option, at_error, bench_quality
 
 MJ = "multijitter"
 RIG_DEFAULT = Option("lights 16", "lights", MJ, 16)
+ADAPTIVE_THRESHOLDS = (0.05, 0.03)
 
 
 def look_options(has_map: bool) -> list[Option]:
     opts = [Option(f"lights {n}", "lights", MJ, n) for n in (4, 16, 64)]
     opts.append(Option("lights 16 oidn fast", "lights", MJ, 16, "oidn", "fast"))
+    # adaptive sampling at two thresholds: where its samples go (the object, or the shadow catcher too)
+    opts += [Option(f"lights adaptive {t:g}", "lights", MJ, 16, threshold=t) for t in ADAPTIVE_THRESHOLDS]
     if has_map:
         opts.append(Option("lights 16 no mis_compensation", "lights", MJ, 16, "none", "mis"))
     return opts
@@ -53,7 +57,7 @@ def bench_looks(scene, looks: list[str], rounds: int = 2, ref_spp: int = 1024, l
             target = {"relrmse": rows[RIG_DEFAULT.label]["relrmse"], "flip67": rows[RIG_DEFAULT.label]["flip67"],
                       "seconds": rows[RIG_DEFAULT.label]["seconds"], "look": look}
         family = [r for r in res["rows"] if r["denoise"] == "none" and r["label"].startswith("lights ")
-                  and "mis" not in r["label"]]
+                  and "mis" not in r["label"] and r["noise_threshold"] is None]
         entry = {"rows": res["rows"], "settings": res["settings"]}
         for metric in ("relrmse", "flip67"):
             sec, extra = at_error([(r["seconds"], r[metric]) for r in family], target[metric])

@@ -97,7 +97,7 @@ def encode_from_disk(p: Plan, fresh: set[int]) -> Path | None:
 
 def run(p: Plan, backend: Backend | None = None, video: bool = True, progress: bool = True,
         frames: Sequence[int] | None = None, force: bool = False, log: Callable[[str], None] | None = None,
-        started: float | None = None, review: bool = True) -> RunReport:
+        started: float | None = None, review: bool = True, replace_stale: bool = False) -> RunReport:
     """Render the job planned in ``p``; returns the report (also written as report.json).
 
     Other jobs may render the same folder at the same time (see :mod:`.claims`): each frame is
@@ -120,11 +120,15 @@ def run(p: Plan, backend: Backend | None = None, video: bool = True, progress: b
         the start-up figure; defaults to now.
     review : bool
         Write review.html (and render its orientation views) after the report; not for golden frames.
+    replace_stale : bool
+        Frames on disk of other settings are rendered again, not refused (a library's asset whose file
+        or settings changed); frames of these settings are kept, a live job of others still refused.
 
     Raises
     ------
     RenderError
-        If the folder holds frames of this track, or a live job, with other settings (unless ``force``).
+        If the folder holds frames of this track, or a live job, with other settings (unless ``force``;
+        frames, unless ``replace_stale``).
     Interrupted
         On SIGINT or SIGTERM, once the frames already rendered are written (the one in flight is
         dropped, the streamed video too).
@@ -135,7 +139,7 @@ def run(p: Plan, backend: Backend | None = None, video: bool = True, progress: b
     scene, track = p.scene, p.track
     todo, done = select_frames(p, frames, force)
     folder = SharedFolder(p, log=log)
-    folder.join(force=force, conflict=lambda: disk_conflict(p))  # refuses before anything is written
+    folder.join(force=force, conflict=None if replace_stale else lambda: disk_conflict(p))  # refuses before any write
     log(f"shakehead: variant {p.choice.variant} ({p.choice.reason})")
     if p.mesh.upright is not None:
         log(f"shakehead: mesh {p.mesh.source.name}: {p.mesh.upright.describe()}")

@@ -55,6 +55,10 @@ def build_parser() -> cli.ArgumentParser:
 def _main(argv: list[str] | None) -> int:
     argv = cli.join_signed_axes(sys.argv[1:] if argv is None else list(argv), ("--up", "--front"))
     args = build_parser().parse_args(argv)
+    meshes = args.mesh
+    if meshes is not None and (len(meshes) > 1 or Path(meshes[0]).is_dir()):
+        return _library(args, meshes)
+    args.mesh = None if meshes is None else meshes[0]  # one file: a single job, as ever
     scene = api.load_scene(args.scene, _flags=True, **options.given(args, "render"))
     if args.export_mitsuba is not None:
         ply = api.export_mitsuba(scene, args.export_mitsuba)
@@ -75,6 +79,23 @@ def _main(argv: list[str] | None) -> int:
     print(f"shakehead: {n} frames in {t.total_seconds:.1f} s "
           f"({report.fps or 0:.2f} fps, {report.render_seconds / max(n, 1):.3f} s "
           f"per frame rendering, {t.startup_seconds:.1f} s start-up{reused}){where}")
+    return report.exit_code
+
+
+def _library(args, meshes: list[Path]) -> int:
+    """Several meshes, or a folder: an asset library (shakehead.library), a job per asset, one process."""
+    if args.export_mitsuba is not None or args.golden:
+        flag = "--export-mitsuba" if args.export_mitsuba is not None else "--golden"
+        raise cli.UsageError(f"argument {flag}: one mesh at a time (--mesh got {len(meshes)} paths or a folder)")
+    given = options.given(args, "render")
+    given.pop("mesh")
+    report = api.render_library(meshes, args.scene, out=args.out, only=args.only, force=args.force,
+                                video=not args.no_video, progress=not args.no_progress, workers=args.workers,
+                                scheduler=args.scheduler, chunk=args.chunk, retries=args.retries,
+                                shared_output=args.shared_output, started=_STARTED, _flags=True, **given)
+    ok = sum(1 for a in report.assets if a.exit_code == 0)
+    print(f"shakehead: library of {len(report.assets)} assets: {ok} rendered, {len(report.broken)} with errors "
+          f"-> {report.index}")
     return report.exit_code
 
 

@@ -1,0 +1,229 @@
+"""An asset library in one command: every asset as its own job would render it, broken ones as error cards,
+reruns that render only what changed, and a gallery that works in Chromium."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+import trimesh
+
+from assets import textured_plane_glb, textured_plane_obj, two_tone_sphere, write_figure
+from conftest import require, require_module, run_module
+from shakehead.library import asset_names, find_assets
+from shakehead.output import frames
+
+CHROMIUM = Path("/usr/bin/chromium")
+FLAGS = ("--turntable", "--frames", "3", "--size", "48x36", "--spp", "4", "--no-progress")
+GOOD = ("figure-ply", "figure-stl", "plane-glb", "plane-obj", "sphere", "box")  # good assets
+
+
+def _library(root: Path) -> Path:
+    """A folder of real, different assets: PLY and STL figures of one stem, a textured glTF and a textured
+    OBJ+MTL (in a subfolder), a vertex-coloured PLY sphere, an OFF box, and two broken files."""
+    lib = root / "lib"
+    lib.mkdir()
+    write_figure(lib / "figure.ply")
+    write_figure(lib / "figure.stl", up="+z", front="-y")
+    textured_plane_glb(lib / "plane.glb")
+    textured_plane_obj(lib / "objs")  # objs/plane.obj, its .mtl and texture
+    two_tone_sphere(lib / "sphere.ply")
+    trimesh.creation.box().export(lib / "box.off")
+    (lib / "broken.obj").write_text("v 1 2\nf 9 9 9\ngarbage\n")
+    (lib / "empty.stl").write_bytes(b"")
+    (lib / "notes.txt").write_text("not a mesh: a folder's other files are left alone\n")
+    return lib
+
+
+@pytest.fixture(scope="module")
+def rendered(tmp_path_factory):
+    root = tmp_path_factory.mktemp("library")
+    lib = _library(root)
+    out = root / "out"
+    r = run_module("shakehead.render", "--mesh", str(lib), "--out", str(out), *FLAGS, timeout=900)
+    return lib, out, r
+
+
+def _exrs(folder: Path) -> list[np.ndarray]:
+    files = sorted((folder / "frames").glob("*.exr"))
+    assert files, folder
+    return [frames.read_exr(f)[0] for f in files]
+
+
+def test_names_are_stems_and_equal_stems_get_distinct_folders(tmp_path):
+    files = [Path("a/duck.glb"), Path("b/duck.glb"), Path("duck.obj"), Path("truck.glb")]
+    assert asset_names(files) == ["duck-glb", "duck-glb-2", "duck-obj", "truck"]
+    lib = _library(tmp_path)
+    found = find_assets([lib, lib / "sphere.ply"])  # a file also inside a folder given is one asset
+    assert [f.name for f in found] == ["box.off", "broken.obj", "empty.stl", "figure.ply", "figure.stl",
+                                       "plane.obj", "plane.glb", "sphere.ply"]
+
+
+def test_a_library_renders_every_asset_and_gives_a_broken_one_an_error_card(rendered):
+    lib, out, r = rendered
+    assert r.returncode == 1, r.stderr
+    assert "Traceback" not in r.stderr
+    last = r.stderr.strip().splitlines()[-1]
+    assert last.startswith("shakehead: 2 of 8 assets failed: ") and "broken.obj" in last and "empty.stl" in last
+    assert f"library of 8 assets: 6 rendered, 2 with errors -> {out / 'index.html'}" in r.stdout
+    entries = {e["name"]: e for e in json.loads((out / "library.json").read_text())["assets"]}
+    assert set(entries) == {*GOOD, "broken", "empty"}
+    assert entries["empty"]["status"] == "error" and "mesh file is empty" in entries["empty"]["error"]
+    assert entries["broken"]["status"] == "error" and "broken.obj" in entries["broken"]["error"]
+    for name in GOOD:  # each asset's folder as a single job writes it
+        folder = out / name
+        assert entries[name]["status"] == "rendered", entries[name]
+        assert len(list((folder / "frames").glob("*.png"))) == 3
+        assert (folder / "review.html").is_file()
+        video = json.loads((folder / "report.json").read_text())["outputs"]["video"]
+        assert video and (folder / Path(video).name).is_file()
+    assert not (out / "broken").exists() or not list((out / "broken").glob("frames/*.png"))
+    page = (out / "index.html").read_text()
+    assert "mesh file is empty" in page and "figure-stl" in page
+
+
+def test_each_assets_frames_equal_a_single_asset_render_bit_for_bit(rendered, tmp_path):
+    lib, out, _ = rendered
+    for name, file in (("figure-stl", lib / "figure.stl"), ("plane-obj", lib / "objs" / "plane.obj"),
+                       ("sphere", lib / "sphere.ply")):
+        single = tmp_path / name
+        r = run_module("shakehead.render", "--mesh", str(file), "--out", str(single), *FLAGS)
+        assert r.returncode == 0, r.stderr
+        a, b = _exrs(out / name), _exrs(single)
+        assert len(a) == len(b) == 3 and all(np.array_equal(x, y) for x, y in zip(a, b, strict=True)), name
+
+
+def test_a_rerun_renders_again_only_the_asset_whose_file_changed(rendered, tmp_path):
+    lib, out, _ = rendered
+    lib2, out2 = tmp_path / "lib", tmp_path / "out"
+    shutil.copytree(lib, lib2)
+    shutil.copytree(out, out2)
+    for f in ("broken.obj", "empty.stl"):
+        (lib2 / f).unlink()
+    r = run_module("shakehead.render", "--mesh", str(lib2), "--out", str(out2), *FLAGS)
+    assert r.returncode == 0, r.stderr
+    # the folders were copied: the mesh paths differ, the files' digests do not (nothing to render)
+    assert r.stderr.count("3 frames already rendered with these settings, 0 to go") == len(GOOD), r.stderr
+    box = trimesh.creation.box(extents=[1.0, 2.0, 1.0])
+    box.export(lib2 / "box.off")  # one asset changes
+    before = {n: _exrs(out2 / n) for n in GOOD}
+    r = run_module("shakehead.render", "--mesh", str(lib2), "--out", str(out2), *FLAGS)
+    assert r.returncode == 0, r.stderr
+    after = {n: _exrs(out2 / n) for n in GOOD}
+    assert not any(np.array_equal(x, y) for x, y in zip(before["box"], after["box"], strict=True))
+    report = {n: json.loads((out2 / n / "report.json").read_text()) for n in GOOD}
+    assert [n for n in GOOD if report[n]["frames_reused"] != 3] == ["box"], {n: report[n]["frames_reused"]
+                                                                             for n in GOOD}
+    assert report["box"]["frames_reused"] == 0
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--mesh", "{tmp}/a.ply", "{tmp}/nothing-here"], "--mesh {tmp}/nothing-here: no such file or folder"),
+    (["--mesh", "{tmp}/empty-folder"], "--mesh {tmp}/empty-folder: the folder holds no mesh file"),
+    (["--mesh", "{tmp}/a.ply", "{tmp}/notes.txt"], "--mesh {tmp}/notes.txt: not a mesh format shakehead reads"),
+    (["--mesh", "{tmp}/a.ply", "{tmp}/b.ply", "--fps", "1e9"], "--fps 1000000000 (animation.fps): must be"),
+    (["--mesh", "{tmp}/a.ply", "{tmp}/b.ply", "--golden"], "--golden: one mesh at a time"),
+], ids=["missing", "no-meshes", "not-a-mesh", "bad-flag", "golden"])
+def test_bad_input_to_a_library_command_is_one_line_and_exit_2(tmp_path, args, message):
+    (tmp_path / "empty-folder").mkdir()
+    write_figure(tmp_path / "a.ply")
+    write_figure(tmp_path / "b.ply")
+    (tmp_path / "notes.txt").write_text("x")
+    out = tmp_path / "out"
+    r = run_module("shakehead.render", *[a.format(tmp=tmp_path) for a in args], "--out", str(out), *FLAGS[:-1])
+    assert r.returncode == 2, r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and message.format(tmp=tmp_path) in lines[0], r.stderr
+    assert not out.exists()  # nothing half-written
+
+
+def test_the_gallery_works_in_chromium(rendered):
+    """From file://: a card per asset (posters loaded), a turntable that plays on hover, search, the filter
+    for assets with problems, sorting, links to each asset's review page, and no console errors."""
+    _, out, _ = rendered
+    require(CHROMIUM.exists(), "needs Debian's chromium (apt-get install chromium)")
+    sync_playwright = require_module("playwright.sync_api").sync_playwright
+    errors = []
+    visible = ("() => [...document.querySelectorAll('.card')].filter(c => !c.hidden)"
+               ".map(c => c.querySelector('h2').textContent)")
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=str(CHROMIUM), args=["--autoplay-policy=no-user-gesture-required"])
+        try:
+            page = browser.new_page(viewport={"width": 1200, "height": 900})
+            page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
+            page.on("pageerror", lambda e: errors.append(str(e)))
+            page.goto((out / "index.html").as_uri())
+            assert sorted(page.evaluate(visible)) == sorted([*GOOD, "broken", "empty"])
+            page.wait_for_function("[...document.images].every(i => i.complete && i.naturalWidth > 0)",
+                                   timeout=20000)
+            assert page.evaluate("document.images.length") == len(GOOD)
+            assert page.evaluate("document.querySelectorAll('video').length") == 0  # none before a hover
+            page.hover("text=sphere >> xpath=ancestor::div[contains(@class,'card')]//div[@class='media']")
+            page.wait_for_function("document.querySelector('video') && "
+                                   "document.querySelector('video').currentTime > 0.01", timeout=20000)
+            page.fill("#search", "figure")
+            assert sorted(page.evaluate(visible)) == ["figure-ply", "figure-stl"]
+            page.fill("#search", "")
+            page.select_option("#filter", "errors")
+            assert sorted(page.evaluate(visible)) == ["broken", "empty"]
+            card = "text=empty >> xpath=ancestor::div[contains(@class,'card')]"
+            assert "mesh file is empty" in page.text_content(card)
+            page.select_option("#filter", "all")
+            page.select_option("#sort", "faces")
+            names = page.evaluate(visible)
+            faces = page.evaluate("() => [...document.querySelectorAll('.card')].map(c => c.textContent)")
+            assert len(names) == 8 and len(faces) == 8
+            with page.expect_navigation():
+                page.click("a:text-is('sphere')")
+            assert page.url.endswith("/sphere/review.html")
+        finally:
+            browser.close()
+    assert errors == []
+
+
+def test_an_interrupt_stops_the_library_and_a_rerun_resumes_exactly(tmp_path):
+    """SIGINT while the second asset renders: exit 130, the first asset whole, the second's finished frames
+    kept, the gallery written; the rerun keeps the first, resumes the second, renders the third, and every
+    frame equals an uninterrupted library's."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from conftest import ROOT
+
+    lib = tmp_path / "lib"
+    lib.mkdir()
+    for k, name in enumerate(("a", "b", "c")):
+        write_figure(lib / f"{name}.ply", front=("+z", "+x", "-z")[k])
+    flags = ("--turntable", "--frames", "12", "--size", "64x48", "--spp", "16", "--no-progress")
+    ref = tmp_path / "ref"
+    r = run_module("shakehead.render", "--mesh", str(lib), "--out", str(ref), *flags)
+    assert r.returncode == 0, r.stderr
+    out = tmp_path / "out"
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    proc = subprocess.Popen([sys.executable, "-m", "shakehead.render", "--mesh", str(lib), "--out", str(out),
+                             *flags], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 300
+    while time.time() < deadline and len(list((out / "b" / "frames").glob("*.png"))) < 3:
+        time.sleep(0.01)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=300)
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err and err.strip().splitlines()[-1].startswith("shakehead: interrupted")
+    kept = len(list((out / "b" / "frames").glob("*.exr")))
+    assert 3 <= kept < 12 and not (out / "c").exists()
+    status = {e["name"]: e["status"] for e in json.loads((out / "library.json").read_text())["assets"]}
+    assert status == {"a": "rendered", "b": "interrupted", "c": "not rendered"}
+    assert (out / "index.html").is_file()
+    r = run_module("shakehead.render", "--mesh", str(lib), "--out", str(out), *flags)
+    assert r.returncode == 0, r.stderr
+    assert "12 frames already rendered with these settings, 0 to go" in r.stderr
+    assert f"{kept} frames already rendered with these settings, {12 - kept} to go" in r.stderr
+    for name in "abc":
+        a, b = _exrs(out / name), _exrs(ref / name)
+        assert len(a) == 12 and all(np.array_equal(x, y) for x, y in zip(a, b, strict=True)), name
