@@ -101,9 +101,12 @@ def _severity(mu: np.ndarray, x: np.ndarray, ignored: np.ndarray) -> tuple[float
 
 
 def _rotation_deg(a, b) -> float:
-    ra, rb = np.asarray(a)[:3, :3], np.asarray(b)[:3, :3]
-    c = (np.trace(ra.T @ rb) - 1) / 2
-    return math.degrees(math.acos(max(-1.0, min(1.0, c))))
+    """Degrees between two poses' rotations: atan2(sin, cos) of the relative rotation, exact near zero (the
+    arccos of its trace turns a rounding error of 1e-16 into 1e-6 degrees, and equal poses into a change)."""
+    ra, rb = np.asarray(a, np.float64)[:3, :3], np.asarray(b, np.float64)[:3, :3]
+    r = ra.T @ rb
+    sin = 0.5 * math.hypot(r[2, 1] - r[1, 2], r[0, 2] - r[2, 0], r[1, 0] - r[0, 1])
+    return math.degrees(math.atan2(sin, (np.trace(r) - 1) / 2))
 
 
 def diff(golden: Folder, test: Folder, only: str | list[int] | None = None, allow_new: bool = False,

@@ -84,15 +84,18 @@ def _main(argv: list[str] | None) -> int:
 
 def _library(args, meshes: list[Path]) -> int:
     """Several meshes, or a folder: an asset library (shakehead.library), a job per asset, one process."""
-    if args.export_mitsuba is not None or args.golden:
-        flag = "--export-mitsuba" if args.export_mitsuba is not None else "--golden"
-        raise cli.UsageError(f"argument {flag}: one mesh at a time (--mesh got {len(meshes)} paths or a folder)")
+    if args.export_mitsuba is not None:
+        raise cli.UsageError(f"argument --export-mitsuba: one mesh at a time (--mesh got {len(meshes)} paths or "
+                             "a folder)")
+    if args.golden and args.golden_batches < 2:
+        raise cli.UsageError(f"argument --golden-batches: must be at least 2, got {args.golden_batches}")
     given = options.given(args, "render")
     given.pop("mesh")
     report = api.render_library(meshes, args.scene, out=args.out, only=args.only, force=args.force,
                                 video=not args.no_video, progress=not args.no_progress, workers=args.workers,
                                 scheduler=args.scheduler, chunk=args.chunk, retries=args.retries,
-                                shared_output=args.shared_output, started=_STARTED, _flags=True, **given)
+                                shared_output=args.shared_output, started=_STARTED, _flags=True,
+                                golden_batches=args.golden_batches if args.golden else 0, **given)
     ok = sum(1 for a in report.assets if a.exit_code == 0)
     print(f"shakehead: library of {len(report.assets)} assets: {ok} rendered, {len(report.broken)} with errors "
           f"-> {report.index}")

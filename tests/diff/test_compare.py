@@ -201,3 +201,22 @@ def test_the_t_quantiles_are_scipys():
             assert stats.critical_t(alpha, dof) == pytest.approx(sps.t.isf(alpha / 2, dof), rel=1e-9)
             assert stats.t_tail(sps.t.isf(alpha / 2, dof), dof) == pytest.approx(alpha, rel=1e-8)
     assert stats.critical_t(1e-6, None) == stats.critical_z(1e-6)
+
+
+def test_equal_poses_are_never_turned_apart():
+    """The diff's pose check: a third of a turn (a 3-frame turntable's frame 2) against itself is 0 degrees
+    (the arccos of the trace once made 1.1e-6 from rounding, over the 1e-6 limit: a motion failure between
+    two renders of one scene); small and large turns are measured exactly."""
+    import math
+
+    from shakehead.diff.compare import _rotation_deg
+
+    def turn(deg):
+        a = math.radians(deg)
+        return [[math.cos(a), 0, math.sin(a), 0], [0, 1, 0, 0], [-math.sin(a), 0, math.cos(a), 0], [0, 0, 0, 1]]
+
+    third = [[-0.5000000000000002, 0.0, -0.8660254037844384, 0.0], [0.0, 1.0, 0.0, 0.0],
+             [0.8660254037844384, 0.0, -0.5000000000000002, 0.0], [0.0, 0.0, 0.0, 1.0]]
+    assert _rotation_deg(third, third) < 1e-9
+    for deg in (1e-4, 0.5, 90.0, 179.9):
+        assert abs(_rotation_deg(turn(10.0), turn(10.0 + deg)) - deg) < 1e-9 * max(1.0, deg)
