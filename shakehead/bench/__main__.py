@@ -45,6 +45,9 @@ def build_parser() -> cli.ArgumentParser:
                    help="--quality on these scenes instead (default, matched, studio): fixed spp against adaptive "
                         "sampling, and on matched each family's seconds at relRMSE 0.0070 "
                         "(see shakehead.bench.adaptive)")
+    p.add_argument("--library", type=cli.positive_int, metavar="N",
+                   help="the per-asset overhead of a library job of N small assets against a process per asset "
+                        "(see shakehead.bench.library)")
     p.add_argument("--looks", metavar="LIST",
                    help="--quality under these looks instead (e.g. rig,studio,product,outdoor): each look's error "
                         "and the seconds and spp at the first one's error (see shakehead.bench.looks)")
@@ -58,6 +61,14 @@ def _main(argv: list[str] | None) -> int:
     args = build_parser().parse_args(argv)
     if args.quality:
         return _quality(args)
+    if args.library:
+        from .library import bench_library, format_library
+
+        with tempfile.TemporaryDirectory(prefix="shakehead-bench-library-") as tmp:
+            res = bench_library(Path(tmp), args.library, args.rounds, args.variant)
+        print(format_library(res))
+        _write_json(args.json, res)
+        return 0
     labels = [m for m in args.meshes.split(",") if m]
     if not labels or any(m not in ("small", "large") for m in labels):
         raise cli.UsageError(f"--meshes must be small, large or small,large, got {args.meshes!r}")

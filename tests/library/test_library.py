@@ -227,3 +227,23 @@ def test_an_interrupt_stops_the_library_and_a_rerun_resumes_exactly(tmp_path):
     for name in "abc":
         a, b = _exrs(out / name), _exrs(ref / name)
         assert len(a) == 12 and all(np.array_equal(x, y) for x, y in zip(a, b, strict=True)), name
+
+
+def test_workers_give_the_same_frames(tmp_path):
+    """--workers 2: each asset's frames rendered by a local Dask cluster, the same as in this process."""
+    require_module("dask.distributed")
+    lib = tmp_path / "lib"
+    lib.mkdir()
+    write_figure(lib / "a.ply")
+    two_tone_sphere(lib / "b.ply")
+    flags = ("--turntable", "--frames", "4", "--size", "32x24", "--spp", "4", "--no-progress")
+    outs = {}
+    for how, extra in (("here", ()), ("dask", ("--workers", "2"))):
+        outs[how] = tmp_path / how
+        r = run_module("shakehead.render", "--mesh", str(lib), "--out", str(outs[how]), *flags, *extra, timeout=900)
+        assert r.returncode == 0, r.stderr
+    for name in "ab":  # rendered by the cluster: each asset's report says so
+        assert json.loads((outs["dask"] / name / "report.json").read_text())["scheduler"] == "LocalCluster(2 workers)"
+    for name in "ab":
+        a, b = _exrs(outs["here"] / name), _exrs(outs["dask"] / name)
+        assert len(a) == 4 and all(np.array_equal(x, y) for x, y in zip(a, b, strict=True)), name
