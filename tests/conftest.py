@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import importlib
 import os
 import subprocess
@@ -29,6 +30,29 @@ def require_module(name: str):
         return importlib.import_module(name)
     except ImportError as err:
         require(False, f"needs the Python module {name} ({err})")
+
+
+CHROMIUM = Path("/usr/bin/chromium")  # Debian's (apt-get install chromium): Playwright's download cannot work here
+
+
+@contextlib.contextmanager
+def chromium_page(url: str, width: int = 1100, height: int = 900, kinds: tuple[str, ...] = ("error",)):
+    """(page, errors): ``url`` open in Debian's Chromium through Playwright, and the list that the page's
+    console messages of ``kinds`` and its uncaught exceptions go to; the browser closes on the way out."""
+    require(CHROMIUM.exists(), "needs Debian's chromium (apt-get install chromium)")
+    sync_playwright = require_module("playwright.sync_api").sync_playwright
+    errors: list[str] = []
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=str(CHROMIUM),
+                                    args=["--no-sandbox", "--autoplay-policy=no-user-gesture-required"])
+        try:
+            page = browser.new_page(viewport={"width": width, "height": height})
+            page.on("console", lambda m: errors.append(m.text) if m.type in kinds else None)
+            page.on("pageerror", lambda e: errors.append(str(e)))
+            page.goto(url)
+            yield page, errors
+        finally:
+            browser.close()
 
 
 DOCS = ROOT / "docs" / "pages"

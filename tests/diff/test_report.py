@@ -2,16 +2,14 @@
 
 import json
 import shutil
-from pathlib import Path
 
 import numpy as np
 import pytest
 
-from conftest import require, require_module, run_module, tiny_text
+from conftest import chromium_page, run_module, tiny_text
 from shakehead.diff.compare import diff_folders
 from shakehead.diff.report import LOG_MIN, LOG_SPAN, frame_mask, log_encode
 
-CHROMIUM = Path("/usr/bin/chromium")
 ARGS = ["--no-video", "--no-progress"]
 
 
@@ -73,68 +71,53 @@ def test_log_encoding_and_mask_rects():
     assert m.sum() == 6 and m[1:3, 2:5].all()
 
 
-def _browser(p):
-    require(CHROMIUM.exists(), "needs Debian's chromium (apt-get install chromium)")
-    return p.chromium.launch(executable_path=str(CHROMIUM), args=["--no-sandbox"])
-
-
 def test_report_in_chromium(folders, tmp_path):
-    sync_playwright = require_module("playwright.sync_api").sync_playwright
     result = diff_folders(folders / "golden", folders / "test")
     masked = next(d for d in result.frames if d.index == 3)
     masked.mask_rects = [[0, 0, 16, 12]]  # what a [[mask]] of the config would give
     page_path = result.write_report(tmp_path / "rep")
-    errors = []
-    with sync_playwright() as p:
-        browser = _browser(p)
-        try:
-            page = browser.new_page(viewport={"width": 1100, "height": 800})
-            page.on("console", lambda m: errors.append(m.text) if m.type in ("error", "warning") else None)
-            page.on("pageerror", lambda e: errors.append(str(e)))
-            page.goto(page_path.as_uri())
-            page.wait_for_load_state("load")
-            card = page.locator("#f1")
-            # the wipe: moving the slider moves the split
-            card.locator("button[data-view=wipe]").click()
-            top = card.locator(".wipe img.top")
-            assert top.is_visible() and "50%" in top.evaluate("e => getComputedStyle(e).clipPath")
-            card.locator("input.wiper").fill("20")
-            assert "20%" in top.evaluate("e => getComputedStyle(e).clipPath")
-            assert card.locator(".wipe .bar").evaluate("e => e.style.left") == "20%"
-            # the difference: more exposure, a brighter canvas
-            card.locator("button[data-view=diff]").click()
-            mean = ("e => { const c = e.getContext('2d').getImageData(0, 0, e.width, e.height).data;"
-                    " let s = 0; for (let i = 0; i < c.length; i += 4) s += c[i] + c[i+1] + c[i+2]; return s; }")
-            page.wait_for_function("document.querySelector('#f1 canvas.diff').width > 1")
-            low = card.locator("canvas.diff").evaluate(mean)
-            card.locator("input.ev").fill("8")
+    with chromium_page(page_path.as_uri(), height=800, kinds=("error", "warning")) as (page, errors):
+        page.wait_for_load_state("load")
+        card = page.locator("#f1")
+        # the wipe: moving the slider moves the split
+        card.locator("button[data-view=wipe]").click()
+        top = card.locator(".wipe img.top")
+        assert top.is_visible() and "50%" in top.evaluate("e => getComputedStyle(e).clipPath")
+        card.locator("input.wiper").fill("20")
+        assert "20%" in top.evaluate("e => getComputedStyle(e).clipPath")
+        assert card.locator(".wipe .bar").evaluate("e => e.style.left") == "20%"
+        # the difference: more exposure, a brighter canvas
+        card.locator("button[data-view=diff]").click()
+        mean = ("e => { const c = e.getContext('2d').getImageData(0, 0, e.width, e.height).data;"
+                " let s = 0; for (let i = 0; i < c.length; i += 4) s += c[i] + c[i+1] + c[i+2]; return s; }")
+        page.wait_for_function("document.querySelector('#f1 canvas.diff').width > 1")
+        low = card.locator("canvas.diff").evaluate(mean)
+        card.locator("input.ev").fill("8")
+        page.wait_for_timeout(200)
+        assert card.locator("canvas.diff").evaluate(mean) > low > 0
+        # blink alternates golden and test
+        card.locator("button[data-view=blink]").click()
+        seen = set()
+        for _ in range(8):
+            seen.add(card.locator(".blinklabel").text_content())
             page.wait_for_timeout(200)
-            assert card.locator("canvas.diff").evaluate(mean) > low > 0
-            # blink alternates golden and test
-            card.locator("button[data-view=blink]").click()
-            seen = set()
-            for _ in range(8):
-                seen.add(card.locator(".blinklabel").text_content())
-                page.wait_for_timeout(200)
-            assert seen == {"golden", "test"}
-            # the mask is drawn over frame 3's images, not over frame 1's
-            assert page.locator("#f3 img.mask").count() >= 5 and card.locator("img.mask").count() == 0
-            assert page.locator("#f3 .view.on img.mask").first.evaluate("e => e.complete && e.naturalWidth") == 32
-            # the filter
-            page.check("#filter-failing")
-            assert page.locator(".frame.pass").count() == 2
-            assert not page.locator(".frame.pass").first.is_visible() and not page.locator("#f2").is_visible()
-            assert page.locator("#f1").is_visible() and page.locator("#f3").is_visible()
-            page.check("#filter-passing")
-            assert not page.locator("#f1").is_visible() and page.locator("#f0").is_visible()
-            # the strip: every frame, in order; a click jumps to the frame (and shows it whatever the filter)
-            assert page.locator("#strip a").evaluate_all("a => a.map(e => e.dataset.frame)") == ["0", "1", "2", "3"]
-            page.locator("#strip a[data-frame='3']").click()
-            assert page.evaluate("location.hash") == "#f3" and page.locator("#f3").is_visible()
-            head = page.locator("header").evaluate("e => e.getBoundingClientRect().bottom")
-            y = page.locator("#f3").evaluate("e => e.getBoundingClientRect().top")
-            assert head - 1 <= y <= head + 40, (head, y)
-            page.screenshot(path=str(tmp_path / "report.png"), full_page=True)
-        finally:
-            browser.close()
+        assert seen == {"golden", "test"}
+        # the mask is drawn over frame 3's images, not over frame 1's
+        assert page.locator("#f3 img.mask").count() >= 5 and card.locator("img.mask").count() == 0
+        assert page.locator("#f3 .view.on img.mask").first.evaluate("e => e.complete && e.naturalWidth") == 32
+        # the filter
+        page.check("#filter-failing")
+        assert page.locator(".frame.pass").count() == 2
+        assert not page.locator(".frame.pass").first.is_visible() and not page.locator("#f2").is_visible()
+        assert page.locator("#f1").is_visible() and page.locator("#f3").is_visible()
+        page.check("#filter-passing")
+        assert not page.locator("#f1").is_visible() and page.locator("#f0").is_visible()
+        # the strip: every frame, in order; a click jumps to the frame (and shows it whatever the filter)
+        assert page.locator("#strip a").evaluate_all("a => a.map(e => e.dataset.frame)") == ["0", "1", "2", "3"]
+        page.locator("#strip a[data-frame='3']").click()
+        assert page.evaluate("location.hash") == "#f3" and page.locator("#f3").is_visible()
+        head = page.locator("header").evaluate("e => e.getBoundingClientRect().bottom")
+        y = page.locator("#f3").evaluate("e => e.getBoundingClientRect().top")
+        assert head - 1 <= y <= head + 40, (head, y)
+        page.screenshot(path=str(tmp_path / "report.png"), full_page=True)
     assert errors == []

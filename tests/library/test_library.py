@@ -12,11 +12,10 @@ import pytest
 import trimesh
 
 from assets import textured_plane_glb, textured_plane_obj, two_tone_sphere, write_figure
-from conftest import require, require_module, run_module
+from conftest import chromium_page, require_module, run_module
 from shakehead.library import asset_names, find_assets
 from shakehead.output import frames
 
-CHROMIUM = Path("/usr/bin/chromium")
 FLAGS = ("--turntable", "--frames", "3", "--size", "48x36", "--spp", "4", "--no-progress")
 GOOD = ("figure-ply", "figure-stl", "plane-glb", "plane-obj", "sphere", "box")  # good assets
 
@@ -144,43 +143,32 @@ def test_the_gallery_works_in_chromium(rendered):
     """From file://: a card per asset (posters loaded), a turntable that plays on hover, search, the filter
     for assets with problems, sorting, links to each asset's review page, and no console errors."""
     _, out, _ = rendered
-    require(CHROMIUM.exists(), "needs Debian's chromium (apt-get install chromium)")
-    sync_playwright = require_module("playwright.sync_api").sync_playwright
-    errors = []
     visible = ("() => [...document.querySelectorAll('.card')].filter(c => !c.hidden)"
                ".map(c => c.querySelector('h2').textContent)")
-    with sync_playwright() as p:
-        browser = p.chromium.launch(executable_path=str(CHROMIUM), args=["--autoplay-policy=no-user-gesture-required"])
-        try:
-            page = browser.new_page(viewport={"width": 1200, "height": 900})
-            page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
-            page.on("pageerror", lambda e: errors.append(str(e)))
-            page.goto((out / "index.html").as_uri())
-            assert sorted(page.evaluate(visible)) == sorted([*GOOD, "broken", "empty"])
-            page.wait_for_function("[...document.images].every(i => i.complete && i.naturalWidth > 0)",
-                                   timeout=20000)
-            assert page.evaluate("document.images.length") == len(GOOD)
-            assert page.evaluate("document.querySelectorAll('video').length") == 0  # none before a hover
-            page.hover("text=sphere >> xpath=ancestor::div[contains(@class,'card')]//div[@class='media']")
-            page.wait_for_function("document.querySelector('video') && "
-                                   "document.querySelector('video').currentTime > 0.01", timeout=20000)
-            page.fill("#search", "figure")
-            assert sorted(page.evaluate(visible)) == ["figure-ply", "figure-stl"]
-            page.fill("#search", "")
-            page.select_option("#filter", "errors")
-            assert sorted(page.evaluate(visible)) == ["broken", "empty"]
-            card = "text=empty >> xpath=ancestor::div[contains(@class,'card')]"
-            assert "mesh file is empty" in page.text_content(card)
-            page.select_option("#filter", "all")
-            page.select_option("#sort", "faces")
-            names = page.evaluate(visible)
-            faces = page.evaluate("() => [...document.querySelectorAll('.card')].map(c => c.textContent)")
-            assert len(names) == 8 and len(faces) == 8
-            with page.expect_navigation():
-                page.click("a:text-is('sphere')")
-            assert page.url.endswith("/sphere/review.html")
-        finally:
-            browser.close()
+    with chromium_page((out / "index.html").as_uri(), width=1200) as (page, errors):
+        assert sorted(page.evaluate(visible)) == sorted([*GOOD, "broken", "empty"])
+        page.wait_for_function("[...document.images].every(i => i.complete && i.naturalWidth > 0)",
+                               timeout=20000)
+        assert page.evaluate("document.images.length") == len(GOOD)
+        assert page.evaluate("document.querySelectorAll('video').length") == 0  # none before a hover
+        page.hover("text=sphere >> xpath=ancestor::div[contains(@class,'card')]//div[@class='media']")
+        page.wait_for_function("document.querySelector('video') && "
+                               "document.querySelector('video').currentTime > 0.01", timeout=20000)
+        page.fill("#search", "figure")
+        assert sorted(page.evaluate(visible)) == ["figure-ply", "figure-stl"]
+        page.fill("#search", "")
+        page.select_option("#filter", "errors")
+        assert sorted(page.evaluate(visible)) == ["broken", "empty"]
+        card = "text=empty >> xpath=ancestor::div[contains(@class,'card')]"
+        assert "mesh file is empty" in page.text_content(card)
+        page.select_option("#filter", "all")
+        page.select_option("#sort", "faces")
+        names = page.evaluate(visible)
+        faces = page.evaluate("() => [...document.querySelectorAll('.card')].map(c => c.textContent)")
+        assert len(names) == 8 and len(faces) == 8
+        with page.expect_navigation():
+            page.click("a:text-is('sphere')")
+        assert page.url.endswith("/sphere/review.html")
     assert errors == []
 
 

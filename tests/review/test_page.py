@@ -8,12 +8,10 @@ import numpy as np
 import pytest
 
 from assets import write_figure
-from conftest import ROOT, require, require_module, run_module
+from conftest import ROOT, chromium_page, run_module
 from shakehead.ranges import format_ranges
 from shakehead.review.page import build_page, sheet_frames
 from shakehead.scene.look import LOOKS
-
-CHROMIUM = Path("/usr/bin/chromium")
 
 
 @pytest.fixture(scope="module")
@@ -70,42 +68,32 @@ def test_page_builds_without_the_views(turntable, tmp_path):
 
 
 def test_in_chromium_the_video_plays_and_steps_to_the_right_frame(turntable):
-    require(CHROMIUM.exists(), "needs Debian's chromium (apt-get install chromium)")
-    sync_playwright = require_module("playwright.sync_api").sync_playwright
-    errors = []
-    with sync_playwright() as p:
-        browser = p.chromium.launch(executable_path=str(CHROMIUM), args=["--autoplay-policy=no-user-gesture-required"])
-        try:
-            page = browser.new_page(viewport={"width": 1100, "height": 900})
-            page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
-            page.on("pageerror", lambda e: errors.append(str(e)))
-            page.goto((turntable / "review.html").as_uri())  # file://: http.server has no Range requests
-            page.wait_for_function("document.getElementById('video').readyState >= 2", timeout=20000)
-            page.wait_for_function("document.getElementById('video').currentTime > 0.05", timeout=20000)  # plays
-            assert page.evaluate("document.getElementById('video').loop")
-            page.evaluate("() => { const e = document.getElementById('video'); e.pause(); e.currentTime = 0.5 / 30; }")
-            page.wait_for_function("document.getElementById('readout').dataset.frame === '0'")
-            for _ in range(5):
-                page.keyboard.press(".")
-            page.keyboard.press("ArrowRight")
-            page.keyboard.press(",")
-            page.wait_for_timeout(200)
-            frame, t = page.evaluate("[document.getElementById('readout').dataset.frame, "
-                                     "document.getElementById('video').currentTime]")
-            assert frame == "5" and abs(t - 5.5 / 30) < 1e-3
-            assert "frame 5 / 23" in page.text_content("#readout") and "75.0\u00b0 from frame 0" in \
-                page.text_content("#readout")  # a turntable of 24 frames: 15 degrees a frame
-            page.keyboard.press("ArrowLeft")
-            page.wait_for_timeout(100)
-            assert page.evaluate("document.getElementById('readout').dataset.frame") == "4"
-            loaded = page.evaluate("Array.from(document.images).map(i => i.complete && i.naturalWidth > 0)")
-            assert len(loaded) == 12 + 6 + len(LOOKS) + 2 and all(loaded)
-            assert "watertight" in page.text_content("#stats") and "24" in page.text_content("#stats")
-            shot = ROOT / "out" / "review-test" / "review.png"
-            shot.parent.mkdir(parents=True, exist_ok=True)
-            page.screenshot(path=str(shot), full_page=True)
-        finally:
-            browser.close()
+    # file://: http.server has no Range requests
+    with chromium_page((turntable / "review.html").as_uri()) as (page, errors):
+        page.wait_for_function("document.getElementById('video').readyState >= 2", timeout=20000)
+        page.wait_for_function("document.getElementById('video').currentTime > 0.05", timeout=20000)  # plays
+        assert page.evaluate("document.getElementById('video').loop")
+        page.evaluate("() => { const e = document.getElementById('video'); e.pause(); e.currentTime = 0.5 / 30; }")
+        page.wait_for_function("document.getElementById('readout').dataset.frame === '0'")
+        for _ in range(5):
+            page.keyboard.press(".")
+        page.keyboard.press("ArrowRight")
+        page.keyboard.press(",")
+        page.wait_for_timeout(200)
+        frame, t = page.evaluate("[document.getElementById('readout').dataset.frame, "
+                                 "document.getElementById('video').currentTime]")
+        assert frame == "5" and abs(t - 5.5 / 30) < 1e-3
+        assert "frame 5 / 23" in page.text_content("#readout") and "75.0\u00b0 from frame 0" in \
+            page.text_content("#readout")  # a turntable of 24 frames: 15 degrees a frame
+        page.keyboard.press("ArrowLeft")
+        page.wait_for_timeout(100)
+        assert page.evaluate("document.getElementById('readout').dataset.frame") == "4"
+        loaded = page.evaluate("Array.from(document.images).map(i => i.complete && i.naturalWidth > 0)")
+        assert len(loaded) == 12 + 6 + len(LOOKS) + 2 and all(loaded)
+        assert "watertight" in page.text_content("#stats") and "24" in page.text_content("#stats")
+        shot = ROOT / "out" / "review-test" / "review.png"
+        shot.parent.mkdir(parents=True, exist_ok=True)
+        page.screenshot(path=str(shot), full_page=True)
     assert errors == []
 
 
