@@ -124,8 +124,9 @@ def test_a_rerun_renders_again_only_the_asset_whose_file_changed(rendered, tmp_p
     (["--mesh", "{tmp}/empty-folder"], "--mesh {tmp}/empty-folder: the folder holds no mesh file"),
     (["--mesh", "{tmp}/a.ply", "{tmp}/notes.txt"], "--mesh {tmp}/notes.txt: not a mesh format shakehead reads"),
     (["--mesh", "{tmp}/a.ply", "{tmp}/b.ply", "--fps", "1e9"], "--fps 1000000000 (animation.fps): must be"),
-    (["--mesh", "{tmp}/a.ply", "{tmp}/b.ply", "--golden"], "--golden: one mesh at a time"),
-], ids=["missing", "no-meshes", "not-a-mesh", "bad-flag", "golden"])
+    (["--mesh", "{tmp}/a.ply", "{tmp}/b.ply", "--export-mitsuba", "{tmp}/out/x.xml"],
+     "--export-mitsuba: one mesh at a time"),
+], ids=["missing", "no-meshes", "not-a-mesh", "bad-flag", "export"])
 def test_bad_input_to_a_library_command_is_one_line_and_exit_2(tmp_path, args, message):
     (tmp_path / "empty-folder").mkdir()
     write_figure(tmp_path / "a.ply")
