@@ -89,14 +89,30 @@ def test_a_signal_mid_job_stops_it_cleanly_and_a_rerun_resumes(tiny_scene, tmp_p
     assert rep["frames_reused"] >= 5 and rep["frames_reused"] + rep["frame_count"] == 24
 
 
+def _catches(pid: int, signum: int) -> bool:
+    """The process has a handler of its own for ``signum`` (its SigCgt mask in /proc)."""
+    try:
+        status = Path(f"/proc/{pid}/status").read_text()
+    except OSError:
+        return False
+    mask = next((int(line.split()[1], 16) for line in status.splitlines() if line.startswith("SigCgt:")), 0)
+    return bool(mask >> (signum - 1) & 1)
+
+
 @pytest.mark.parametrize("signum, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)], ids=["SIGINT", "SIGTERM"])
 @pytest.mark.parametrize("delay", [0.05, 0.3, 0.6, 0.9, 1.2])
 def test_a_signal_during_start_up_is_never_lost(tiny_scene, tmp_path, signum, code, delay):
-    """From the first instant to the first frame (imports, trimesh's, which swallow a KeyboardInterrupt,
-    included) a signal ends the job: no traceback, no numpy 'broken install' message, never exit 0."""
+    """From shakehead's first statement to the first frame (imports, trimesh's, which swallow a
+    KeyboardInterrupt, included) a signal ends the job: no traceback, no numpy 'broken install' message,
+    never exit 0. The delay counts from the moment the job catches SIGTERM (``signals.defer``, its first
+    statement): before it, the interpreter itself is starting, and on a loaded machine that alone can take
+    longer than the shortest delay."""
     scene = tiny_scene(fpk=4, w=32, h=24)
     proc = subprocess.Popen(_cmd(scene, tmp_path / "o"), env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True)
+    deadline = time.time() + 60
+    while not _catches(proc.pid, signal.SIGTERM) and proc.poll() is None and time.time() < deadline:
+        time.sleep(0.001)
     time.sleep(delay)
     proc.send_signal(signum)
     _, err = proc.communicate(timeout=300)
