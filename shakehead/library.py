@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import json
 import time
+from collections import Counter
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -25,6 +26,7 @@ from typing import Any
 from .errors import ShakeheadError, UsageError
 from .files import ensure_dir, write_text
 from .mesh.load import FORMATS
+from .review.gallery import write_gallery
 
 #: library.json's layout
 SCHEMA = 1
@@ -67,13 +69,16 @@ def find_assets(paths: Iterable[str | Path]) -> list[Path]:
 def asset_names(files: Sequence[Path]) -> list[str]:
     """A folder name per file: its stem; where stems are equal, the stem and the format, then a number."""
     stems = [f.stem or f.name for f in files]
+    count = Counter(stems)
     names: list[str] = []
+    taken: set[str] = set()
     for f, stem in zip(files, stems, strict=True):
-        name = stem if stems.count(stem) == 1 else f"{stem}-{f.suffix.lstrip('.').lower() or 'file'}"
+        name = stem if count[stem] == 1 else f"{stem}-{f.suffix.lstrip('.').lower() or 'file'}"
         base, k = name, 2
-        while name in names:
+        while name in taken:
             name, k = f"{base}-{k}", k + 1
         names.append(name)
+        taken.add(name)
     return names
 
 
@@ -125,8 +130,6 @@ class LibraryReport:
 
 def write_index(out_dir: Path, assets: Sequence[AssetResult], interrupted: bool = False) -> Path:
     """``OUT/library.json`` and the gallery ``OUT/index.html`` of the assets as they stand."""
-    from .review.gallery import write_gallery
-
     ensure_dir(out_dir)
     write_text(out_dir / "library.json", json.dumps({
         "schema": SCHEMA, "assets": [a.to_dict() for a in assets], "interrupted": interrupted}, indent=1) + "\n")

@@ -62,11 +62,9 @@ def bench_library(work: Path, n: int = 8, rounds: int = 3, variant: str = "auto"
             out = work / f"{how}-{k}"
             if how == "library":
                 wall = _run(["--mesh", str(work / "assets"), "--out", str(out), *flags])
-                folders = [out / f.stem for f in files]
             else:
                 wall = sum(_run(["--mesh", str(f), "--out", str(out / f.stem), *flags]) for f in files)
-                folders = [out / f.stem for f in files]
-            frames = _render_seconds(folders)
+            frames = _render_seconds([out / f.stem for f in files])  # each asset's folder, either way
             rows[how].append({"wall": wall, "render": frames, "overhead_per_asset": (wall - frames) / n})
     best = {how: min(r, key=lambda x: x["overhead_per_asset"]) for how, r in rows.items()}
     return {"assets": n, "rounds": rounds, "flags": list(flags), "rounds_measured": rows, "best": best,

@@ -83,16 +83,16 @@ class LibraryDiff:
         return "FAIL", f"{len(bad)} of {len(r.frames)} frames fail ({format_ranges(bad)}): {ci.reason(worst)}"
 
     def table(self) -> str:
-        return "\n".join(f"{self.verdict(n)[0]:<8} {n:<24} {self.verdict(n)[1]}" for n in self.names)
+        return "\n".join(f"{kind:<8} {n:<24} {line}" for n in self.names for kind, line in [self.verdict(n)])
 
     def summary(self) -> dict[str, Any]:
         return {"schema": SCHEMA, "library": True, "golden": str(self.golden), "test": str(self.test),
                 "passed": not self.failed, "failed_assets": self.failed, "added": list(self.added),
                 "removed": list(self.removed),
-                "assets": {n: {"verdict": self.verdict(n)[0], "reason": self.verdict(n)[1],
+                "assets": {n: {"verdict": kind, "reason": line,
                                **({"failed_frames": self.results[n].failed_frames,
                                    "frames": len(self.results[n].frames)} if n in self.results else {})}
-                           for n in self.names}}
+                           for n in self.names for kind, line in [self.verdict(n)]}}
 
     def junit(self, report: Path | None = None) -> str:
         """JUnit XML: a testsuite per asset (its frames' testcases, as for one job), and for an asset added,
@@ -189,7 +189,7 @@ class LibraryDiff:
                 shutil.rmtree(staging, ignore_errors=True)
                 shutil.copytree(self.test / n, staging)
                 os.replace(staging, self.golden / n)
-                entries[n] = dict(theirs[n], file=theirs[n]["file"])
+                entries[n] = theirs[n]
                 done.append(n)
                 log(f"shakehead.diff: took in the added asset {n} from TEST")
             lib = json.loads((self.golden / "library.json").read_text())

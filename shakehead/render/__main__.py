@@ -64,13 +64,7 @@ def _main(argv: list[str] | None) -> int:
         ply = api.export_mitsuba(scene, args.export_mitsuba)
         print(f"shakehead: wrote {args.export_mitsuba} and {ply}; render with mi.load_file")
         return 0
-    if args.golden and args.golden_batches < 2:
-        raise cli.UsageError(f"argument --golden-batches: must be at least 2, got {args.golden_batches}")
-    report = api.render_job(scene, out=args.out, only=args.only, force=args.force, video=not args.no_video,
-                            progress=not args.no_progress, workers=args.workers, scheduler=args.scheduler,
-                            chunk=args.chunk, retries=args.retries, shared_output=args.shared_output,
-                            golden_batches=args.golden_batches if args.golden else 0, started=_STARTED,
-                            _flags=True)
+    report = api.render_job(scene, **_job_args(args))
     where = f" -> {report.video}" if report.video else f" -> {report.out_dir}"
     for f in report.failed:
         print(f"shakehead: frame {f.index} failed: {f.error}", file=sys.stderr)
@@ -82,20 +76,24 @@ def _main(argv: list[str] | None) -> int:
     return report.exit_code
 
 
+def _job_args(args) -> dict:
+    """The job's keywords of render_job (and render_library) from the command line's flags."""
+    if args.golden and args.golden_batches < 2:
+        raise cli.UsageError(f"argument --golden-batches: must be at least 2, got {args.golden_batches}")
+    return {"out": args.out, "only": args.only, "force": args.force, "video": not args.no_video,
+            "progress": not args.no_progress, "workers": args.workers, "scheduler": args.scheduler,
+            "chunk": args.chunk, "retries": args.retries, "shared_output": args.shared_output,
+            "golden_batches": args.golden_batches if args.golden else 0, "started": _STARTED, "_flags": True}
+
+
 def _library(args, meshes: list[Path]) -> int:
     """Several meshes, or a folder: an asset library (shakehead.library), a job per asset, one process."""
     if args.export_mitsuba is not None:
         raise cli.UsageError(f"argument --export-mitsuba: one mesh at a time (--mesh got {len(meshes)} paths or "
                              "a folder)")
-    if args.golden and args.golden_batches < 2:
-        raise cli.UsageError(f"argument --golden-batches: must be at least 2, got {args.golden_batches}")
     given = options.given(args, "render")
     given.pop("mesh")
-    report = api.render_library(meshes, args.scene, out=args.out, only=args.only, force=args.force,
-                                video=not args.no_video, progress=not args.no_progress, workers=args.workers,
-                                scheduler=args.scheduler, chunk=args.chunk, retries=args.retries,
-                                shared_output=args.shared_output, started=_STARTED, _flags=True,
-                                golden_batches=args.golden_batches if args.golden else 0, **given)
+    report = api.render_library(meshes, args.scene, **_job_args(args), **given)
     ok = sum(1 for a in report.assets if a.exit_code == 0)
     print(f"shakehead: library of {len(report.assets)} assets: {ok} rendered, {len(report.broken)} with errors "
           f"-> {report.index}")

@@ -49,7 +49,7 @@ class Background:
         self._color = np.asarray(scene.backdrop(), np.float32)
         self._rotation = 0.0 if e is None else np.radians(e.rotation)
         self._image = None
-        self._still: np.ndarray | None = None
+        self._last: tuple[float, np.ndarray] | None = None  # the last frame's (yaw, background)
         if self.mode in ("environment", "blurred"):
             img = env.load(e.preset, None if e.file is None else str(e.file))
             self._image = env.blurred(img) if self.mode == "blurred" else img
@@ -62,11 +62,10 @@ class Background:
             return None
         if self._image is None:
             return np.broadcast_to(self._color, (1, 1, 3))
-        if yaw == 0.0 and self._still is not None:
-            return self._still
+        if self._last is not None and self._last[0] == yaw:  # a still map, or the same frame asked again
+            return self._last[1]
         out = env.lookup(self._image, self._dirs, self._rotation + yaw).mean(axis=2) * self._strength
-        if yaw == 0.0:
-            self._still = out
+        self._last = (yaw, out)
         return out
 
 

@@ -50,8 +50,8 @@ def card(out_dir: Path, entry: dict[str, Any]) -> dict[str, Any]:
             c["warnings"].append(f"{stats['non_manifold_edges']} non-manifold edges")
         if "is taken as" in (orient.get("reason") or ""):
             c["warnings"].append(f"up axis guessed: {orient['reason']}")
-        video = (report.get("outputs") or {}).get("video")
-        c["video"] = None if not video else Path(video).name if (folder / Path(video).name).is_file() else None
+        video = Path((report.get("outputs") or {}).get("video") or "").name  # beside report.json
+        c["video"] = video if video and (folder / video).is_file() else None
         c["review"] = "review.html" if (folder / "review.html").is_file() else None
         c["poster"] = _poster(folder)
     return c
