@@ -267,7 +267,7 @@ def render_pose(scene: Scene | str | Path | Mapping[str, Any] | None = None, *, 
     if matrix.shape != (4, 4) or not np.all(np.isfinite(matrix)):
         raise UsageError(f"render_pose: matrix must be a finite (4, 4) array, got shape {matrix.shape}")
     # the passes' channels are not part of the picture (and cost an AOV render): the beauty alone
-    renderer = Renderer(p.derive({"render.passes": []}))
+    renderer = Renderer(p.derive({"render.passes": []}), stills=1)
     stack = renderer.render(matrix, int(track.seed[0]) if seed is None else seed)
     return np.ascontiguousarray(renderer.layout.split(stack).rgb)
 

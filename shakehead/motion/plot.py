@@ -2,12 +2,19 @@
 
 Drawn on a bare matplotlib ``Figure`` (no pyplot, no backend switch), so that
 importing shakehead never changes the plotting backend of the program using it.
+A figure is laid out with its scene's name left out of the title (the layout
+is the motion's alone) and kept: the next track with the same motion (the
+next asset of a library) only changes the title's text and saves it again,
+the same picture that drawing it anew gives.
 """
 
 from __future__ import annotations
 
+import hashlib
+import threading
+from collections.abc import Callable
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -16,9 +23,59 @@ from ..files import atomic_path
 if TYPE_CHECKING:
     from .track import Track
 
+#: per plot: (the motion's key, the figure, its title) of the last one drawn in this process
+_LAST: dict[str, tuple[str, Any, Any]] = {}
+_LOCK = threading.Lock()  # a figure is drawn by one thread at a time
+
+
+def _motion_key(track: Track) -> str:
+    """A digest of everything a plot shows but the scene's name."""
+    h = hashlib.sha256(repr((track.animation, track.period)).encode())
+    for a in (track.index, track.time, track.euler, track.knot_times, track.angular_speed,
+              track.angular_acceleration, track.gimbal_distance):
+        h.update(b"-" if a is None else np.ascontiguousarray(a).tobytes())
+    return h.hexdigest()
+
+
+def _save(plot: str, track: Track, draw: Callable[[], tuple[Any, Any]], title: str, path: Path) -> None:
+    """Save ``plot`` of ``track`` to ``path``, titled "<scene>: ``title``"; ``draw()`` makes (figure, title
+    artist) only when the last figure of this plot showed another motion."""
+    key = _motion_key(track)
+    with _LOCK:
+        _save_locked(plot, key, track, draw, title, path)
+
+
+def _save_locked(plot: str, key: str, track: Track, draw, title: str, path: Path) -> None:
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from PIL import Image
+
+    last = _LAST.get(plot)
+    if last is None or last[0] != key:
+        _LAST.pop(plot, None)
+        fig, text = draw()
+        canvas = FigureCanvasAgg(fig)
+        text.set_text(f": {title}")
+        fig.tight_layout()  # laid out without the name: the same layout for every scene of this motion
+        text.set_text("")
+        canvas.draw()  # everything but the title, kept
+        last = _LAST[plot] = (key, (canvas, canvas.copy_from_bbox(fig.bbox)), text)
+    (canvas, untitled), text = last[1], last[2]
+    canvas.restore_region(untitled)
+    text.set_text(f"{track.scene}: {title}")
+    canvas.figure.draw_artist(text)  # the title alone, over the rest
+    with atomic_path(path) as tmp:
+        Image.fromarray(np.asarray(canvas.buffer_rgba())).save(tmp, format="png")
+
 
 def plot_euler(track: Track, path: Path) -> None:
     """Plot alpha, beta, gamma (radians) against time (s), one marker per keyframe."""
+    a = track.animation
+    _save("euler", track, lambda: _euler_figure(track),
+          f"Euler angles ({a.euler_order}, {a.boundary} spline, "
+          f"{a.frames_per_key} frames per key, {a.fps:g} fps)", path)
+
+
+def _euler_figure(track: Track):
     from matplotlib.figure import Figure
 
     a = track.animation
@@ -32,21 +89,22 @@ def plot_euler(track: Track, path: Path) -> None:
         ax.plot(key_frames / a.fps, track.euler[key_frames, c], "o", color=line.get_color(), ms=4)
     ax.set_xlabel("time (s)")
     ax.set_ylabel("angle (rad)")
-    ax.set_title(f"{track.scene}: Euler angles ({a.euler_order}, {a.boundary} spline, "
-                 f"{a.frames_per_key} frames per key, {a.fps:g} fps)", fontsize=10)
     ax.grid(True, alpha=0.3)
     ax.legend(loc="best", fontsize=8)
     ax.set_xlim(0.0, max(float(np.max(track.time)), 1.0 / a.fps))
-    fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png")
+    return fig, ax.set_title("", fontsize=10)
 
 
 def plot_motion(track: Track, path: Path) -> None:
     """Angular speed and acceleration (and distance to gimbal lock) against time."""
+    a = track.animation
+    _save("motion", track, lambda: _motion_figure(track),
+          f"motion ({'turntable' if a.turntable else a.rotation})", path)
+
+
+def _motion_figure(track: Track):
     from matplotlib.figure import Figure
 
-    a = track.animation
     rows = 3 if track.gimbal_distance is not None else 2
     fig = Figure(figsize=(8, 2.2 * rows), dpi=100)
     axes = fig.subplots(rows, 1, sharex=True)
@@ -67,7 +125,4 @@ def plot_motion(track: Track, path: Path) -> None:
         for t in track.knot_times:
             ax.axvline(t, color="0.6", lw=0.6, ls=":")
     axes[-1].set_xlabel("time (s)")
-    axes[0].set_title(f"{track.scene}: motion ({'turntable' if a.turntable else a.rotation})", fontsize=10)
-    fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png")
+    return fig, axes[0].set_title("", fontsize=10)

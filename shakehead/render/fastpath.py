@@ -220,11 +220,33 @@ def self_check(mi, tiny, seed: int = 7) -> float:
     return time.perf_counter() - t0
 
 
-def choose(mi, scene, make_tiny, mode: str | None = None):
+def scene_kind(description: dict) -> tuple:
+    """What of a Mitsuba scene description the self-check's outcome can depend on: its entries' names,
+    plugin types and flags (strings and booleans), nested, in order; sizes, counts and transforms left out."""
+    out = []
+    for k, v in description.items():
+        if isinstance(v, dict):
+            out.append((k, scene_kind(v)))
+        elif isinstance(v, (str, bool)):
+            out.append((k, v))
+        elif not isinstance(v, (int, float, list, tuple)):
+            out.append((k, type(v).__name__))  # a Mitsuba object (a mesh, a transform)
+    return tuple(out)
+
+
+#: self-check outcomes in this process, by (variant, version, fault, scene kind): ("fast", seconds) or
+#: ("standard", reason). A library job builds a renderer per asset, view and look: the outcome of one
+#: scene kind is the outcome of the next (the job's own scene is still read back after its first move).
+_CHECKED: dict[tuple, tuple[str, float | str]] = {}
+
+
+def choose(mi, scene, make_tiny, mode: str | None = None, kind: tuple | None = None):
     """(updater or None, Decision) for ``scene``; ``make_tiny()`` builds the self-check's scene.
 
     ``mode``: auto (the default, or the env ``SHAKEHEAD_INSTANCE_UPDATE``), fast (also on an
-    unchecked Mitsuba version; the self-check still decides) or standard.
+    unchecked Mitsuba version; the self-check still decides) or standard. ``kind``
+    (:func:`scene_kind` of ``scene``'s description): a self-check of the same kind earlier in this
+    process decides for this scene too; None checks again.
     """
     mode = mode or os.environ.get(MODE_ENV) or "auto"
     if mode not in MODES:
@@ -239,10 +261,23 @@ def choose(mi, scene, make_tiny, mode: str | None = None):
     if mode == "auto" and mi.__version__ not in CHECKED_VERSIONS:
         return None, Decision("standard", f"Mitsuba {mi.__version__} is not one the fast path was checked "
                                           f"on ({', '.join(CHECKED_VERSIONS)}); {MODE_ENV}=fast tries it")
+    key = None if kind is None else (mi.variant(), mi.__version__, fault("fastpath_mismatch"), kind)
+    earlier = _CHECKED.get(key) if key is not None else None
     try:
-        seconds = self_check(mi, make_tiny())
+        if earlier is None:
+            try:
+                outcome: tuple[str, float | str] = ("fast", self_check(mi, make_tiny()))
+            except FastUpdateUnavailable as err:  # a definite answer for this kind of scene
+                outcome = ("standard", str(err))
+            if key is not None:
+                _CHECKED[key] = outcome
+        else:
+            outcome = earlier
+        if outcome[0] == "standard":
+            return None, Decision("standard", str(outcome[1]))
         upd = FastInstanceUpdater(mi, scene)
     except Exception as err:  # noqa: BLE001 -- any surprise: the standard path is always correct
         reason = str(err) if isinstance(err, FastUpdateUnavailable) else f"{type(err).__name__}: {err}"
         return None, Decision("standard", reason)
-    return upd, Decision("fast", f"self-check passed in {1000 * seconds:.0f} ms")
+    how = "" if earlier is None else " (earlier in this process, on a scene of the same kind)"
+    return upd, Decision("fast", f"self-check passed in {1000 * float(outcome[1]):.0f} ms{how}")

@@ -8,6 +8,7 @@ order (``light_0``, ``light_1``, ...), which fixes the order of the emitters.
 
 from __future__ import annotations
 
+import json
 from typing import Any
 
 import numpy as np
@@ -55,6 +56,26 @@ def _light(mi, light: Light) -> dict[str, Any]:
     return {"type": "constant", "radiance": _rgb(light.radiance)}
 
 
+#: BSDFs loaded from plain dicts (the scene's material), by variant and content: Mitsuba's roughplastic
+#: takes about 20 ms to build (its tables), and a job builds a scene for the frames, the views and each look
+_BSDFS: dict[tuple[str, str], Any] = {}
+
+
+def load_bsdf(mi, bsdf: dict[str, Any]):
+    """``mi.load_dict(bsdf)``, the same object again for a dict of the same content in this variant; a dict
+    that holds loaded objects (an asset's bitmaps) is loaded anew each time."""
+    try:
+        key = (mi.variant() or "", json.dumps(bsdf, sort_keys=True))
+    except TypeError:
+        return mi.load_dict(bsdf)
+    loaded = _BSDFS.get(key)
+    if loaded is None:
+        if len(_BSDFS) >= 32:  # a handful of materials in any one process
+            _BSDFS.clear()
+        loaded = _BSDFS[key] = mi.load_dict(bsdf)
+    return loaded
+
+
 def mitsuba_mesh(mi, mesh: NormalizedMesh, bsdf: dict[str, Any], name: str = "object", uv: np.ndarray | None = None,
                  emitter: dict[str, Any] | None = None):
     """A Mitsuba ``Mesh`` holding a normalized mesh's (or a :class:`MeshPart`'s) buffers and ``bsdf``.
@@ -63,7 +84,7 @@ def mitsuba_mesh(mi, mesh: NormalizedMesh, bsdf: dict[str, Any], name: str = "ob
     ``emitter`` : an area emitter dict, optional.
     """
     props = mi.Properties()
-    props["bsdf"] = mi.load_dict(bsdf)
+    props["bsdf"] = load_bsdf(mi, bsdf)
     if emitter is not None:
         props["emitter"] = mi.load_dict(emitter)
     m = mi.Mesh(name, len(mesh.vertices), len(mesh.faces), props=props,

@@ -44,12 +44,18 @@ class Renderer:
     threads : int, optional
         Render threads (0: all cores); default the scene's ``render.threads`` (a Dask worker gives its
         own share of its machine). The pictures do not depend on it.
+    stills : int
+        How many still pictures this renderer is for (the review's views and looks), 0 for a job's
+        frames (the default). Stills get no warm-up render (it only moves frame 1's kernel compile into
+        the start-up) and no frozen render call; a single still no fast instance update either (its
+        self-check would cost more than the one move it speeds up). The pictures are the same.
     """
 
     #: the self-check's scene: the job's, tiny, with at most this many of the mesh's faces
     CHECK_SIZE, CHECK_SPP, CHECK_FACES = 16, 4, 20480
 
-    def __init__(self, job: Plan, instance_update: str | None = None, threads: int | None = None):
+    def __init__(self, job: Plan, instance_update: str | None = None, threads: int | None = None,
+                 stills: int = 0):
         scene, mesh = job.scene, job.mesh
         self.job, self.scene = job, scene
         self.mi = mi = variant_mod.activate(job.choice, scene.render.threads if threads is None else threads)
@@ -60,16 +66,16 @@ class Renderer:
         # from run to run, which changes which light a random number picks: load in dict order
         group, emitting = object_shapes(mi, mesh, scene)
         self.ground_height = lowest_point(mesh, job.track) if scene.ground.mode != "none" else -1.0
-        self.mi_scene = mi.load_dict(scene_dict(mi, scene, group, emitting, self.ground_height), parallel=False,
-                                     optimize=False)
+        description = scene_dict(mi, scene, group, emitting, self.ground_height)
+        self.mi_scene = mi.load_dict(description, parallel=False, optimize=False)
         self._instanced = bool(group)
         # emissive parts live outside the instance (Mitsuba instances no emitters): moved by hand each frame
         self._emitting = [(name, mesh.parts[int(name.rsplit("_", 1)[1])]) for name in emitting]
         #: samples per pixel actually taken (some samplers round the scene's spp up)
         self.spp = self.taken()
         self._params = mi.traverse(self.mi_scene)  # the standard update; nothing else changes per frame
-        freeze = frozen.enabled(self.variant, len(job.track)) and not scene.render.adaptive
-        if scene.render.integrator == integrator.NAME and not self.variant.startswith("scalar"):
+        freeze = frozen.enabled(self.variant, len(job.track)) and not scene.render.adaptive and not stills
+        if scene.render.integrator == integrator.NAME and not self.variant.startswith("scalar") and not stills:
             integrator.warm_up(mi, self.mi_scene)
         elif freeze:
             mi.render(self.mi_scene, spp=1, seed=0)  # the scene's first render, before the recording
@@ -78,11 +84,14 @@ class Renderer:
                 "standard", "emissive parts of the asset move by their vertices (a full rebuild each frame)")
         elif not self._instanced:
             self._fast, self.instance_update = None, fastpath.Decision("standard", "no instance to move")
+        elif stills == 1:
+            self._fast, self.instance_update = None, fastpath.Decision("standard", "one still picture: one move")
         else:
             try:
                 tiny = (self.ground_height, self.CHECK_SIZE, self.CHECK_SPP, self.CHECK_FACES)
                 self._fast, self.instance_update = fastpath.choose(
-                    mi, self.mi_scene, lambda: check_scene(mi, scene, mesh, *tiny), instance_update)
+                    mi, self.mi_scene, lambda: check_scene(mi, scene, mesh, *tiny), instance_update,
+                    kind=fastpath.scene_kind(description))
             except ValueError as err:
                 raise RenderError(str(err)) from None
         self._unverified = self._fast is not None

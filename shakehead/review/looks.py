@@ -53,7 +53,7 @@ def render_look_sheet(plan) -> list[Path]:
     m0 = np.asarray(plan.track.matrix[0], dtype=np.float64)
     for name, path in zip(LOOKS, paths, strict=True):
         job = plan.with_scene(look_scene(plan.scene, name))
-        pipeline = FramePipeline(Renderer(job))
+        pipeline = FramePipeline(Renderer(job, stills=1))
         rgb = pipeline.picture(m0, int(plan.track.seed[0]))
         frames_io.write_png(path, job.display8(rgb))
         del pipeline  # one Mitsuba scene alive at a time

@@ -48,7 +48,7 @@ def render_views(plan, size: int = VIEW_SIZE, spp: int = VIEW_SPP) -> list[Path]
     # no ground: turned to show its top or bottom, the object would cut through it
     small = plan.derive({"render.size": [w, h], "render.spp": spp, "render.sampler": "independent",
                          "render.passes": [], "render.alpha": False, "ground.mode": "none"})
-    pipeline = FramePipeline(Renderer(small))
+    pipeline = FramePipeline(Renderer(small, stills=len(ORIENTATIONS)))
     m0 = np.asarray(plan.track.matrix[0], dtype=np.float64)
     ensure_dir(Path(plan.out_dir) / "review")
     out = []

@@ -147,3 +147,53 @@ def test_a_failing_self_check_falls_back_with_one_line(jobs):
         a, _ = frames.read_exr(fast / "frames" / f"{i:04d}.exr")
         b, _ = frames.read_exr(bad / "frames" / f"{i:04d}.exr")
         assert np.array_equal(a, b), f"frame {i}"
+
+
+def test_the_self_check_runs_once_per_kind_of_scene_in_a_process(monkeypatch, tiny_scene):
+    """A library builds a renderer per asset, view and look: a scene of a kind checked before is decided by
+    that check; another kind (other lights, no ground) is checked again; a failed check is remembered too."""
+    from shakehead.render import fastpath
+    from shakehead.render.renderer import Renderer
+
+    scene, track, mesh, choice = _setup(size=(16, 16))
+    monkeypatch.setattr(fastpath, "_CHECKED", {})
+    calls = []
+    real = fastpath.self_check
+    monkeypatch.setattr(fastpath, "self_check", lambda *a, **k: calls.append(1) or real(*a, **k))
+    first = Renderer(job_of(scene, mesh, choice))
+    again = Renderer(job_of(scene, mesh, choice))
+    assert first.instance_update.path == again.instance_update.path == "fast" and len(calls) == 1
+    assert "earlier in this process" not in first.instance_update.reason
+    assert again.instance_update.reason.endswith("(earlier in this process, on a scene of the same kind)")
+    std = Renderer(job_of(scene, mesh, choice), "standard")
+    poses = (0, 40, 120)
+    for i, a, b in zip(poses, _renders(again, track, poses), _renders(std, track, poses), strict=True):
+        assert np.array_equal(a, b), f"frame {i}"  # the remembered check's renderer moves right
+    other, _, other_mesh, _ = _setup(tiny_scene(extra=DIRECTIONAL), size=(16, 16))
+    assert Renderer(job_of(other, other_mesh, choice)).instance_update.path == "fast" and len(calls) == 2
+    no_ground = Renderer(job_of(scene, mesh, choice).derive({"ground.mode": "none"}))
+    assert no_ground.instance_update.path == "fast" and len(calls) == (2 if scene.ground.mode == "none" else 3)
+
+    monkeypatch.setattr(fastpath, "_CHECKED", {})
+    monkeypatch.setenv("SHAKEHEAD_TEST_FAULTS", "fastpath_mismatch")  # the fault is part of the kind
+    n = len(calls)
+    bad = [Renderer(job_of(scene, mesh, choice)) for _ in range(2)]
+    assert [r.instance_update.path for r in bad] == ["standard", "standard"] and len(calls) == n + 1
+    assert bad[0].instance_update.reason == bad[1].instance_update.reason
+    assert bad[1].instance_update.reason.startswith("self-check failed")
+
+
+def test_a_renderer_for_stills_gives_the_job_renderers_pictures():
+    """The review's views and looks skip the warm-up render (and, for one still, the fast update):
+    the pictures are the job renderer's, bit for bit."""
+    from shakehead.render.renderer import Renderer
+
+    scene, track, mesh, choice = _setup(size=(24, 16))
+    job = Renderer(job_of(scene, mesh, choice))
+    one, six = Renderer(job_of(scene, mesh, choice), stills=1), Renderer(job_of(scene, mesh, choice), stills=6)
+    assert one.instance_update.path == "standard" and one.instance_update.reason.startswith("one still")
+    assert six.instance_update.path == job.instance_update.path
+    for i in (7, 100):
+        a = job.render(track.matrix[i], int(track.seed[i]))
+        assert np.array_equal(a, one.render(track.matrix[i], int(track.seed[i]))), f"frame {i}, one still"
+        assert np.array_equal(a, six.render(track.matrix[i], int(track.seed[i]))), f"frame {i}, six stills"

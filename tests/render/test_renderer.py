@@ -306,3 +306,19 @@ def test_a_library_users_mitsuba_log_is_left_as_found(tmp_path):
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     r = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, env=env, timeout=300)
     assert r.returncode == 0 and "ok (12, 16, 3)" in r.stdout, r.stdout + r.stderr
+
+
+def test_a_plain_material_is_built_once_and_a_textured_one_each_time():
+    """Mitsuba's roughplastic takes about 20 ms to build; a job builds a scene for its frames, views and
+    looks, a library one per asset: a material of the same content is the same object again."""
+    from shakehead.render import variant
+    from shakehead.render.mitsuba_scene import load_bsdf
+
+    mi = variant.activate(variant.choose("auto"))
+    plain = {"type": "roughplastic", "distribution": "ggx", "alpha": 0.35,
+             "diffuse_reflectance": {"type": "rgb", "value": [0.8, 0.5, 0.4]}}
+    assert load_bsdf(mi, plain) is load_bsdf(mi, json.loads(json.dumps(plain)))
+    assert load_bsdf(mi, {**plain, "alpha": 0.3}) is not load_bsdf(mi, plain)
+    texture = {"type": "diffuse", "reflectance": {"type": "bitmap", "bitmap": mi.Bitmap(np.full((2, 2, 3), 0.5,
+                                                                                          dtype=np.float32))}}
+    assert load_bsdf(mi, texture) is not load_bsdf(mi, texture)  # holds a loaded object: never shared
