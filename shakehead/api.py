@@ -117,7 +117,8 @@ def render_job(scene: Scene | str | Path | Mapping[str, Any] | None = None, *, o
                progress: bool = False, workers: int | None = None, scheduler: str | None = None,
                chunk: int = 8, retries: int = 2, shared_output: bool = False, golden_batches: int = 0,
                log: Callable[[str], None] | None = None, started: float | None = None, review: bool = True,
-               replace_stale: bool = False, _flags: bool = False, **options: Any):
+               replace_stale: bool = False, _flags: bool = False, _backend: DaskBackend | None = None,
+               **options: Any):
     """Render a job: frames (EXR + PNG), transforms, plots, the MP4, report.json and review.html.
 
     Parameters
@@ -163,14 +164,9 @@ def render_job(scene: Scene | str | Path | Mapping[str, Any] | None = None, *, o
     started = time.perf_counter() if started is None else started
     scene = load_scene(scene, _flags=_flags, **options)
     signals.check()  # a signal during start-up (see shakehead.signals) ends the job here
-    if workers and scheduler:
-        raise UsageError(f"{_named('scheduler', _flags)} and {_named('workers', _flags)}: use one or the other")
     if golden_batches == 1:
         raise UsageError(f"{_named('golden_batches', _flags)}: must be at least 2, got 1")
-    backend = None
-    if workers or scheduler:
-        backend = DaskBackend(scheduler=scheduler, workers=workers, chunk=chunk, retries=retries,
-                              shared_output=shared_output)
+    backend = _backend or _dask(workers, scheduler, chunk, retries, shared_output, _flags)
     what = _named("only", _flags).rstrip("=")
     ranges = parse_ranges(only, what) if isinstance(only, str) else None  # bad tokens: an error before the plan
     frames = None if only is None or ranges is not None else [int(i) for i in only]
@@ -181,6 +177,17 @@ def render_job(scene: Scene | str | Path | Mapping[str, Any] | None = None, *, o
         if frames is not None or ranges is not None else None
     return loop.run(p, backend, video=video, progress=progress, frames=frames, force=force, log=log,
                     started=started, review=review, replace_stale=replace_stale)
+
+
+def _dask(workers: int | None, scheduler: str | None, chunk: int = 8, retries: int = 2, shared_output: bool = False,
+          flags: bool = False, keep: bool = False) -> DaskBackend | None:
+    """The Dask backend that ``workers`` or ``scheduler`` ask for, None for neither (this process renders)."""
+    if workers and scheduler:
+        raise UsageError(f"{_named('scheduler', flags)} and {_named('workers', flags)}: use one or the other")
+    if not (workers or scheduler):
+        return None
+    return DaskBackend(scheduler=scheduler, workers=workers, chunk=chunk, retries=retries,
+                       shared_output=shared_output, keep=keep)
 
 
 def render_library(meshes: Sequence[str | Path] | str | Path,
@@ -223,15 +230,22 @@ def render_library(meshes: Sequence[str | Path] | str | Path,
     out_dir = Path(out) if out is not None else Path("out") / "library"
     say = log or (lambda line: print(line, file=sys.stderr))
     first = [started]
+    # one cluster for every asset: its workers start, and compile their kernels, once
+    dask = {k: options[k] for k in ("chunk", "retries", "shared_output") if k in options}
+    cluster = _dask(options.get("workers"), options.get("scheduler"), flags=_flags, keep=True, **dask)
 
     def one(path: Path, folder: Path) -> int:
         report = render_job(scene, out=folder, log=log, started=first.pop() if first else None, _flags=_flags,
-                            replace_stale=True, mesh=path, **options)
+                            replace_stale=True, mesh=path, _backend=cluster, **options)
         n, t = report.frame_count, report.timing
         say(f"shakehead: {n} frames in {t.total_seconds:.1f} s -> {report.video or report.out_dir}")
         return report.exit_code
 
-    return library.render_library(files, out_dir, one, log=say)
+    try:
+        return library.render_library(files, out_dir, one, log=say)
+    finally:
+        if cluster is not None:
+            cluster.shutdown()
 
 
 def render_pose(scene: Scene | str | Path | Mapping[str, Any] | None = None, *, frame: int | None = None,

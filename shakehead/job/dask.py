@@ -32,19 +32,24 @@ from .report import FailedFrame, FrameRecord
 DASK_HINT = "Dask is not installed: pip install 'shakehead[dask]' (dask and distributed)"
 
 class DaskBackend:
-    """Frames rendered on a Dask cluster: an existing one at ``scheduler``, or ``workers`` local processes."""
+    """Frames rendered on a Dask cluster: an existing one at ``scheduler``, or ``workers`` local processes.
+
+    ``keep``: the client (and a local cluster) stays up from one job to the next, for a library's
+    assets: the workers start, and compile their kernels, once; :meth:`close` ends a job (its plugin),
+    :meth:`shutdown` the cluster.
+    """
 
     ordered = False  # chunks finish in any order: the video is encoded from disk afterwards
 
     def __init__(self, scheduler: str | None = None, workers: int | None = None, chunk: int = 8,
-                 retries: int = 2, shared_output: bool = False):
+                 retries: int = 2, shared_output: bool = False, keep: bool = False):
         try:
             import dask  # noqa: F401
             import distributed  # noqa: F401
         except ImportError as err:
             raise RenderError(DASK_HINT) from err
         self.scheduler, self.workers, self.chunk, self.retries = scheduler, workers, chunk, retries
-        self.writes_frames = shared_output
+        self.writes_frames, self.keep = shared_output, keep
         self._client = self._cluster = self._config = self._plugin = None
 
     def describe(self) -> dict[str, Any]:
@@ -53,25 +58,12 @@ class DaskBackend:
 
     def start(self, plan: Plan, todo: Sequence[int], log: Callable[[str], None]) -> None:
         import dask
-        from distributed import Client, LocalCluster
 
         logging.getLogger("distributed").setLevel(logging.ERROR)
         self._config = dask.config.set({"distributed.scheduler.allowed-failures": self.retries})
         self._config.__enter__()
-        if self.workers:
-            # the local workers are this job's children, in its process group: a terminal's Ctrl-C (or a
-            # SIGTERM/SIGHUP to the group) must reach this process alone, which stops the job between frames
-            # and closes the cluster. Started with the signals blocked, the workers and the cluster's thread
-            # inherit the mask (a signal meanwhile waits for this thread); the job plugin ignores them too.
-            with signals.blocked():
-                self._cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1, processes=True,
-                                             dashboard_address=None, silence_logs=logging.ERROR)
-            self._client = Client(self._cluster)
-        else:
-            try:
-                self._client = Client(self.scheduler, timeout="15s")
-            except (OSError, TimeoutError, ValueError) as err:
-                raise RenderError(f"--scheduler {self.scheduler}: cannot reach the Dask scheduler ({err})") from err
+        if self._client is None:  # else kept from the library's last asset
+            self._connect()
         threads = plan.scene.render.threads
         if self.workers and not threads:  # local workers share this machine's cores
             threads = max(1, (os.cpu_count() or 1) // self.workers)
@@ -88,6 +80,24 @@ class DaskBackend:
         self._client.register_plugin(self._plugin)
         where = f"{len(self._client.scheduler_info()['workers'])} Dask workers at {self._client.scheduler.address}"
         log(f"shakehead: {len(todo)} frames in chunks of {self.chunk} on {where}")
+
+    def _connect(self) -> None:
+        from distributed import Client, LocalCluster
+
+        if self.workers:
+            # the local workers are this job's children, in its process group: a terminal's Ctrl-C (or a
+            # SIGTERM/SIGHUP to the group) must reach this process alone, which stops the job between frames
+            # and closes the cluster. Started with the signals blocked, the workers and the cluster's thread
+            # inherit the mask (a signal meanwhile waits for this thread); the job plugin ignores them too.
+            with signals.blocked():
+                self._cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1, processes=True,
+                                             dashboard_address=None, silence_logs=logging.ERROR)
+            self._client = Client(self._cluster)
+        else:
+            try:
+                self._client = Client(self.scheduler, timeout="15s")
+            except (OSError, TimeoutError, ValueError) as err:
+                raise RenderError(f"--scheduler {self.scheduler}: cannot reach the Dask scheduler ({err})") from err
 
     def frames(self, plan: Plan, todo: Sequence[int]) -> Iterator[tuple[FrameRecord, Any] | FailedFrame]:
         from distributed import as_completed
@@ -108,12 +118,23 @@ class DaskBackend:
             yield from results
 
     def close(self) -> None:
-        if self._client is not None:
+        """The job's end: its plugin leaves the workers (they drop its scene); the cluster too unless kept."""
+        if self._client is not None and self._plugin is not None:
             with contextlib.suppress(Exception):  # the cluster may be gone already
                 self._client.unregister_worker_plugin(self._plugin.name)
-            self._client.close()
-        if self._cluster is not None:
-            self._cluster.close()
+        self._plugin = None
         if self._config is not None:
             self._config.__exit__(None, None, None)
-        self._client = self._cluster = self._config = None
+        self._config = None
+        if not self.keep:
+            self.shutdown()
+
+    def shutdown(self) -> None:
+        """Close the client and a local cluster (a kept backend's, after the library's last asset)."""
+        if self._client is not None:
+            with contextlib.suppress(Exception):
+                self._client.close()
+        if self._cluster is not None:
+            with contextlib.suppress(Exception):
+                self._cluster.close()
+        self._client = self._cluster = None

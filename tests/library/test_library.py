@@ -4,6 +4,7 @@ reruns that render only what changed, and a gallery that works in Chromium."""
 from __future__ import annotations
 
 import json
+import re
 import shutil
 from pathlib import Path
 
@@ -231,6 +232,9 @@ def test_workers_give_the_same_frames(tmp_path):
         outs[how] = tmp_path / how
         r = run_module("shakehead.render", "--mesh", str(lib), "--out", str(outs[how]), *flags, *extra, timeout=900)
         assert r.returncode == 0, r.stderr
+        if how == "dask":  # one cluster for the whole library: its workers start (and compile) once
+            where = re.findall(r"on 2 Dask workers at (\S+)", r.stderr)
+            assert len(where) == 2 and len(set(where)) == 1, r.stderr
     for name in "ab":  # rendered by the cluster: each asset's report says so
         assert json.loads((outs["dask"] / name / "report.json").read_text())["scheduler"] == "LocalCluster(2 workers)"
     for name in "ab":
