@@ -190,7 +190,7 @@ def _dask(workers: int | None, scheduler: str | None, chunk: int = 8, retries: i
                        shared_output=shared_output, keep=keep)
 
 
-def render_library(meshes: Sequence[str | Path] | str | Path,
+def render_library(meshes: Sequence[str | Path] | str | Path | None = None,
                    scene: Scene | str | Path | Mapping[str, Any] | None = None, *, out: str | Path | None = None,
                    log: Callable[[str], None] | None = None, started: float | None = None, _flags: bool = False,
                    **options: Any) -> library.LibraryReport:
@@ -201,13 +201,14 @@ def render_library(meshes: Sequence[str | Path] | str | Path,
 
     Parameters
     ----------
-    meshes : paths
-        Mesh files and folders.
+    meshes : paths, optional
+        Mesh files and folders; default the scene's ``[library] assets``.
     scene : Scene, path or mapping, optional
         The settings every asset is rendered with (as for :func:`load_scene`; default: a bare mesh's, the
-        studio look); ``**options`` are :func:`render_job`'s keywords and the scene options.
+        studio look); ``**options`` are :func:`render_job`'s keywords and the scene options. Each asset's
+        job is named after its folder.
     out : path, optional
-        The library's folder; default out/library.
+        The library's folder; default out/<scene name> for the scene's own assets, else out/library.
 
     Returns
     -------
@@ -217,17 +218,28 @@ def render_library(meshes: Sequence[str | Path] | str | Path,
     Raises
     ------
     UsageError
-        On bad input to the command (a path that is not there, a folder without meshes, a bad option),
-        before any frame is written.
+        On bad input to the command (a path that is not there, a folder without meshes, a bad option, no
+        meshes at all), before any frame is written.
     Interrupted
         On SIGINT or SIGTERM, once the asset being rendered has written its frames and the gallery is written.
     """
     if "mesh" in options:
         raise UsageError(f"{_named('mesh', _flags)}: give the library's files as meshes")
+    settings = {k: v for k, v in options.items() if k in OPTIONS}
+    jobs = {k: v for k, v in options.items() if k not in OPTIONS}
+    default_out = Path("out") / "library"
+    if meshes is None:
+        listed = load_scene(scene, _flags=_flags, **settings)
+        if not listed.library.assets:
+            raise UsageError(f"{listed.source or 'the scene'}: no [library] assets, and no meshes given")
+        meshes, default_out = listed.library.assets, Path("out") / listed.name
     files = library.find_assets([meshes] if isinstance(meshes, (str, Path)) else meshes)
-    # the settings, checked once (bad input to the command, before any asset): every asset is that scene
-    load_scene(scene, _flags=_flags, mesh=files[0], **{k: v for k, v in options.items() if k in OPTIONS})
-    out_dir = Path(out) if out is not None else Path("out") / "library"
+
+    def asset_scene(path: Path, name: str) -> Scene:  # the library's settings on one asset, named after it
+        return load_scene(scene, {"name": name, "library.assets": []}, _flags=_flags, mesh=path, **settings)
+
+    asset_scene(files[0], "library")  # the settings, checked once: bad input to the command, before any asset
+    out_dir = Path(out) if out is not None else default_out
     say = log or (lambda line: print(line, file=sys.stderr))
     first = [started]
     # one cluster for every asset: its workers start, and compile their kernels, once
@@ -235,8 +247,8 @@ def render_library(meshes: Sequence[str | Path] | str | Path,
     cluster = _dask(options.get("workers"), options.get("scheduler"), flags=_flags, keep=True, **dask)
 
     def one(path: Path, folder: Path) -> int:
-        report = render_job(scene, out=folder, log=log, started=first.pop() if first else None, _flags=_flags,
-                            replace_stale=True, mesh=path, _backend=cluster, **options)
+        report = render_job(asset_scene(path, folder.name), out=folder, log=log, started=first.pop() if first else None,
+                            _flags=_flags, replace_stale=True, _backend=cluster, **jobs)
         n, t = report.frame_count, report.timing
         say(f"shakehead: {n} frames in {t.total_seconds:.1f} s -> {report.video or report.out_dir}")
         return report.exit_code

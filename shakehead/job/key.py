@@ -39,6 +39,7 @@ KEY_EXCLUDED = {
     "render.threads": "the same seed gives the same frame on any number of threads (tests/job/test_dask.py)",
     "render.variant": "the request (auto); the variant chosen is in the key",
     "video": "how the MP4 is encoded, not the frames",
+    "library": "which assets a library scene renders; each asset's job has its own mesh in the key",
     "mesh.path": "the file's normalized mesh (its geometry and the materials used) is in the key by its digest",
     "environment.file": "the map's content is in the key by its digest (a path says nothing of what is in it)",
 }

@@ -60,6 +60,8 @@ def _main(argv: list[str] | None) -> int:
         return _library(args, meshes)
     args.mesh = None if meshes is None else meshes[0]  # one file: a single job, as ever
     scene = api.load_scene(args.scene, _flags=True, **options.given(args, "render"))
+    if meshes is None and scene.library.assets:  # a scene file that lists its assets ([library] assets)
+        return _library(args, None)
     if args.export_mitsuba is not None:
         ply = api.export_mitsuba(scene, args.export_mitsuba)
         print(f"shakehead: wrote {args.export_mitsuba} and {ply}; render with mi.load_file")
@@ -86,13 +88,14 @@ def _job_args(args) -> dict:
             "golden_batches": args.golden_batches if args.golden else 0, "started": _STARTED, "_flags": True}
 
 
-def _library(args, meshes: list[Path]) -> int:
-    """Several meshes, or a folder: an asset library (shakehead.library), a job per asset, one process."""
+def _library(args, meshes: list[Path] | None) -> int:
+    """Several meshes, a folder, or a scene file's [library] assets (None): an asset library
+    (shakehead.library), a job per asset, one process."""
     if args.export_mitsuba is not None:
-        raise cli.UsageError(f"argument --export-mitsuba: one mesh at a time (--mesh got {len(meshes)} paths or "
-                             "a folder)")
+        given = "the scene lists [library] assets" if meshes is None else f"--mesh got {len(meshes)} paths or a folder"
+        raise cli.UsageError(f"argument --export-mitsuba: one mesh at a time ({given})")
     given = options.given(args, "render")
-    given.pop("mesh")
+    given.pop("mesh", None)
     report = api.render_library(meshes, args.scene, **_job_args(args), **given)
     ok = sum(1 for a in report.assets if a.exit_code == 0)
     print(f"shakehead: library of {len(report.assets)} assets: {ok} rendered, {len(report.broken)} with errors "

@@ -208,6 +208,14 @@ class VideoSettings:
     preset: str = "veryfast"  # x264's speed preset (see X264_PRESETS)
 
 
+@dataclass(frozen=True)
+class Library:
+    """``[library]``: the mesh files and folders a library scene renders (absolute), each asset with the
+    scene's settings; empty for a scene of one mesh."""
+
+    assets: tuple[Path, ...] = ()
+
+
 def _plain(v: Any) -> Any:
     if isinstance(v, np.ndarray):
         return v.tolist()
@@ -236,6 +244,7 @@ class Scene(_ByValue):
     environment: Environment | None = None  # None: the lights alone (today's rig), no map
     ground: Ground = field(default_factory=Ground)
     look: str | None = None  # the --look preset the environment, ground and view came from
+    library: Library = field(default_factory=Library)
 
     @property
     def composited(self) -> bool:
@@ -270,4 +279,5 @@ class Scene(_ByValue):
                 **({"look": self.look} if self.look else {}),
                 **({"environment": {k: v for k, v in _table(self.environment).items() if v is not None}}
                    if self.environment is not None else {}),
-                "ground": _table(self.ground)}
+                "ground": _table(self.ground),
+                **({"library": _table(self.library)} if self.library.assets else {})}

@@ -41,6 +41,7 @@ from .model import (
     VARIANTS,
     X264_PRESETS,
     Camera,
+    Library,
     Light,
     Material,
     MeshSettings,
@@ -56,7 +57,23 @@ from .values import frozen_array
 # sections
 
 _TOP = ("name", "look", "mesh", "animation", "camera", "lights", "material", "render", "video", "environment",
-        "ground")
+        "ground", "library")
+
+
+def _parse_library(ctx: Ctx, t: dict[str, Any], base: Path | None) -> Library:
+    """``[library] assets``: mesh files and folders (relative to the scene file), each of them there."""
+    check_keys(ctx, t, ("assets",))
+    assets = t.get("assets", [])
+    if not isinstance(assets, list) or not all(isinstance(a, str) and a for a in assets):
+        raise ctx.fail("assets", assets, "must be an array of mesh files and folders (relative to the scene file)")
+    out = []
+    for i, a in enumerate(assets):
+        path = Path(a).expanduser()
+        path = base / path if not path.is_absolute() and base is not None else path
+        if not path.exists():
+            raise ctx.fail(f"assets[{i}]", a, f"must be a mesh file or a folder of them ({path} is not there)")
+        out.append(path)
+    return Library(assets=tuple(out))
 
 
 def _parse_mesh(ctx: Ctx, t: dict[str, Any], base: Path | None) -> MeshSettings:
@@ -224,6 +241,7 @@ def parse_scene(raw: Mapping[str, Any], source: Path | None = None,
         environment=environment,
         ground=parse_ground(Ctx(fname, "ground"), section_table(top, raw, "ground")),
         look=look,
+        library=_parse_library(Ctx(fname, "library"), section_table(top, raw, "library"), base),
     )
 
 

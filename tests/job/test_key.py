@@ -47,6 +47,8 @@ def _other(path: str, value, owner):
         return looks.Environment()
     if path == "lights":  # none: a look's map alone
         return (model.Light(type="point"),)
+    if path == "library.assets":  # a library scene's list
+        return (Path("models"),)
     if isinstance(value, bool):
         return not value
     if isinstance(value, int):

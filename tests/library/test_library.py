@@ -240,3 +240,52 @@ def test_workers_give_the_same_frames(tmp_path):
     for name in "ab":
         a, b = _exrs(outs["here"] / name), _exrs(outs["dask"] / name)
         assert len(a) == 4 and all(np.array_equal(x, y) for x, y in zip(a, b, strict=True)), name
+
+
+SHELF = """
+[animation]
+turntable = true
+[library]
+assets = {assets}
+"""
+
+
+def test_a_scene_file_lists_its_assets(tmp_path):
+    """[library] assets: the scene file's own list (relative to it) is the library, in out/<scene name>/;
+    the same frames as --mesh with those files; --mesh on the command line replaces the list."""
+    (tmp_path / "models" / "more").mkdir(parents=True)
+    write_figure(tmp_path / "models" / "more" / "a.ply")
+    two_tone_sphere(tmp_path / "b.ply")
+    (tmp_path / "shelf.toml").write_text(SHELF.format(assets='["models/", "b.ply"]'))
+    flags = ("--frames", "3", "--size", "32x24", "--spp", "4", "--no-progress")
+    r = run_module("shakehead.render", "shelf.toml", *flags, cwd=tmp_path, timeout=900)
+    assert r.returncode == 0, r.stderr
+    shelf = tmp_path / "out" / "shelf"
+    assert [a["folder"] for a in json.loads((shelf / "library.json").read_text())["assets"]] == ["a/", "b/"]
+    assert (shelf / "index.html").is_file()
+    for name in "ab":  # each job named after its asset's folder, not after the scene file
+        assert (shelf / name / f"{name}.mp4").is_file() and (shelf / name / "review.html").is_file()
+        assert json.loads((shelf / name / "report.json").read_text())["settings"].get("library") is None
+    ref = tmp_path / "ref"
+    r = run_module("shakehead.render", "shelf.toml", "--mesh", "models/more/a.ply", "b.ply", "--out", str(ref),
+                   *flags, cwd=tmp_path, timeout=900)
+    assert r.returncode == 0, r.stderr
+    for name in "ab":
+        a, b = _exrs(shelf / name), _exrs(ref / name)
+        assert len(a) == 3 and all(np.array_equal(x, y) for x, y in zip(a, b, strict=True)), name
+    one = tmp_path / "one"
+    r = run_module("shakehead.render", "shelf.toml", "--mesh", "b.ply", "--out", str(one), *flags, "--no-video",
+                   cwd=tmp_path, timeout=900)
+    assert r.returncode == 0, r.stderr
+    assert (one / "frames").is_dir() and not (one / "index.html").exists()  # one --mesh FILE: a single job
+
+
+def test_a_listed_asset_that_is_not_there_is_one_line_and_exit_2(tmp_path):
+    write_figure(tmp_path / "a.ply")
+    (tmp_path / "shelf.toml").write_text(SHELF.format(assets='["a.ply", "gone/"]'))
+    r = run_module("shakehead.render", "shelf.toml", "--no-progress", cwd=tmp_path)
+    assert r.returncode == 2, r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("shakehead: error: shelf.toml: [library] assets[1] = 'gone/'"), \
+        r.stderr
+    assert "must be a mesh file or a folder of them" in lines[0] and not (tmp_path / "out").exists()
