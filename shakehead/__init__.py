@@ -16,7 +16,7 @@ The Python API (:mod:`shakehead.api`)::
 
 from .version import __version__
 
-_API = ("load_scene", "build_track", "render_job", "render_pose", "diff_folders", "export_mitsuba",
+_API = ("load_scene", "build_track", "render_job", "render_library", "render_pose", "diff_folders", "export_mitsuba",
         "parse_frames", "default_scene")
 __all__ = ["__version__", *_API]
 

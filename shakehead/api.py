@@ -25,6 +25,7 @@ from __future__ import annotations
 import sys
 import time
 from collections.abc import Callable, Mapping, Sequence
+from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -32,11 +33,12 @@ import numpy as np
 
 from . import library, signals
 from .diff.compare import diff_folders as _diff_folders
-from .errors import SceneError, UsageError
+from .errors import SceneError, ShakeheadError, UsageError
 from .files import ensure_dir
 from .job import loop
 from .job.dask import DaskBackend  # imports Dask only when one is made (an optional extra)
-from .job.plan import plan
+from .job.plan import plan, scene_mesh
+from .mesh.load import NormalizedMesh
 from .motion import rotation
 from .motion.track import Track, build_track as _build_track
 from .options import OPTIONS, overrides as option_overrides, spelled
@@ -118,7 +120,7 @@ def render_job(scene: Scene | str | Path | Mapping[str, Any] | None = None, *, o
                chunk: int = 8, retries: int = 2, shared_output: bool = False, golden_batches: int = 0,
                log: Callable[[str], None] | None = None, started: float | None = None, review: bool = True,
                replace_stale: bool = False, _flags: bool = False, _backend: DaskBackend | None = None,
-               **options: Any):
+               _mesh: Callable[[], NormalizedMesh] | None = None, **options: Any):
     """Render a job: frames (EXR + PNG), transforms, plots, the MP4, report.json and review.html.
 
     Parameters
@@ -171,7 +173,7 @@ def render_job(scene: Scene | str | Path | Mapping[str, Any] | None = None, *, o
     ranges = parse_ranges(only, what) if isinstance(only, str) else None  # bad tokens: an error before the plan
     frames = None if only is None or ranges is not None else [int(i) for i in only]
     out_dir = Path(out) if out is not None else Path("out") / scene.name
-    p = plan(scene, out_dir, golden_batches=golden_batches)
+    p = plan(scene, out_dir, golden_batches=golden_batches, mesh=None if _mesh is None else _mesh())
     signals.check()
     frames = parse_frames(ranges if ranges is not None else [(i, i) for i in frames], len(p.track), what) \
         if frames is not None or ranges is not None else None
@@ -245,10 +247,27 @@ def render_library(meshes: Sequence[str | Path] | str | Path | None = None,
     # one cluster for every asset: its workers start, and compile their kernels, once
     dask = {k: options[k] for k in ("chunk", "retries", "shared_output") if k in options}
     cluster = _dask(options.get("workers"), options.get("scheduler"), flags=_flags, keep=True, **dask)
+    # the next asset's mesh is read (trimesh, numpy: no Mitsuba) while this one renders
+    reader = ThreadPoolExecutor(max_workers=1, thread_name_prefix="shakehead-next-mesh")
+    loads: dict[Path, Future] = {}
+    after = dict(zip(files, files[1:], strict=False))
+
+    def load(path: Path) -> Future | None:
+        if path not in loads:
+            try:
+                loads[path] = reader.submit(scene_mesh, asset_scene(path, "next"))
+            except ShakeheadError:  # its own turn says it
+                return None
+        return loads[path]
 
     def one(path: Path, folder: Path) -> int:
+        mesh = load(path)
+        if path in after:
+            load(after[path])
+        loads.pop(path, None)
         report = render_job(asset_scene(path, folder.name), out=folder, log=log, started=first.pop() if first else None,
-                            _flags=_flags, replace_stale=True, _backend=cluster, **jobs)
+                            _flags=_flags, replace_stale=True, _backend=cluster,
+                            _mesh=None if mesh is None else mesh.result, **jobs)
         n, t = report.frame_count, report.timing
         say(f"shakehead: {n} frames in {t.total_seconds:.1f} s -> {report.video or report.out_dir}")
         return report.exit_code
@@ -256,6 +275,7 @@ def render_library(meshes: Sequence[str | Path] | str | Path | None = None,
     try:
         return library.render_library(files, out_dir, one, log=say)
     finally:
+        reader.shutdown(wait=False, cancel_futures=True)
         if cluster is not None:
             cluster.shutdown()
 

@@ -174,17 +174,24 @@ def job(scene: Scene, mesh: NormalizedMesh, choice: variant.Choice, out_dir: str
                 golden_batches)
 
 
-def plan(scene: Scene, out_dir: str | Path, make_output: bool = True, golden_batches: int = 0) -> Plan:
-    """Validate and load everything a job needs; writes nothing but the output folder.
+def scene_mesh(scene: Scene) -> NormalizedMesh:
+    """The scene's mesh, read and normalized as its settings say."""
+    m = scene.mesh
+    return load_mesh(m.path, m.orientation, scene.animation.euler_order, m.smooth, m.up, m.front,
+                     materials=scene.material.source == "asset")
+
+
+def plan(scene: Scene, out_dir: str | Path, make_output: bool = True, golden_batches: int = 0,
+         mesh: NormalizedMesh | None = None) -> Plan:
+    """Validate and load everything a job needs; writes nothing but the output folder. ``mesh``: the
+    scene's mesh loaded already (:func:`scene_mesh`, a library's next asset read while one renders).
 
     Raises
     ------
     ShakeheadError
         On a bad mesh, an unusable variant or an output folder that cannot be made.
     """
-    m = scene.mesh
-    mesh = load_mesh(m.path, m.orientation, scene.animation.euler_order, m.smooth, m.up, m.front,
-                     materials=scene.material.source == "asset")
+    mesh = scene_mesh(scene) if mesh is None else mesh
     choice = variant.choose(scene.render.variant)
     p = job(scene, mesh, choice, out_dir, golden_batches)
     if make_output:

@@ -289,3 +289,39 @@ def test_a_listed_asset_that_is_not_there_is_one_line_and_exit_2(tmp_path):
     assert len(lines) == 1 and lines[0].startswith("shakehead: error: shelf.toml: [library] assets[1] = 'gone/'"), \
         r.stderr
     assert "must be a mesh file or a folder of them" in lines[0] and not (tmp_path / "out").exists()
+
+
+def test_the_next_assets_mesh_is_read_while_one_renders(tmp_path, monkeypatch):
+    """Scene loads overlap with rendering: the reader thread reads each mesh, the next asset's while this
+    one renders, and a broken one's error still lands on its own card."""
+    import threading
+
+    import shakehead
+    from shakehead import api
+    from shakehead.job import plan
+
+    (tmp_path / "lib").mkdir()
+    write_figure(tmp_path / "lib" / "a.ply")
+    (tmp_path / "lib" / "b.ply").write_text("ply\nformat ascii 1.0\nelement vertex 1\nend_header\n0 0\n")
+    write_figure(tmp_path / "lib" / "c.ply")
+    events, read, job = [], plan.load_mesh, api.render_job
+
+    def reading(path, *args, **kw):  # every read of a mesh, by the job's plan too
+        events.append(("read", Path(path).name, threading.current_thread().name))
+        return read(path, *args, **kw)
+
+    def rendering(scene, **kw):
+        try:
+            return job(scene, **kw)
+        finally:
+            events.append(("done", scene.mesh.path.name, threading.current_thread().name))
+
+    monkeypatch.setattr(plan, "load_mesh", reading)
+    monkeypatch.setattr(api, "render_job", rendering)
+    report = shakehead.render_library(tmp_path / "lib", out=tmp_path / "out", turntable=True, frames=2,
+                                      size=[16, 12], spp=1, log=lambda line: None)
+    assert [a.status for a in report.assets] == ["rendered", "error", "rendered"], report.assets
+    reads = [e for e in events if e[0] == "read"]
+    assert [e[1] for e in reads] == ["a.ply", "b.ply", "c.ply"] and all(
+        e[2].startswith("shakehead-next-mesh") for e in reads), events
+    assert events.index(reads[1]) < events.index(("done", "a.ply", threading.current_thread().name)), events
