@@ -55,7 +55,7 @@ def first_run_line(variant: str, environ: os._Environ | dict | None = None) -> s
 def compiled_line(count: int) -> str:
     """The line after a start-up that compiled ``count`` kernels the cache did not have."""
     return (f"shakehead: compiled {count} render kernel{'s' if count != 1 else ''}, none of them in Dr.Jit's "
-            f"cache (after an upgrade); later runs start faster")
+            f"cache (a kind of scene not rendered here before, or after an upgrade); later runs start faster")
 
 
 class Compiles:
