@@ -261,13 +261,13 @@ def render_library(meshes: Sequence[str | Path] | str | Path | None = None,
         return loads[path]
 
     def one(path: Path, folder: Path) -> int:
-        mesh = load(path)
+        read = load(path)
         if path in after:
             load(after[path])
         loads.pop(path, None)
         report = render_job(asset_scene(path, folder.name), out=folder, log=log, started=first.pop() if first else None,
                             _flags=_flags, replace_stale=True, _backend=cluster,
-                            _mesh=None if mesh is None else mesh.result, **jobs)
+                            _mesh=None if read is None else read.result, **jobs)
         n, t = report.frame_count, report.timing
         say(f"shakehead: {n} frames in {t.total_seconds:.1f} s -> {report.video or report.out_dir}")
         return report.exit_code

@@ -23,8 +23,9 @@ from ..files import atomic_path
 if TYPE_CHECKING:
     from .track import Track
 
-#: per plot: (the motion's key, the figure, its title) of the last one drawn in this process
-_LAST: dict[str, tuple[str, Any, Any]] = {}
+#: per plot: (the motion's key, its Agg canvas, the canvas drawn without a title, the title artist), the last
+#: one drawn in this process
+_LAST: dict[str, tuple[str, Any, Any, Any]] = {}
 _LOCK = threading.Lock()  # a figure is drawn by one thread at a time
 
 
@@ -37,40 +38,34 @@ def _motion_key(track: Track) -> str:
     return h.hexdigest()
 
 
-def _save(plot: str, track: Track, draw: Callable[[], tuple[Any, Any]], title: str, path: Path) -> None:
-    """Save ``plot`` of ``track`` to ``path``, titled "<scene>: ``title``"; ``draw()`` makes (figure, title
-    artist) only when the last figure of this plot showed another motion."""
-    key = _motion_key(track)
-    with _LOCK:
-        _save_locked(plot, key, track, draw, title, path)
-
-
-def _save_locked(plot: str, key: str, track: Track, draw, title: str, path: Path) -> None:
+def _save(plot: str, track: Track, draw: Callable[[Track], tuple[Any, Any]], title: str, path: Path) -> None:
+    """Save ``plot`` of ``track`` to ``path``, titled "<scene>: ``title``"; ``draw(track)`` makes (figure,
+    title artist) only when the last figure of this plot showed another motion."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from PIL import Image
 
-    last = _LAST.get(plot)
-    if last is None or last[0] != key:
-        _LAST.pop(plot, None)
-        fig, text = draw()
-        canvas = FigureCanvasAgg(fig)
-        text.set_text(f": {title}")
-        fig.tight_layout()  # laid out without the name: the same layout for every scene of this motion
-        text.set_text("")
-        canvas.draw()  # everything but the title, kept
-        last = _LAST[plot] = (key, (canvas, canvas.copy_from_bbox(fig.bbox)), text)
-    (canvas, untitled), text = last[1], last[2]
-    canvas.restore_region(untitled)
-    text.set_text(f"{track.scene}: {title}")
-    canvas.figure.draw_artist(text)  # the title alone, over the rest
-    with atomic_path(path) as tmp:
-        Image.fromarray(np.asarray(canvas.buffer_rgba())).save(tmp, format="png")
+    key = _motion_key(track)
+    with _LOCK:
+        if plot not in _LAST or _LAST[plot][0] != key:
+            fig, text = draw(track)
+            canvas = FigureCanvasAgg(fig)
+            text.set_text(f": {title}")
+            fig.tight_layout()  # laid out without the name: the same layout for every scene of this motion
+            text.set_text("")
+            canvas.draw()  # everything but the title, kept
+            _LAST[plot] = (key, canvas, canvas.copy_from_bbox(fig.bbox), text)
+        _, canvas, untitled, text = _LAST[plot]
+        canvas.restore_region(untitled)
+        text.set_text(f"{track.scene}: {title}")
+        canvas.figure.draw_artist(text)  # the title alone, over the rest
+        with atomic_path(path) as tmp:
+            Image.fromarray(np.asarray(canvas.buffer_rgba())).save(tmp, format="png")
 
 
 def plot_euler(track: Track, path: Path) -> None:
     """Plot alpha, beta, gamma (radians) against time (s), one marker per keyframe."""
     a = track.animation
-    _save("euler", track, lambda: _euler_figure(track),
+    _save("euler", track, _euler_figure,
           f"Euler angles ({a.euler_order}, {a.boundary} spline, "
           f"{a.frames_per_key} frames per key, {a.fps:g} fps)", path)
 
@@ -98,7 +93,7 @@ def _euler_figure(track: Track):
 def plot_motion(track: Track, path: Path) -> None:
     """Angular speed and acceleration (and distance to gimbal lock) against time."""
     a = track.animation
-    _save("motion", track, lambda: _motion_figure(track),
+    _save("motion", track, _motion_figure,
           f"motion ({'turntable' if a.turntable else a.rotation})", path)
 
 
