@@ -358,10 +358,13 @@ def test_a_video_not_written_says_which_frames_and_why(tiny_scene, tmp_path):
             "these: --force --only 0-3)") in r.stderr, r.stderr
 
 
-@pytest.mark.parametrize("size, needle", [("24k", "cannot write transforms.json and the plots (No space left"),
-                                          ("200k", "(disk full?)")], ids=["at-start", "mid-frames"])
+@pytest.mark.parametrize("size, needles", [("24k", ("cannot write transforms.json and the plots (No space left",)),
+                                           # mid-frames the disk fills at a frame (the writer thread) or at the
+                                           # next frame's claim (this thread), whichever writes first
+                                           ("200k", ("(disk full?)", "cannot write (No space left on device)"))],
+                         ids=["at-start", "mid-frames"])
 def test_a_full_disk_at_start_or_mid_job_is_one_line_and_leaves_nothing_half_written(tiny_scene, tmp_path, size,
-                                                                                      needle):
+                                                                                      needles):
     """The output folder on a tiny tmpfs (a mount namespace of its own: root): a one-line error with exit
     code 2, and no partial file under any name."""
     import shutil
@@ -379,7 +382,8 @@ def test_a_full_disk_at_start_or_mid_job_is_one_line_and_leaves_nothing_half_wri
     assert r.returncode == 2, r.stdout + r.stderr
     assert r.stdout.strip() == "", f"partial files left: {r.stdout}"
     lines = r.stderr.strip().splitlines()
-    assert lines[-1].startswith("shakehead: error: ") and needle in lines[-1] and "Traceback" not in r.stderr
+    assert lines[-1].startswith("shakehead: error: ") and any(n in lines[-1] for n in needles), r.stderr
+    assert "Traceback" not in r.stderr
 
 
 def test_frames_held_by_a_stopped_job_give_exit_code_3(tiny_scene, tmp_path):
