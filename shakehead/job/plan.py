@@ -221,7 +221,8 @@ def disk_conflict(p: Plan) -> str | None:
     """Why the frames on disk forbid this job, or None: a frame of this very track rendered with
     other settings (another render key) would be overwritten. Frames of another track (an edited
     keyframe, another seed), or of an older version (no recorded key, or a key of another
-    :data:`~shakehead.job.key.KEY_SCHEMA`), are simply rendered again."""
+    :data:`~shakehead.job.key.KEY_SCHEMA` or :data:`~shakehead.job.key.LOOK_LIGHTING`), are simply
+    rendered again."""
     for i in range(len(p.track)):
         exr = p.stem(i).with_suffix(".exr")
         if not exr.is_file():
@@ -229,8 +230,9 @@ def disk_conflict(p: Plan) -> str | None:
         attrs = frames_io.read_attrs(exr)
         if not attrs or attrs.get("track_hash") != p.track.content_hash or attrs.get("render_key") in (None, p.key):
             continue
-        if (attrs.get("settings") or {}).get("key_schema") != KEY_SCHEMA:
-            continue  # an older shakehead's record: rendered again, once
+        old = attrs.get("settings") or {}
+        if old.get("key_schema") != KEY_SCHEMA or old.get("look_lighting") != p.settings.get("look_lighting"):
+            continue  # an older shakehead's record (or its looks' lighting): rendered again, once
         diff = differences(p.settings, attrs.get("settings") or {}) or ["the render settings"]
         return f"frames on disk ({exr.name} ...) were rendered with other settings ({'; '.join(diff[:3])})"
     return None

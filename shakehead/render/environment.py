@@ -61,46 +61,106 @@ def lookup(image: np.ndarray, d: np.ndarray, yaw: float = 0.0) -> np.ndarray:
     return (top * (1 - ay) + bottom * ay).astype(np.float32)
 
 
-def _box(d: np.ndarray, centre, size: tuple[float, float], soft: float = 0.15) -> np.ndarray:
-    """(H, W) weight of a rectangular soft box facing the origin from direction ``centre``: half-sizes
-    ``size`` in the gnomonic plane (tan of the half angles), edges softened over ``soft`` of them."""
+#: the procedural maps' soft boxes: (direction of the centre, half-sizes in the gnomonic plane, radiance,
+#: colour); intensities: a white (0.8) surface facing the camera gets an irradiance of about 2.8 (studio) and
+#: 3.2 (product), as under the default rig, so that albedo reads as albedo through the view transform
+BOXES = {
+    "studio": (((-0.8, 0.7, 1.0), (0.55, 0.75), 3.3, (1.0, 0.98, 0.95)),  # key, fill, rim
+               ((1.0, 0.2, 0.6), (0.5, 0.9), 1.0, (0.95, 0.97, 1.0)),
+               ((0.3, 0.9, -1.0), (0.9, 0.35), 2.2, (1.0, 1.0, 1.0))),
+    "product": (((-0.7, 0.8, 0.9), (0.8, 0.9), 2.0, (1.0, 1.0, 1.0)),  # two large boxes
+                ((0.9, 0.5, 0.4), (0.7, 0.9), 1.25, (1.0, 1.0, 1.0))),
+}
+SOFT = 0.15  # a box's edges are softened over this fraction of its half-sizes
+
+
+def _gradient(name: str, up: np.ndarray) -> np.ndarray:
+    """The room behind the boxes, by the up component of the direction: (..., 3)."""
+    if name == "studio":  # a dim grey room, darker below
+        return np.where(up > 0, 0.055 + 0.065 * up, 0.035 + 0.015 * up) * np.ones(3)
+    return np.where(up > 0, 0.28 + 0.17 * up, 0.22 + 0.05 * up) * np.ones(3)  # product: a bright sweep
+
+
+def _frame(centre) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(c, t, b): a box's unit centre direction and the gnomonic plane's axes (t level, b up the box)."""
     c = np.asarray(centre, float) / np.linalg.norm(centre)
     t = np.cross([0.0, 1.0, 0.0], c)
     t = t / np.linalg.norm(t) if np.linalg.norm(t) > 1e-6 else np.array([1.0, 0.0, 0.0])
-    b = np.cross(c, t)
+    return c, t, np.cross(c, t)
+
+
+def _box(d: np.ndarray, centre, size: tuple[float, float], soft: float = SOFT) -> np.ndarray:
+    """(H, W) weight of a rectangular soft box facing the origin from direction ``centre``: half-sizes
+    ``size`` in the gnomonic plane (tan of the half angles), edges softened over ``soft`` of them."""
+    c, t, b = _frame(centre)
     dc = d @ c
     with np.errstate(divide="ignore", invalid="ignore"):
         x, y = (d @ t) / dc, (d @ b) / dc
+    return np.where(dc > 0, _weight(x, y, size, soft), 0.0)
 
+
+def _weight(x: np.ndarray, y: np.ndarray, size: tuple[float, float], soft: float = SOFT) -> np.ndarray:
     def edge(q, half):
         return np.clip((half - np.abs(q)) / (soft * half), 0.0, 1.0)
 
     w = edge(x, size[0]) * edge(y, size[1])
-    w = w * w * (3 - 2 * w)  # smoothstep
-    return np.where(dc > 0, w, 0.0)
+    return w * w * (3 - 2 * w)  # smoothstep
 
 
 def procedural(name: str) -> np.ndarray:
-    """The ``studio``, ``product`` or ``flat`` map, (512, 1024, 3) float32."""
+    """The ``studio``, ``product`` or ``flat`` map, (512, 1024, 3) float32: the gradient and its boxes."""
     h, w = SIZE
     if name == "flat":
         return np.ones((h, w, 3), np.float32)
     d = directions(h, w)
-    up = d[..., 1:2]
-    # intensities: a white (0.8) surface facing the camera gets an irradiance of about 2.8 (studio) and 3.2
-    # (product), as under the default rig, so that albedo reads as albedo through the view transform
-    if name == "studio":  # a dim grey room, darker below, three broad boxes: key, fill, rim
-        img = np.where(up > 0, 0.055 + 0.065 * up, 0.035 + 0.015 * up) * np.ones(3)
-        boxes = [((-0.8, 0.7, 1.0), (0.55, 0.75), 3.3, (1.0, 0.98, 0.95)),
-                 ((1.0, 0.2, 0.6), (0.5, 0.9), 1.0, (0.95, 0.97, 1.0)),
-                 ((0.3, 0.9, -1.0), (0.9, 0.35), 2.2, (1.0, 1.0, 1.0))]
-    else:  # product: high key, a bright sweep and two large boxes
-        img = np.where(up > 0, 0.28 + 0.17 * up, 0.22 + 0.05 * up) * np.ones(3)
-        boxes = [((-0.7, 0.8, 0.9), (0.8, 0.9), 2.0, (1.0, 1.0, 1.0)),
-                 ((0.9, 0.5, 0.4), (0.7, 0.9), 1.25, (1.0, 1.0, 1.0))]
-    for centre, size, power, colour in boxes:
+    img = _gradient(name, d[..., 1:2])
+    for centre, size, power, colour in BOXES[name]:
         img = img + _box(d, centre, size)[..., None] * power * np.asarray(colour)
     return img.astype(np.float32)
+
+
+@functools.lru_cache(maxsize=4)
+def gradient_map(name: str) -> np.ndarray:
+    """The ``studio`` or ``product`` map without its boxes, (512, 1024, 3) float32, read-only: what is
+    left in the environment where the boxes are rectangle lights (:func:`soft_boxes`)."""
+    h, w = SIZE
+    img = _gradient(name, directions(h, w)[..., 1:2]).astype(np.float32)
+    img.setflags(write=False)
+    return img
+
+
+@functools.lru_cache(maxsize=4)
+def soft_boxes(name: str) -> tuple[tuple[np.ndarray, np.ndarray, np.ndarray, tuple[float, float], np.ndarray], ...]:
+    """The boxes of the ``studio`` or ``product`` map as hard-edged rectangles of even radiance: per box
+    (c, t, b, half-sizes, radiance RGB), the frame of :func:`_frame`. Each rectangle's edge lies halfway
+    down the soft edge, and its radiance is set so that it sends the soft box's light (its radiance
+    integrated over solid angle) plus the gradient's behind it, which it hides."""
+    out = []
+    n = 801
+    for centre, size, power, colour in BOXES[name]:
+        c, t, b = _frame(centre)
+        x, y = np.meshgrid(np.linspace(-size[0], size[0], n), np.linspace(-size[1], size[1], n))
+        solid = 1.0 / (1.0 + x * x + y * y) ** 1.5  # dOmega / (dx dy) on the gnomonic plane
+        half = (size[0] * (1 - SOFT / 2), size[1] * (1 - SOFT / 2))
+        inside = (np.abs(x) <= half[0]) & (np.abs(y) <= half[1])
+        d = c * 1.0 + x[..., None] * t + y[..., None] * b
+        up = (d[..., 1] / np.linalg.norm(d, axis=-1))[..., None]
+        light = ((_weight(x, y, size)[..., None] * power * np.asarray(colour)
+                  + inside[..., None] * _gradient(name, up)) * solid[..., None]).sum(axis=(0, 1))
+        radiance = light / float((inside * solid).sum())
+        out.append((c, t, b, half, radiance))
+    return tuple(out)
+
+
+def floor_light(image: np.ndarray) -> tuple[float, float]:
+    """(irradiance on a level floor from the map's upper half, the map's mean radiance below the horizon),
+    each the mean over R, G, B, at a strength of 1."""
+    h, w = image.shape[:2]
+    d = directions(h, w)
+    solid = (2 * np.pi / w) * (np.pi / h) * np.sin(np.pi * (np.arange(h) + 0.5) / h)[:, None]
+    lum = image.mean(axis=2)
+    below = (d[..., 1] < 0) * solid
+    return float((lum * np.clip(d[..., 1], 0.0, None) * solid).sum()), float((lum * below).sum() / below.sum())
 
 
 def read_map(path: Path) -> np.ndarray:

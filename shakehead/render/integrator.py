@@ -27,6 +27,7 @@ CATCHER_SAMPLES = 2
 #: light samples of an environment map at every vertex (see the NEE loop): on the studio look, 4 bring the
 #: object's relRMSE from 0.085 to 0.061 for 35% more time a frame (error x sqrt(time) 0.022 against 0.025)
 ENV_SAMPLES = 4
+BOX_SAMPLES = 2
 #: the channels the shadow catcher adds (its AOVs): its coverage, and the shadowed and unshadowed light samples'
 #: means. Defined here, with nothing imported: the bench's clean process loads this file on its own.
 CATCHER_CHANNELS = ("catcher.cov", "catcher.S.R", "catcher.S.G", "catcher.S.B", "catcher.U.R", "catcher.U.G",
@@ -42,10 +43,23 @@ def _mis(a, b):
     return dr.select(dr.isfinite(w), w, 0.0)
 
 
-def _constant_environment(emitter) -> bool:
-    """A constant environment: infinite, not a delta (a directional light is infinite too), not textured."""
+def _bsdf_only(emitter, env_samples: int) -> bool:
+    """An environment found by BSDF sampling alone: a constant one (infinite, not a delta, as a directional
+    light is, not textured), or any map where ``env_samples`` is 0 (a smooth gradient)."""
     flags = emitter.flags()
-    return emitter.is_environment() and not mi.has_flag(flags, mi.EmitterFlags.SpatiallyVarying)
+    return emitter.is_environment() and (env_samples == 0 or not mi.has_flag(flags, mi.EmitterFlags.SpatiallyVarying))
+
+
+def _meets_sphere(p, d, radius: float):
+    """Whether the ray p + t d (t > 0, d a unit vector) meets the sphere of ``radius`` about the origin;
+    everywhere True for a radius of 0 (not known)."""
+    if radius <= 0.0:
+        return mi.Bool(True)
+    r = dr.opaque(mi.Float, radius)  # not a literal: every asset's radius runs the same kernel
+    b = dr.dot(p, d)
+    c = dr.squared_norm(p) - r * r
+    disc = b * b - c
+    return (c <= 0.0) | ((disc >= 0.0) & (b < 0.0))
 
 
 def _sample(self, scene, sampler, ray, medium=None, active=True):
@@ -53,12 +67,17 @@ def _sample(self, scene, sampler, ray, medium=None, active=True):
     ctx = mi.BSDFContext()
     # a constant environment is found by BSDF sampling alone: cosine-weighted BSDF samples beat its uniform
     # sphere samples, and it saves a shadow ray per vertex (weight 1 for those hits: nothing competes)
-    emitters = [e for e in scene.emitters() if not _constant_environment(e)]
-    env_by_bsdf_only = any(_constant_environment(e) for e in scene.emitters())
+    emitters = [e for e in scene.emitters() if not _bsdf_only(e, self.env_samples)]
+    env_by_bsdf_only = any(_bsdf_only(e, self.env_samples) for e in scene.emitters())
     # an environment map (a look) is sampled several times a vertex: with one sample, which of its soft boxes
     # or its sun the sample lands on is most of the noise, as picking one light of a rig is
-    env_n = [ENV_SAMPLES if e.is_environment() else 1 for e in emitters]
+    env_n = [self.env_samples if e.is_environment() else 1 for e in emitters]
     env_sampled = any(e.is_environment() for e in emitters)
+    # a look's soft boxes (rectangle lights, ids softbox_*): the camera sees the background there instead
+    boxes = [x for x in scene.shapes() if x.id().startswith("softbox_")]
+    # a soft box takes BOX_SAMPLES light samples at the camera ray's vertex (the picture's direct light)
+    box_n = [BOX_SAMPLES if e.get_shape() is not None and e.get_shape().id().startswith("softbox_") else 1
+             for e in emitters]
     ray = mi.Ray3f(ray)
     depth = mi.UInt32(0)
     L = mi.Spectrum(0.0)
@@ -86,7 +105,19 @@ def _sample(self, scene, sampler, ray, medium=None, active=True):
                 u = bsdf.eval(ctx, si, si.to_local(d_s.d), on_catcher) * em_w
                 lit = on_catcher & (d_s.pdf != 0.0) & (dr.max(u) > 0.0)
                 U = dr.select(lit, U + u, U)
-                lit &= ~scene.ray_test(si.spawn_ray_to(d_s.p), lit)
+                # only the object shadows the catcher: a sample whose ray misses its sphere needs no ray
+                near = lit & _meets_sphere(si.p, d_s.d, self.object_reach)
+                if dr.hint(emitter.is_environment() and len(boxes) > 0, mode="scalar"):
+                    # the map behind a soft box is the box's light (its radiance holds it): a sample that
+                    # meets a box counts in neither mean; one that meets anything else is shadowed
+                    hit = scene.ray_intersect(si.spawn_ray(d_s.d), near)
+                    on_box = mi.Bool(False)
+                    for box in boxes:
+                        on_box |= hit.shape == mi.ShapePtr(box)
+                    U = dr.select(near & hit.is_valid() & on_box, U - u, U)
+                    lit &= ~hit.is_valid()
+                else:
+                    lit &= ~scene.ray_test(si.spawn_ray_to(d_s.p), near)
                 S = dr.select(lit, S + u, S)
         valid = mi.Bool(on_catcher)  # the camera saw something there (alpha); the catcher is not shaded
         active &= ~on_catcher
@@ -98,7 +129,12 @@ def _sample(self, scene, sampler, ray, medium=None, active=True):
         ds = mi.DirectionSample3f(scene, si=si, ref=prev_si)
         em_pdf = ds.emitter.pdf_direction(prev_si, ds, active & ~prev_delta)
         if env_sampled:  # a miss finds the map, whose light strategy took ENV_SAMPLES samples
-            em_pdf = dr.select(si.is_valid(), em_pdf, em_pdf * ENV_SAMPLES)
+            em_pdf = dr.select(si.is_valid(), em_pdf, em_pdf * self.env_samples)
+        if dr.hint(len(boxes) > 0 and BOX_SAMPLES > 1, mode="scalar"):  # a box seen from the first vertex
+            seen = mi.Bool(False)
+            for box in boxes:
+                seen |= si.shape == mi.ShapePtr(box)
+            em_pdf = dr.select(seen & (depth == 1), em_pdf * BOX_SAMPLES, em_pdf)
         w_bsdf = dr.select(prev_delta, 1.0, _mis(prev_pdf, em_pdf))
         if env_by_bsdf_only:
             w_bsdf = dr.select(si.is_valid(), w_bsdf, 1.0)
@@ -106,20 +142,34 @@ def _sample(self, scene, sampler, ray, medium=None, active=True):
         if self.hide_emitters:  # render.alpha: what the camera sees directly of a light is left out
             emitted = dr.select(depth == 0, 0.0, emitted)
         L = L + emitted
-        valid = dr.select(depth == 0, si.is_valid(), valid)  # the camera ray hit a surface (alpha)
+        if dr.hint(len(boxes) > 0, mode="scalar"):  # a camera ray that meets a soft box missed the object
+            on_box = mi.Bool(False)
+            for box in boxes:
+                on_box |= si.shape == mi.ShapePtr(box)
+            valid = dr.select(depth == 0, si.is_valid() & ~on_box, valid)
+        else:
+            valid = dr.select(depth == 0, si.is_valid(), valid)  # the camera ray hit a surface (alpha)
 
         active_next = (depth + 1 < self.max_depth) & si.is_valid()
         bsdf = si.bsdf(ray)
 
         # next-event estimation: one sample from every emitter (unrolled: the list is fixed at load)
         smooth = active_next & mi.has_flag(bsdf.flags(), mi.BSDFFlags.Smooth)
-        for emitter, n in zip(emitters, env_n, strict=True):
-            for _ in range(n):  # n samples: each weighs 1/n, and competes with BSDF sampling as n times its pdf
-                d_s, em_w = emitter.sample_direction(si, sampler.next_2d(smooth), smooth)
-                bsdf_val, bsdf_pdf = bsdf.eval_pdf(ctx, si, si.to_local(d_s.d), smooth)
-                contrib = beta * dr.select(d_s.delta, 1.0, _mis(n * d_s.pdf, bsdf_pdf)) * bsdf_val * em_w / n
+        for emitter, n, first in zip(emitters, env_n, box_n, strict=True):
+            for k in range(max(n, first)):
+                # n samples (first at the camera ray's vertex): each weighs 1/n, and competes with BSDF
+                # sampling as n times its pdf
+                if first > n:
+                    m = dr.select(depth == 0, mi.Float(first), mi.Float(n))
+                    on = smooth & ((depth == 0) | (k < n))
+                else:
+                    m, on = n, smooth
+                d_s, em_w = emitter.sample_direction(si, sampler.next_2d(on), on)
+                bsdf_val, bsdf_pdf = bsdf.eval_pdf(ctx, si, si.to_local(d_s.d), on)
+                contrib = beta * dr.select(d_s.delta, 1.0, _mis(m * d_s.pdf, bsdf_pdf)) * bsdf_val * em_w / m
+                smooth_k = on
                 # a shadow ray only where the sample carries light (not behind the surface, not off the light)
-                vis = smooth & (d_s.pdf != 0.0) & (dr.max(contrib) > 0.0)
+                vis = smooth_k & (d_s.pdf != 0.0) & (dr.max(contrib) > 0.0)
                 vis &= ~scene.ray_test(si.spawn_ray_to(d_s.p), vis)
                 L = dr.select(vis, L + contrib, L)
 
@@ -163,6 +213,9 @@ def register(mitsuba) -> None:
             self.rr_depth = int(props.get("rr_depth", 5))
             self.hide_emitters = bool(props.get("hide_emitters", False))
             self.shadow_catcher = bool(props.get("shadow_catcher", False))
+            self.env_samples = int(props.get("env_samples", ENV_SAMPLES))
+            # the radius about the origin that the object never leaves (0: not known): what can shadow the catcher
+            self.object_reach = float(props.get("object_reach", 0.0))
 
         def aov_names(self):
             return list(CATCHER_CHANNELS) if self.shadow_catcher else []

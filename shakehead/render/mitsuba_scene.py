@@ -9,6 +9,7 @@ order (``light_0``, ``light_1``, ...), which fixes the order of the emitters.
 from __future__ import annotations
 
 import json
+import math
 from typing import Any
 
 import numpy as np
@@ -18,7 +19,7 @@ from ..motion.track import Track
 from ..scene.camera import clip_range, eye_position, look_at_up
 from ..scene.model import Light, Scene
 from .channels import aov_spec
-from .environment import load
+from .environment import floor_light, gradient_map, load, soft_boxes
 from .materials import asset_bsdf, emitter_dict, mitsuba_uv
 
 
@@ -134,14 +135,52 @@ def object_shapes(mi, mesh: NormalizedMesh, scene: Scene) -> tuple[dict[str, Any
 GROUND_HALF_SIZE = 200.0  # the ground plane's half side, in normalized units (the object is in the unit sphere)
 
 
+#: how far the soft boxes' rectangles stand from the object (normalized units: the object is in the unit
+#: sphere, so that they subtend the map's boxes to within a few percent from anywhere on it)
+SOFT_BOX_DISTANCE = 50.0
+
+
+def analytic_boxes(scene: Scene) -> bool:
+    """Whether the environment's soft boxes are rectangle lights (:func:`soft_box_dicts`) and the map keeps
+    only its gradient: the ``studio`` and ``product`` presets, with the map fixed to the camera (a map that
+    follows the object turns every frame, which only an envmap does without a rebuild)."""
+    e = scene.environment
+    return e is not None and e.file is None and e.preset in ("studio", "product") and e.follow == "camera"
+
+
 def environment_dict(mi, scene: Scene, yaw: float = 0.0) -> dict[str, Any]:
-    """The ``envmap`` emitter of ``scene.environment``, turned by its rotation plus ``yaw`` radians about +Y."""
+    """The ``envmap`` emitter of ``scene.environment``, turned by its rotation plus ``yaw`` radians about +Y
+    (without its soft boxes where they are rectangle lights)."""
     e = scene.environment
     if e.preset == "flat":  # even light: Mitsuba's constant emitter, found by BSDF sampling (a uniform map's
         return {"type": "constant", "radiance": _rgb([e.strength] * 3)}  # warp has nothing to importance-sample)
-    img = load(e.preset, None if e.file is None else str(e.file))
+    if analytic_boxes(scene):
+        img = gradient_map(e.preset)
+    else:
+        img = load(e.preset, None if e.file is None else str(e.file))
     return {"type": "envmap", "bitmap": mi.Bitmap(np.array(img, dtype=np.float32)), "scale": e.strength,
             "to_world": environment_to_world(mi, e.rotation, yaw), "mis_compensation": e.mis_compensation}
+
+
+def soft_box_dicts(mi, scene: Scene) -> dict[str, Any]:
+    """The environment's soft boxes as rectangle area lights (``softbox_0``, ...), each at
+    :data:`SOFT_BOX_DISTANCE` in its box's direction, of its box's extent as seen from the origin and of even
+    radiance (:func:`~shakehead.render.environment.soft_boxes`), turned with the map; black, so that a
+    path that meets one ends there. Empty where the boxes stay in the map (:func:`analytic_boxes`)."""
+    if not analytic_boxes(scene):
+        return {}
+    e = scene.environment
+    turn = environment_to_world(mi, e.rotation)
+    out = {}
+    for i, (c, t, b, half, radiance) in enumerate(soft_boxes(e.preset)):
+        r = SOFT_BOX_DISTANCE
+        # columns: the rectangle's x along t, y along b, its normal (+z) towards the origin
+        m = np.eye(4)
+        m[:3, 0], m[:3, 1], m[:3, 2], m[:3, 3] = t * (r * half[0]), b * (r * half[1]), -c, c * r
+        out[f"softbox_{i}"] = {"type": "rectangle", "to_world": turn @ mi.ScalarTransform4f(m.tolist()),
+                               "bsdf": {"type": "diffuse", "reflectance": _rgb([0.0] * 3)},
+                               "emitter": {"type": "area", "radiance": _rgb(radiance * e.strength)}}
+    return out
 
 
 def environment_to_world(mi, rotation_degrees: float, yaw: float = 0.0):
@@ -157,19 +196,48 @@ def lowest_point(mesh: NormalizedMesh, track: Track) -> float:
     return low
 
 
+def reach(mesh: NormalizedMesh, track: Track) -> float:
+    """A radius about the origin that the object never leaves over ``track`` (a little over its farthest
+    vertex from the origin plus its farthest translation): only what lies inside it can shadow the catcher."""
+    r = float(np.linalg.norm(np.asarray(mesh.vertices, np.float64), axis=1).max(initial=0.0))
+    t = float(np.linalg.norm(np.asarray(track.matrix, np.float64)[:, :3, 3], axis=1).max(initial=0.0))
+    return (r + t) * 1.01 + 1e-3
+
+
+def catcher_albedo(scene: Scene) -> tuple[float, float, float]:
+    """The albedo of a shadow catcher, as the object's reflections and bounce light see it: that of a floor
+    which, lit by the environment, looks as bright as the picture shows the floor (the background colour,
+    or the map below the horizon), so that a dark backdrop is a dark floor in the reflections too.
+    ``ground.color`` without an environment map, or over a transparent background."""
+    e, g = scene.environment, scene.ground
+    if e is None or e.background == "transparent":
+        return g.color
+    if e.preset == "flat":
+        irradiance, below = math.pi * e.strength, e.strength
+    else:
+        irradiance, below = floor_light(load(e.preset, None if e.file is None else str(e.file)))
+        irradiance, below = irradiance * e.strength, below * e.strength
+    shown = float(np.mean(e.color)) if e.background == "color" else below
+    a = float(np.clip(math.pi * shown / max(irradiance, 1e-6), 0.02, 0.9))
+    return (a, a, a)
+
+
 def ground_dict(mi, scene: Scene, height: float) -> dict[str, Any]:
-    """The ground: a horizontal square at y = ``height``, facing up, id ``ground`` (the shadow catcher)."""
+    """The ground: a horizontal square at y = ``height``, facing up, id ``ground``: a floor of
+    ``ground.color``, or the shadow catcher (of :func:`catcher_albedo`)."""
     to_world = (mi.ScalarTransform4f().translate([0.0, height, 0.0]) @ mi.ScalarTransform4f().rotate([1, 0, 0], -90.0)
                 @ mi.ScalarTransform4f().scale(GROUND_HALF_SIZE))
+    albedo = catcher_albedo(scene) if scene.ground.mode == "shadow" else scene.ground.color
     return {"type": "rectangle", "id": "ground", "to_world": to_world,
-            "bsdf": {"type": "diffuse", "reflectance": _rgb(scene.ground.color)}}
+            "bsdf": {"type": "diffuse", "reflectance": _rgb(albedo)}}
 
 
 def scene_dict(mi, scene: Scene, mesh_shape, emitting: dict[str, Any] | None = None,
-               ground_height: float = -1.0) -> dict[str, Any]:
+               ground_height: float = -1.0, object_reach: float = 0.0) -> dict[str, Any]:
     """The Mitsuba scene description; ``mesh_shape`` is a mesh object or a ply dict, or a dict
     of them by name, and ``emitting`` shapes outside the instance (:func:`object_shapes`);
-    ``ground_height`` the y of the ground plane (with ``scene.ground.mode`` other than none)."""
+    ``ground_height`` the y of the ground plane (with ``scene.ground.mode`` other than none);
+    ``object_reach`` the radius the object never leaves (:func:`reach`; 0: not known)."""
     shapes = mesh_shape if isinstance(mesh_shape, dict) and "type" not in mesh_shape else {"mesh": mesh_shape}
     c, r = scene.camera, scene.render
     near, far = clip_range(scene)
@@ -182,6 +250,10 @@ def scene_dict(mi, scene: Scene, mesh_shape, emitting: dict[str, Any] | None = N
         integrator["hide_emitters"] = True  # background (with an environment, the background is composited)
     if scene.ground.mode == "shadow":
         integrator["shadow_catcher"] = True
+        if kind == "lights" and object_reach > 0.0:
+            integrator["object_reach"] = float(object_reach)
+    if kind == "lights" and analytic_boxes(scene):
+        integrator["env_samples"] = 0  # the map left is a smooth gradient: BSDF samples find it
     aovs = aov_spec(r.passes)
     if aovs:  # the beauty pass is unchanged inside the aov integrator (same rays, same random numbers)
         integrator = {"type": "aov", "aovs": aovs, "beauty": integrator}
@@ -207,6 +279,7 @@ def scene_dict(mi, scene: Scene, mesh_shape, emitting: dict[str, Any] | None = N
         d[f"light_{i}"] = _light(mi, light)
     if scene.environment is not None:  # after the lights: their order stays the rig's
         d["environment"] = environment_dict(mi, scene)
+        d.update(soft_box_dicts(mi, scene))
     return d
 
 

@@ -72,19 +72,28 @@ class FramePipeline:
         var = np.maximum(total_sq - batches * mean * mean, 0.0) / (batches - 1)
         return mean.astype(np.float32), var[..., :3].astype(np.float32)
 
-    def composite(self, stack: np.ndarray, matrix: np.ndarray) -> tuple[np.ndarray, np.ndarray | None,
-                                                                        dict[str, np.ndarray]]:
-        """(rgb, alpha or None, the AOV passes' channels) of a stack, the look's background laid in."""
+    def composite(self, stack: np.ndarray, matrix: np.ndarray, seed: int | None = None
+                  ) -> tuple[np.ndarray, np.ndarray | None, dict[str, np.ndarray], np.ndarray | None]:
+        """(rgb, alpha or None, the AOV passes' channels, the raw rgb or None) of a stack, the look's
+        background laid in. With a denoiser (``render.denoise``) and the frame's ``seed``, the render is
+        denoised before the background is laid in (the background is exact: the denoiser would only smear
+        the catcher's shadow over it), and the raw rgb is the picture without the denoiser."""
         r = self.renderer
         parts = r.layout.split(stack)
+        raw = None
+        if self._denoiser is not None and seed is not None:
+            rgb = self._denoiser(r.mi_scene, parts.rgb, int(seed))
+            if parts.alpha is not None:  # what no camera ray met stays empty (the denoiser leaves a trace there)
+                rgb = np.where(parts.alpha[..., None] > 0.0, rgb, 0.0).astype(np.float32)
+            raw, parts = parts, replace(parts, rgb=rgb)
         rgb, alpha = parts.rgb, parts.alpha
         if r.compositor is not None:
             rgb, alpha = r.compositor.compose(parts, matrix)
-        return rgb, alpha, dict(parts.aovs)
-
-    def denoise(self, rgb: np.ndarray, seed: int) -> np.ndarray:
-        """The picture denoised (``render.denoise``), or ``rgb`` itself without a denoiser."""
-        return rgb if self._denoiser is None else self._denoiser(self.renderer.mi_scene, rgb, int(seed))
+            if raw is not None:
+                raw = r.compositor.compose(raw, matrix)[0]
+        elif raw is not None:
+            raw = raw.rgb
+        return rgb, alpha, dict(parts.aovs), raw
 
     def geometry_passes(self, i: int) -> dict[str, np.ndarray]:
         """depth, mask and flow of frame ``i`` (exact, at the frame's own pose)."""
@@ -117,8 +126,7 @@ class FramePipeline:
         background laid in (premultiplied where the background is transparent), denoised as the frames are,
         no passes."""
         matrix = np.asarray(matrix, np.float64)
-        rgb, _, _ = self.composite(self.renderer.render(matrix, seed), matrix)
-        return self.denoise(rgb, seed)
+        return self.composite(self.renderer.render(matrix, seed), matrix, seed)[0]
 
     def frames(self, frames: Iterable[int]) -> Iterator[FrameResult]:
         """Render exactly the given frame indices of the job's track, in the order given; each a golden
@@ -140,10 +148,7 @@ class FramePipeline:
             spp = r.spp if r.spp_map is None else int(round(float(r.spp_map.mean())))  # the last batch's
         else:
             stack, spp = self.beauty(i, seed)
-        rgb, alpha, passes = self.composite(stack, track.matrix[i])
-        raw = None
-        if self._denoiser is not None:  # the picture denoised, the render kept beside it
-            rgb, raw = self.denoise(rgb, seed), rgb
+        rgb, alpha, passes, raw = self.composite(stack, track.matrix[i], seed)  # raw: the render, not denoised
         if self.geometry is not None:
             passes.update(self.geometry_passes(i))
         adaptive = r.adaptive is not None and golden <= 1 and (job.poses is None or job.poses.n == 1)

@@ -24,7 +24,7 @@ from ..scene.camera import pinhole
 from . import composite, fastpath, frozen, integrator, variant as variant_mod
 from .adaptive import AdaptiveSampler
 from .channels import ChannelLayout
-from .mitsuba_scene import check_scene, lowest_point, object_shapes, scene_dict
+from .mitsuba_scene import check_scene, lowest_point, object_shapes, reach, scene_dict
 
 if TYPE_CHECKING:
     from ..job.plan import Plan
@@ -66,7 +66,7 @@ class Renderer:
         # from run to run, which changes which light a random number picks: load in dict order
         group, emitting = object_shapes(mi, mesh, scene)
         self.ground_height = lowest_point(mesh, job.track) if scene.ground.mode != "none" else -1.0
-        description = scene_dict(mi, scene, group, emitting, self.ground_height)
+        description = scene_dict(mi, scene, group, emitting, self.ground_height, reach(mesh, job.track))
         self.mi_scene = mi.load_dict(description, parallel=False, optimize=False)
         self._instanced = bool(group)
         # emissive parts live outside the instance (Mitsuba instances no emitters): moved by hand each frame

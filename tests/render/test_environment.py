@@ -171,3 +171,95 @@ def test_a_truncated_hdr_is_one_line(tmp_path):
     lines = r.stderr.strip().splitlines()
     assert "cannot read the environment map" in lines[-1] and lines[-1].endswith("need a lat-long .exr or .hdr")
     assert not any(line.startswith("Read error") for line in lines), r.stderr
+
+
+def _studio(**over):
+    return shakehead.load_scene(None, mesh=HEAD, size=[32, 24], look="studio", variant="llvm_ad_rgb",
+                                overrides={"render.sampler": "independent", **over})
+
+
+def test_the_soft_boxes_are_rectangle_lights_that_light_as_the_map_does():
+    """studio's boxes are rectangle lights (the map keeps its gradient) where the map is fixed to the
+    camera, and the picture converges to that of the map with its boxes (follow = "object", still)."""
+    means, shapes = {}, {}
+    for follow in ("camera", "object"):
+        _, r = renderer_for(_studio(**{"environment.follow": follow, "ground.mode": "none"}))
+        shapes[follow] = sorted(s.id() for s in r.renderer.mi_scene.shapes() if s.id().startswith("softbox_"))
+        mean, _ = r.golden(np.eye(4), 5, 8)
+        means[follow] = mean[..., :3]
+    assert shapes == {"camera": ["softbox_0", "softbox_1", "softbox_2"], "object": []}
+    a, b = means["camera"], means["object"]
+    lit = b.mean(axis=2) > 0.02  # the head
+    assert lit.mean() > 0.2
+    assert abs(a[lit].mean() / b[lit].mean() - 1.0) < 0.02
+    assert np.median(np.abs(a[lit] - b[lit]) / b[lit]) < 0.06  # pixel by pixel too: the same picture
+
+
+def test_a_camera_ray_that_meets_a_soft_box_sees_the_background():
+    """A box in view (the rim box, behind the head, at a 90-degree field of view) is not a black hole in
+    the frame: the camera sees the background there, exactly."""
+    import mitsuba as mi
+
+    from shakehead.render.mitsuba_scene import soft_box_dicts
+    from shakehead.scene.camera import pinhole
+
+    scene = _studio(**{"camera.fov": 90.0, "render.spp": 4})
+    _, r = renderer_for(scene)
+    rim = np.array(soft_box_dicts(mi, scene)["softbox_2"]["to_world"].matrix)[:3, 3]
+    (u, v), z = pinhole(scene).project(rim)
+    assert z > 0 and 0 <= u < 32 and 0 <= v < 24, (u, v, z)
+    rgb = next(r.frames([0])).rgb
+    np.testing.assert_array_equal(rgb[int(v), int(u)], np.float32(scene.environment.color))
+
+
+def test_the_catcher_traces_only_rays_that_can_meet_the_object():
+    """Catcher samples whose rays miss the sphere the object never leaves take no shadow ray: where only
+    the object can shadow the catcher (a point light and an even sky, nothing else in the scene), the frame
+    is the one that traces every ray, bit for bit."""
+    from unittest import mock
+
+    from shakehead.render import renderer as renderer_mod
+
+    scene = shakehead.load_scene({"mesh": {"path": HEAD}, "ground": {"mode": "shadow"},
+                                  "lights": [{"type": "point", "position": [-1.0, 3.0, 1.5], "radiance": 15.0},
+                                             {"type": "constant", "radiance": 0.3}],
+                                  "render": {"size": [32, 24], "spp": 8, "alpha": True}})
+    frames_ = {}
+    for name, reach in (("culled", renderer_mod.reach), ("every ray", lambda mesh, track: 0.0)):
+        with mock.patch.object(renderer_mod, "reach", reach):
+            _, r = renderer_for(scene)
+            frames_[name] = next(r.frames([0]))
+    culled, every = frames_["culled"], frames_["every ray"]
+    np.testing.assert_array_equal(culled.rgb, every.rgb)
+    np.testing.assert_array_equal(culled.alpha, every.alpha)
+    assert culled.alpha[12:].max() > 0.05  # the shadow lives in alpha: it is there to agree on
+
+
+def test_the_catcher_reflects_as_bright_as_the_floor_is_shown():
+    """In the object's reflections and bounce light the shadow catcher is a floor of the brightness the
+    picture shows: a dark backdrop gives a dark floor, a light one a light floor; a visible floor keeps
+    ground.color."""
+    import mitsuba as mi
+
+    from shakehead.render.mitsuba_scene import catcher_albedo, ground_dict
+
+    studio, product = (shakehead.load_scene(None, mesh=HEAD, look=name) for name in ("studio", "product"))
+    irradiance, _ = env.floor_light(env.load("studio", None))
+    a = catcher_albedo(studio)
+    assert a[0] == pytest.approx(np.pi * np.mean(studio.environment.color) / irradiance) and a[0] < 0.1
+    assert catcher_albedo(product)[0] > 0.5
+    assert ground_dict(mi, studio, -1.0)["bsdf"]["reflectance"]["value"] == list(a)
+    visible = shakehead.load_scene(studio, overrides={"ground.mode": "visible", "ground.color": [0.3, 0.3, 0.3]})
+    assert ground_dict(mi, visible, -1.0)["bsdf"]["reflectance"]["value"] == [0.3, 0.3, 0.3]
+    clear = shakehead.load_scene(studio, overrides={"environment.background": "transparent"})
+    assert catcher_albedo(clear) == clear.ground.color
+
+
+def test_the_denoiser_leaves_the_background_exact():
+    """With a look, the render is denoised before the background is laid in: far from the object and its
+    shadow the frame is the background colour exactly, and the raw frame beside it is not denoised."""
+    scene = _studio(**{"render.denoise": "oidn", "render.spp": 4})
+    _, r = renderer_for(scene)
+    res = next(r.frames([0]))
+    np.testing.assert_array_equal(res.rgb[:2], np.broadcast_to(np.float32(scene.environment.color), (2, 32, 3)))
+    assert not np.array_equal(res.rgb, res.raw)
