@@ -121,9 +121,9 @@ def procedural(name: str) -> np.ndarray:
 
 @functools.lru_cache(maxsize=4)
 def gradient_map(name: str) -> np.ndarray:
-    """The ``studio`` or ``product`` map without its boxes, (512, 1024, 3) float32, read-only: what is
-    left in the environment where the boxes are rectangle lights (:func:`soft_boxes`)."""
-    h, w = SIZE
+    """The ``studio`` or ``product`` map without its boxes, (256, 512, 3) float32, read-only: what is
+    left in the environment where the boxes are rectangle lights (:func:`soft_boxes`); smooth, so smaller."""
+    h, w = SIZE[0] // 2, SIZE[1] // 2
     img = _gradient(name, directions(h, w)[..., 1:2]).astype(np.float32)
     img.setflags(write=False)
     return img

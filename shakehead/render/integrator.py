@@ -101,20 +101,34 @@ def _sample(self, scene, sampler, ray, medium=None, active=True):
         # plain light sampling (the ratio needs no MIS), several samples: its noise is a fraction's
         for _ in range(CATCHER_SAMPLES):
             for emitter in scene.emitters():
-                d_s, em_w = emitter.sample_direction(si, sampler.next_2d(on_catcher), on_catcher)
-                u = bsdf.eval(ctx, si, si.to_local(d_s.d), on_catcher) * em_w
-                lit = on_catcher & (d_s.pdf != 0.0) & (dr.max(u) > 0.0)
+                if dr.hint(_bsdf_only(emitter, self.env_samples), mode="scalar"):
+                    # an environment found by BSDF samples in the loop: cosine samples here (they beat its
+                    # own, and cost a lookup, not a warp); the ground is diffuse, so these weigh its albedo
+                    wo = mi.warp.square_to_cosine_hemisphere(sampler.next_2d(on_catcher))
+                    d = si.to_world(wo)
+                    seen = dr.zeros(mi.SurfaceInteraction3f)
+                    seen.wi = -d
+                    pdf = mi.warp.square_to_cosine_hemisphere_pdf(wo)
+                    u = bsdf.eval(ctx, si, wo, on_catcher) * emitter.eval(seen, on_catcher) / pdf
+                    lit = on_catcher & (pdf > 0.0) & (dr.max(u) > 0.0)
+                else:
+                    d_s, em_w = emitter.sample_direction(si, sampler.next_2d(on_catcher), on_catcher)
+                    d = d_s.d
+                    u = bsdf.eval(ctx, si, si.to_local(d), on_catcher) * em_w
+                    lit = on_catcher & (d_s.pdf != 0.0) & (dr.max(u) > 0.0)
                 U = dr.select(lit, U + u, U)
                 # only the object shadows the catcher: a sample whose ray misses its sphere needs no ray
-                near = lit & _meets_sphere(si.p, d_s.d, self.object_reach)
-                if dr.hint(emitter.is_environment() and len(boxes) > 0, mode="scalar"):
-                    # the map behind a soft box is the box's light (its radiance holds it): a sample that
-                    # meets a box counts in neither mean; one that meets anything else is shadowed
-                    hit = scene.ray_intersect(si.spawn_ray(d_s.d), near)
-                    on_box = mi.Bool(False)
-                    for box in boxes:
-                        on_box |= hit.shape == mi.ShapePtr(box)
-                    U = dr.select(near & hit.is_valid() & on_box, U - u, U)
+                near = lit & _meets_sphere(si.p, d, self.object_reach)
+                if dr.hint(emitter.is_environment() and not mi.has_flag(emitter.flags(), mi.EmitterFlags.Delta),
+                           mode="scalar"):
+                    hit = scene.ray_intersect_preliminary(si.spawn_ray(d), active=near)
+                    if dr.hint(len(boxes) > 0, mode="scalar"):
+                        # the map behind a soft box is the box's light (its radiance holds it): a sample
+                        # that meets a box counts in neither mean; one that meets anything else is shadowed
+                        on_box = mi.Bool(False)
+                        for box in boxes:
+                            on_box |= hit.shape == mi.ShapePtr(box)
+                        U = dr.select(near & hit.is_valid() & on_box, U - u, U)
                     lit &= ~hit.is_valid()
                 else:
                     lit &= ~scene.ray_test(si.spawn_ray_to(d_s.p), near)
