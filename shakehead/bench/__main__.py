@@ -48,6 +48,9 @@ def build_parser() -> cli.ArgumentParser:
     p.add_argument("--library", type=cli.positive_int, metavar="N",
                    help="the per-asset overhead of a library job of N small assets against a process per asset "
                         "(see shakehead.bench.library)")
+    p.add_argument("--assets", metavar="FILES",
+                   help="--looks on these mesh files instead of the default scene (comma-separated): each a bare "
+                        "--mesh FILE --turntable at --size, its frame 5 of 24 (see shakehead.bench.looks)")
     p.add_argument("--looks", metavar="LIST",
                    help="--quality under these looks instead (e.g. rig,studio,product,outdoor): each look's error "
                         "and the seconds and spp at the first one's error (see shakehead.bench.looks)")
@@ -153,10 +156,23 @@ def _quality(args) -> int:
         from .looks import bench_looks, format_looks
 
         looks = _names("--looks", args.looks, LOOKS, "a look")
-        res = bench_looks(scene, looks, rounds=args.rounds, ref_spp=args.reference_spp,
-                          log=lambda s: print(s, flush=True))
-        print(format_looks(res))
-        _write_json(args.json, res)
+        if not args.assets:
+            res = bench_looks(scene, looks, rounds=args.rounds, ref_spp=args.reference_spp,
+                              log=lambda s: print(s, flush=True))
+            print(format_looks(res))
+            _write_json(args.json, res)
+            return 0
+        from .looks import ASSET_FRAME, asset_scene
+
+        out = {}
+        for path in [Path(x) for x in args.assets.split(",") if x]:
+            if not path.is_file():
+                raise cli.UsageError(f"argument --assets: {path}: no such file")
+            res = bench_looks(asset_scene(path, args.size), looks, rounds=args.rounds, ref_spp=args.reference_spp,
+                              log=lambda s: print(s, flush=True), frame=ASSET_FRAME)
+            print(format_looks(res) + "\n", flush=True)
+            out[path.name] = res
+        _write_json(args.json, out)
         return 0
     res = bench_quality(scene, rounds=args.rounds, ref_spp=args.reference_spp, log=lambda s: print(s, flush=True))
     print(f"shakehead.bench --quality: {res['settings']}")

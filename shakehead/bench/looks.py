@@ -1,13 +1,18 @@
 """Equal quality under each look (``python -m shakehead.bench --quality --looks rig,studio,...``).
 
 Each look is the default scene's frame 0 under that look (``look = NAME``),
+or, with ``--assets``, each asset file's frame 5 of a 24-frame turntable
+(as ``shakehead render --mesh FILE --turntable --frames 24`` renders it),
 measured as :mod:`.quality` measures the default scene: against its own
-converged reference, at several spp of the default integrator and sampler,
+converged reference, at several spp of the default integrator and sampler
+(the product's default, ``lights`` 16 spp, is the row named ``default``),
 with the denoiser, with adaptive sampling at two thresholds, and (for maps) without Mitsuba's
 ``mis_compensation`` (on by default). The
 figure a user compares is the seconds per frame at which a look reaches the
-error of today's rig at its default (``lights`` 16 spp), and the spp that
-take it there, both interpolated log-log between the nearest measured spp.
+error of the first look (the rig) at its default, and the spp that
+take it there, both interpolated log-log between the nearest measured spp;
+beside it, each look's default against the rig's: its relRMSE, FLIP and
+flicker over the rig's, and its time a frame over the rig's.
 """
 
 from __future__ import annotations
@@ -18,12 +23,14 @@ from ..scene.parse import under_look
 from .quality import Option, at_error, bench_quality
 
 MJ = "multijitter"
-RIG_DEFAULT = Option("lights 16", "lights", MJ, 16)
+RIG_DEFAULT = Option("default: lights 16", "lights", MJ, 16)  # the product's default, under every look
+#: with --assets: the pose measured, of a 24-frame turntable (as the issue of the looks' grain measured it)
+ASSET_FRAMES, ASSET_FRAME = 24, 5
 ADAPTIVE_THRESHOLDS = (0.05, 0.03)
 
 
 def look_options(has_map: bool) -> list[Option]:
-    opts = [Option(f"lights {n}", "lights", MJ, n) for n in (4, 16, 64)]
+    opts = [RIG_DEFAULT if n == 16 else Option(f"lights {n}", "lights", MJ, n) for n in (4, 16, 32, 64)]
     opts.append(Option("lights 16 oidn fast", "lights", MJ, 16, "oidn", "fast"))
     # adaptive sampling at two thresholds: where its samples go (the object, or the shadow catcher too)
     opts += [Option(f"lights adaptive {t:g}", "lights", MJ, 16, threshold=t) for t in ADAPTIVE_THRESHOLDS]
@@ -37,26 +44,37 @@ def _look_scene(scene, look: str, mis: bool = False):
     return under_look(scene, look, environment={"mis_compensation": False} if mis else None)
 
 
-def bench_looks(scene, looks: list[str], rounds: int = 2, ref_spp: int = 1024, log=print) -> dict[str, Any]:
-    """Per look: its rows (see :func:`.quality.bench_quality`), and the seconds and spp at the rig's error."""
-    out: dict[str, Any] = {"looks": {}}
+def asset_scene(path, size) -> Any:
+    """A bare ``--mesh FILE --turntable --frames 24`` scene of the asset at ``path``, at ``size`` (w, h)."""
+    from .. import api
+
+    return api.load_scene(mesh=str(path), turntable=True, frames=ASSET_FRAMES, size=list(size))
+
+
+def bench_looks(scene, looks: list[str], rounds: int = 2, ref_spp: int = 1024, log=print,
+                frame: int = 0) -> dict[str, Any]:
+    """Per look: its rows (see :func:`.quality.bench_quality`) at the pose of ``frame``, the seconds and spp
+    at the first look's error, and its default's figures over the first look's default."""
+    out: dict[str, Any] = {"looks": {}, "scene": scene.name, "frame": frame}
     target = None
     for look in looks:
         s = _look_scene(scene, look)
         opts = look_options(s.environment is not None)
         plain = [o for o in opts if o.quality != "mis"]
-        res = bench_quality(s, rounds=rounds, ref_spp=ref_spp, options=plain, log=log, base_option=RIG_DEFAULT)
+        res = bench_quality(s, rounds=rounds, ref_spp=ref_spp, options=plain, log=log, base_option=RIG_DEFAULT,
+                            frame=frame)
         mis = [o for o in opts if o.quality == "mis"]
         if mis:  # the same map, its warp built with the mean: another scene (the reference is the same picture)
             m = bench_quality(_look_scene(scene, look, mis=True), rounds=rounds, ref_spp=ref_spp,
-                              options=[Option("lights 16", "lights", MJ, 16)], log=log, base_option=RIG_DEFAULT)
+                              options=[RIG_DEFAULT], log=log, base_option=RIG_DEFAULT, frame=frame)
             row = dict(m["rows"][0], label=mis[0].label)
             res["rows"].append(row)
         rows = {r["label"]: r for r in res["rows"]}
         if target is None:  # the first look is the yardstick: the rig at its default
             target = {"relrmse": rows[RIG_DEFAULT.label]["relrmse"], "flip67": rows[RIG_DEFAULT.label]["flip67"],
-                      "seconds": rows[RIG_DEFAULT.label]["seconds"], "look": look}
-        family = [r for r in res["rows"] if r["denoise"] == "none" and r["label"].startswith("lights ")
+                      "flicker": rows[RIG_DEFAULT.label]["flicker"], "seconds": rows[RIG_DEFAULT.label]["seconds"],
+                      "look": look}
+        family = [r for r in res["rows"] if r["denoise"] == "none" and r["family"] == f"lights {MJ}"
                   and "mis" not in r["label"] and r["noise_threshold"] is None]
         entry = {"rows": res["rows"], "settings": res["settings"]}
         for metric in ("relrmse", "flip67"):
@@ -64,6 +82,8 @@ def bench_looks(scene, looks: list[str], rounds: int = 2, ref_spp: int = 1024, l
             spp, _ = at_error([(float(r["spp"]), r[metric]) for r in family], target[metric])
             entry[f"at_rig_{metric}"] = {"seconds": round(sec, 4), "spp": round(spp, 1),
                                          "time_ratio": round(sec / target["seconds"], 3), "extrapolated": extra}
+        d = rows[RIG_DEFAULT.label]
+        entry["default_over_rig"] = {m: round(d[m] / target[m], 3) for m in ("relrmse", "flip67", "flicker", "seconds")}
         out["looks"][look] = entry
     out["target"] = target
     return out
@@ -71,8 +91,8 @@ def bench_looks(scene, looks: list[str], rounds: int = 2, ref_spp: int = 1024, l
 
 def format_looks(res: dict[str, Any]) -> str:
     t = res["target"]
-    lines = [f"yardstick: {t['look']} at lights 16 spp: relRMSE {t['relrmse']:.4f}, FLIP67 {t['flip67']:.4f}, "
-             f"{t['seconds']:.3f} s a frame", "",
+    lines = [f"{res.get('scene', '')} (frame {res.get('frame', 0)}): the yardstick is {t['look']} at its default "
+             f"(lights 16 spp): relRMSE {t['relrmse']:.4f}, FLIP67 {t['flip67']:.4f}, {t['seconds']:.3f} s a frame", "",
              f"{'look':<10}{'option':<28}{'spp':>5}{'s/frame':>9}{'relRMSE':>9}{'FLIP67':>8}{'flicker':>9}"]
     for look, e in res["looks"].items():
         for r in e["rows"]:
@@ -86,4 +106,9 @@ def format_looks(res: dict[str, Any]) -> str:
             parts.append(f"{m} {a['spp']:.0f} spp, {a['seconds']:.3f} s ({a['time_ratio']:.2f}x the rig)"
                          f"{'*' if a['extrapolated'] else ''}")
         lines.append(f"  {look:<10}" + "; ".join(parts))
+    lines += ["", f"each look's default over {t['look']}'s default (relRMSE, FLIP67, flicker: lower is better; time):"]
+    for look, e in res["looks"].items():
+        q = e["default_over_rig"]
+        lines.append(f"  {look:<10}relRMSE {q['relrmse']:.2f}x, FLIP67 {q['flip67']:.2f}x, "
+                     f"flicker {q['flicker']:.2f}x, time {q['seconds']:.2f}x")
     return "\n".join(lines)

@@ -1,6 +1,6 @@
 """Equal-quality figures (``python -m shakehead.bench --quality``): error per second, not samples per second.
 
-One scene and pose (the default scene's frame 0), every option rendered in
+One scene and pose (the default scene's frame 0, or another), every option rendered in
 this process:
 
 - reference: the converged picture, the mean of ``ref_spp`` samples per pixel
@@ -149,12 +149,14 @@ def _reference(job, matrix, seed: int, ref_spp: int, log) -> tuple[np.ndarray, b
 
 
 def bench_quality(scene, rounds: int = 3, ref_spp: int = 4096, options: list[Option] | None = None,
-                  log=print, base_option: Option = OLD_DEFAULT, target: float | None = None) -> dict[str, Any]:
-    """Every option's seconds per frame, error and flicker against a converged reference (see module doc)."""
+                  log=print, base_option: Option = OLD_DEFAULT, target: float | None = None,
+                  frame: int = 0) -> dict[str, Any]:
+    """Every option's seconds per frame, error and flicker against a converged reference (see module doc),
+    at the pose of the scene's ``frame``."""
     options = options or default_options()
     job = plan(scene, ".", make_output=False)
-    matrix = job.track.matrix[0]
-    ref, cached = _reference(job, matrix, int(job.track.seed[0]), ref_spp, log)
+    matrix = job.track.matrix[frame]
+    ref, cached = _reference(job, matrix, int(job.track.seed[frame]), ref_spp, log)
     turn = [_turn(matrix, FLICKER_STEP_DEG * t) for t in range(FLICKER_FRAMES)]
     turn_seeds = frame_seeds(scene.render.seed, np.arange(FLICKER_FRAMES))
     seeds = frame_seeds(scene.render.seed + 7, np.arange(rounds))
@@ -220,7 +222,7 @@ def bench_quality(scene, rounds: int = 3, ref_spp: int = 4096, options: list[Opt
                          "threads": scene.render.threads, "variant": job.choice.variant, "rounds": rounds,
                          "reference_spp": ref_spp, "reference_cached": cached, "lights": len(scene.lights),
                          "flicker_frames": FLICKER_FRAMES, "flicker_step_deg": FLICKER_STEP_DEG,
-                         "base": base_option.label, "target_relrmse": target},
+                         "base": base_option.label, "target_relrmse": target, "frame": frame},
             "rows": rows, "speedup_at_equal_error": speedups}
 
 

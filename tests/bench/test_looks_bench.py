@@ -1,0 +1,31 @@
+"""``bench --quality --looks ... --assets FILES``: each asset under each look, against its own rig."""
+
+import json
+
+from assets import write_figure
+from conftest import run_module
+
+
+def test_looks_bench_on_an_asset_gives_each_looks_default_against_the_rig(tmp_path):
+    figure = write_figure(tmp_path / "figure.glb")
+    out = tmp_path / "q.json"
+    r = run_module("shakehead.bench", "--quality", "--looks", "rig,studio", "--assets", str(figure),
+                   "--size", "32x24", "--rounds", "1", "--reference-spp", "32", "--json", str(out))
+    assert r.returncode == 0, r.stderr
+    res = json.loads(out.read_text())["figure.glb"]
+    assert res["frame"] == 5 and res["scene"] == "figure" and res["target"]["look"] == "rig"
+    for look in ("rig", "studio"):
+        e = res["looks"][look]
+        rows = {x["label"]: x for x in e["rows"]}
+        assert {"default: lights 16", "lights 4", "lights 32", "lights 64", "lights 16 oidn fast"} <= set(rows)
+        assert rows["default: lights 16"]["spp"] == 16 and e["settings"]["frame"] == 5
+        assert rows["lights 64"]["relrmse"] < rows["lights 4"]["relrmse"]
+    assert res["looks"]["rig"]["default_over_rig"] == {"relrmse": 1.0, "flip67": 1.0, "flicker": 1.0, "seconds": 1.0}
+    studio = res["looks"]["studio"]["default_over_rig"]
+    assert studio["seconds"] > 0 and studio["relrmse"] > 0
+    assert "figure (frame 5)" in r.stdout and "each look's default over rig's default" in r.stdout
+
+
+def test_a_missing_bench_asset_is_a_one_line_error(tmp_path):
+    r = run_module("shakehead.bench", "--quality", "--looks", "rig", "--assets", str(tmp_path / "nope.glb"))
+    assert r.returncode == 2 and "nope.glb: no such file" in r.stderr and "Traceback" not in r.stderr, r.stderr
