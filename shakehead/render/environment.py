@@ -152,6 +152,39 @@ def soft_boxes(name: str) -> tuple[tuple[np.ndarray, np.ndarray, np.ndarray, tup
     return tuple(out)
 
 
+#: the bundled maps' suns, as :func:`bake_outdoor` made them: (elevation, azimuth, disc radius), degrees
+SUNS = {"outdoor": (35.0, -40.0, 1.0)}
+
+
+def sun_direction(elevation: float, azimuth: float) -> np.ndarray:
+    """The unit direction towards a sun ``elevation`` degrees up, ``azimuth`` degrees from +Z (the camera)
+    towards +X (negative: the camera's left)."""
+    el, az = math.radians(elevation), math.radians(azimuth)
+    return np.array([math.sin(az) * math.cos(el), math.sin(el), math.cos(az) * math.cos(el)])
+
+
+@functools.lru_cache(maxsize=4)
+def sun_split(name: str) -> tuple[np.ndarray, np.ndarray, float, np.ndarray]:
+    """The map ``name`` (in :data:`SUNS`) split into its sky and its sun: (the map with the sun's disc filled
+    with the sky around it, read-only; the sun's unit direction; its radius in degrees; the radiance RGB of an
+    even disc of that radius that sends the light the map's disc sends above the sky)."""
+    img = load(name, None)
+    elevation, azimuth, radius = SUNS[name]
+    sun = sun_direction(elevation, azimuth)
+    h, w = img.shape[:2]
+    cos = directions(h, w) @ sun
+    disc = cos > math.cos(math.radians(radius))
+    ring = (cos > math.cos(math.radians(3 * radius))) & ~disc
+    solid = ((2 * np.pi / w) * (np.pi / h) * np.sin(np.pi * (np.arange(h) + 0.5) / h))[:, None] * np.ones(w)
+    sky = np.average(img[ring].astype(np.float64), axis=0, weights=solid[ring])
+    light = ((img[disc] - sky) * solid[disc][:, None]).sum(axis=0)
+    radiance = light / (2 * np.pi * (1 - math.cos(math.radians(radius))))
+    out = np.array(img, np.float32)
+    out[disc] = sky
+    out.setflags(write=False)
+    return out, sun, radius, radiance
+
+
 def floor_light(image: np.ndarray) -> tuple[float, float]:
     """(irradiance on a level floor from the map's upper half, the map's mean radiance below the horizon),
     each the mean over R, G, B, at a strength of 1."""
@@ -223,8 +256,7 @@ def bake_outdoor(path: Path, elevation: float = 35.0, azimuth: float = -40.0, su
     whose irradiance is ``sun_ratio`` times the sky's on a level ground. Needs a Mitsuba variant."""
     import mitsuba as mi
 
-    el, az = math.radians(elevation), math.radians(azimuth)
-    sun = np.array([math.sin(az) * math.cos(el), math.sin(el), math.cos(az) * math.cos(el)])
+    sun = sun_direction(elevation, azimuth)
     to_local = np.array([[1.0, 0, 0], [0, 0, -1.0], [0, 1.0, 0]])  # Y up -> sunsky's Z up
     emitter = mi.load_dict({"type": "sunsky", "sun_scale": 0.0, "turbidity": 3.0,
                             "sun_direction": (to_local @ sun).tolist()})

@@ -27,7 +27,11 @@ CATCHER_SAMPLES = 2
 #: light samples of an environment map at every vertex (see the NEE loop): on the studio look, 4 bring the
 #: object's relRMSE from 0.085 to 0.061 for 35% more time a frame (error x sqrt(time) 0.022 against 0.025)
 ENV_SAMPLES = 4
+#: light samples of each of a look's own lights (ids LOOK_LIGHT*: the procedural maps' soft boxes, the outdoor
+#: sun) at the camera ray's vertex, one at later vertices: measured on the studio look, 256x192, 16 spp, 2 take
+#: the milk truck's relRMSE from 0.0246 to 0.0206 in the same time, the duck's from 0.0374 to 0.0341 in 15% more
 BOX_SAMPLES = 2
+LOOK_LIGHT = "look_"
 #: the channels the shadow catcher adds (its AOVs): its coverage, and the shadowed and unshadowed light samples'
 #: means. Defined here, with nothing imported: the bench's clean process loads this file on its own.
 CATCHER_CHANNELS = ("catcher.cov", "catcher.S.R", "catcher.S.G", "catcher.S.B", "catcher.U.R", "catcher.U.G",
@@ -73,10 +77,10 @@ def _sample(self, scene, sampler, ray, medium=None, active=True):
     # or its sun the sample lands on is most of the noise, as picking one light of a rig is
     env_n = [self.env_samples if e.is_environment() else 1 for e in emitters]
     env_sampled = any(e.is_environment() for e in emitters)
-    # a look's soft boxes (rectangle lights, ids softbox_*): the camera sees the background there instead
-    boxes = [x for x in scene.shapes() if x.id().startswith("softbox_")]
+    # a look's own lights (its soft boxes, its sun: shapes with ids look_*): the camera sees the background there
+    boxes = [x for x in scene.shapes() if x.id().startswith(LOOK_LIGHT)]
     # a soft box takes BOX_SAMPLES light samples at the camera ray's vertex (the picture's direct light)
-    box_n = [BOX_SAMPLES if e.get_shape() is not None and e.get_shape().id().startswith("softbox_") else 1
+    box_n = [BOX_SAMPLES if e.get_shape() is not None and e.get_shape().id().startswith(LOOK_LIGHT) else 1
              for e in emitters]
     ray = mi.Ray3f(ray)
     depth = mi.UInt32(0)

@@ -19,7 +19,7 @@ from ..motion.track import Track
 from ..scene.camera import clip_range, eye_position, look_at_up
 from ..scene.model import Light, Scene
 from .channels import aov_spec
-from .environment import floor_light, gradient_map, load, soft_boxes
+from .environment import SUNS, floor_light, gradient_map, load, soft_boxes, sun_split
 from .materials import asset_bsdf, emitter_dict, mitsuba_uv
 
 
@@ -135,51 +135,72 @@ def object_shapes(mi, mesh: NormalizedMesh, scene: Scene) -> tuple[dict[str, Any
 GROUND_HALF_SIZE = 200.0  # the ground plane's half side, in normalized units (the object is in the unit sphere)
 
 
-#: how far the soft boxes' rectangles stand from the object (normalized units: the object is in the unit
-#: sphere, so that they subtend the map's boxes to within a few percent from anywhere on it)
-SOFT_BOX_DISTANCE = 50.0
+#: how far a look's own lights (its soft boxes, its sun) stand from the object (normalized units: the object
+#: is in the unit sphere, so that they subtend the map's boxes and sun to within a few percent from anywhere on it)
+LOOK_LIGHT_DISTANCE = 50.0
 
 
 def analytic_boxes(scene: Scene) -> bool:
-    """Whether the environment's soft boxes are rectangle lights (:func:`soft_box_dicts`) and the map keeps
+    """Whether the environment's soft boxes are rectangle lights (:func:`look_light_dicts`) and the map keeps
     only its gradient: the ``studio`` and ``product`` presets, with the map fixed to the camera (a map that
     follows the object turns every frame, which only an envmap does without a rebuild)."""
     e = scene.environment
     return e is not None and e.file is None and e.preset in ("studio", "product") and e.follow == "camera"
 
 
+def analytic_sun(scene: Scene) -> bool:
+    """Whether the environment's sun is a disc light (:func:`look_light_dicts`) and the map keeps its sky:
+    the ``outdoor`` preset, with the map fixed to the camera."""
+    e = scene.environment
+    return e is not None and e.file is None and e.preset in SUNS and e.follow == "camera"
+
+
 def environment_dict(mi, scene: Scene, yaw: float = 0.0) -> dict[str, Any]:
     """The ``envmap`` emitter of ``scene.environment``, turned by its rotation plus ``yaw`` radians about +Y
-    (without its soft boxes where they are rectangle lights)."""
+    (without its soft boxes or its sun where they are lights of their own)."""
     e = scene.environment
     if e.preset == "flat":  # even light: Mitsuba's constant emitter, found by BSDF sampling (a uniform map's
         return {"type": "constant", "radiance": _rgb([e.strength] * 3)}  # warp has nothing to importance-sample)
     if analytic_boxes(scene):
         img = gradient_map(e.preset)
+    elif analytic_sun(scene):
+        img = sun_split(e.preset)[0]
     else:
         img = load(e.preset, None if e.file is None else str(e.file))
     return {"type": "envmap", "bitmap": mi.Bitmap(np.array(img, dtype=np.float32)), "scale": e.strength,
             "to_world": environment_to_world(mi, e.rotation, yaw), "mis_compensation": e.mis_compensation}
 
 
-def soft_box_dicts(mi, scene: Scene) -> dict[str, Any]:
-    """The environment's soft boxes as rectangle area lights (``softbox_0``, ...), each at
-    :data:`SOFT_BOX_DISTANCE` in its box's direction, of its box's extent as seen from the origin and of even
-    radiance (:func:`~shakehead.render.environment.soft_boxes`), turned with the map; black, so that a
-    path that meets one ends there. Empty where the boxes stay in the map (:func:`analytic_boxes`)."""
-    if not analytic_boxes(scene):
-        return {}
+def _far_light(mi, shape: str, c, t, b, half: tuple[float, float], radiance, turn) -> dict[str, Any]:
+    """A black ``shape`` (rectangle or disk) at :data:`LOOK_LIGHT_DISTANCE` in direction ``c``, facing the
+    origin, of half-extents ``half`` (tan of the half angles along ``t`` and ``b``), emitting ``radiance``."""
+    r = LOOK_LIGHT_DISTANCE
+    m = np.eye(4)  # columns: the shape's x along t, y along b, its normal (+z) towards the origin
+    m[:3, 0], m[:3, 1], m[:3, 2], m[:3, 3] = t * (r * half[0]), b * (r * half[1]), -np.asarray(c), np.asarray(c) * r
+    return {"type": shape, "to_world": turn @ mi.ScalarTransform4f(m.tolist()),
+            "bsdf": {"type": "diffuse", "reflectance": _rgb([0.0] * 3)},
+            "emitter": {"type": "area", "radiance": _rgb(np.asarray(radiance, float).tolist())}}
+
+
+def look_light_dicts(mi, scene: Scene) -> dict[str, Any]:
+    """The environment's own lights, turned with the map: its soft boxes as rectangle area lights
+    (``look_box_0``, ...), each of its box's extent as seen from the origin and of even radiance
+    (:func:`~shakehead.render.environment.soft_boxes`), and its sun as a disc light (``look_sun``,
+    :func:`~shakehead.render.environment.sun_split`); black, so that a path that meets one ends there.
+    Empty where they stay in the map (:func:`analytic_boxes`, :func:`analytic_sun`)."""
     e = scene.environment
-    turn = environment_to_world(mi, e.rotation)
-    out = {}
-    for i, (c, t, b, half, radiance) in enumerate(soft_boxes(e.preset)):
-        r = SOFT_BOX_DISTANCE
-        # columns: the rectangle's x along t, y along b, its normal (+z) towards the origin
-        m = np.eye(4)
-        m[:3, 0], m[:3, 1], m[:3, 2], m[:3, 3] = t * (r * half[0]), b * (r * half[1]), -c, c * r
-        out[f"softbox_{i}"] = {"type": "rectangle", "to_world": turn @ mi.ScalarTransform4f(m.tolist()),
-                               "bsdf": {"type": "diffuse", "reflectance": _rgb([0.0] * 3)},
-                               "emitter": {"type": "area", "radiance": _rgb(radiance * e.strength)}}
+    out: dict[str, Any] = {}
+    if analytic_boxes(scene) or analytic_sun(scene):
+        turn = environment_to_world(mi, e.rotation)
+    if analytic_boxes(scene):
+        for i, (c, t, b, half, radiance) in enumerate(soft_boxes(e.preset)):
+            out[f"look_box_{i}"] = _far_light(mi, "rectangle", c, t, b, half, radiance * e.strength, turn)
+    if analytic_sun(scene):
+        _, c, radius, radiance = sun_split(e.preset)
+        t = np.cross([0.0, 1.0, 0.0], c)
+        t /= np.linalg.norm(t)
+        k = math.tan(math.radians(radius))
+        out["look_sun"] = _far_light(mi, "disk", c, t, np.cross(c, t), (k, k), radiance * e.strength, turn)
     return out
 
 
@@ -279,7 +300,7 @@ def scene_dict(mi, scene: Scene, mesh_shape, emitting: dict[str, Any] | None = N
         d[f"light_{i}"] = _light(mi, light)
     if scene.environment is not None:  # after the lights: their order stays the rig's
         d["environment"] = environment_dict(mi, scene)
-        d.update(soft_box_dicts(mi, scene))
+        d.update(look_light_dicts(mi, scene))
     return d
 
 

@@ -184,10 +184,10 @@ def test_the_soft_boxes_are_rectangle_lights_that_light_as_the_map_does():
     means, shapes = {}, {}
     for follow in ("camera", "object"):
         _, r = renderer_for(_studio(**{"environment.follow": follow, "ground.mode": "none"}))
-        shapes[follow] = sorted(s.id() for s in r.renderer.mi_scene.shapes() if s.id().startswith("softbox_"))
+        shapes[follow] = sorted(s.id() for s in r.renderer.mi_scene.shapes() if s.id().startswith("look_"))
         mean, _ = r.golden(np.eye(4), 5, 8)
         means[follow] = mean[..., :3]
-    assert shapes == {"camera": ["softbox_0", "softbox_1", "softbox_2"], "object": []}
+    assert shapes == {"camera": ["look_box_0", "look_box_1", "look_box_2"], "object": []}
     a, b = means["camera"], means["object"]
     lit = b.mean(axis=2) > 0.02  # the head
     assert lit.mean() > 0.2
@@ -195,17 +195,41 @@ def test_the_soft_boxes_are_rectangle_lights_that_light_as_the_map_does():
     assert np.median(np.abs(a[lit] - b[lit]) / b[lit]) < 0.06  # pixel by pixel too: the same picture
 
 
+def test_the_outdoor_sun_is_a_disc_light_that_lights_as_the_map_does():
+    """outdoor's sun is a disc light (the map keeps its sky) of the map's sun's light, where the map is fixed
+    to the camera; the picture converges to that of the map with its sun (follow = "object", still)."""
+    irradiance, _ = env.floor_light(env.load("outdoor", None))
+    sky, sun, radius, radiance = env.sun_split("outdoor")
+    sun_on_floor = radiance.mean() * 2 * np.pi * (1 - np.cos(np.radians(radius))) * sun[1]
+    assert env.floor_light(sky)[0] + sun_on_floor == pytest.approx(irradiance, rel=1e-3)  # no light lost
+    assert sky.max() < 10 and radiance.min() > 1000  # the sun left the map
+    means, shapes = {}, {}
+    for follow in ("camera", "object"):
+        scene = shakehead.load_scene(None, mesh=HEAD, size=[32, 24], look="outdoor", variant="llvm_ad_rgb",
+                                     overrides={"render.sampler": "independent", "environment.follow": follow,
+                                                "ground.mode": "none"})
+        _, r = renderer_for(scene)
+        shapes[follow] = sorted(s.id() for s in r.renderer.mi_scene.shapes() if s.id().startswith("look_"))
+        mean, _ = r.golden(np.eye(4), 5, 8)
+        means[follow] = mean[..., :3]
+    assert shapes == {"camera": ["look_sun"], "object": []}
+    a, b = means["camera"], means["object"]
+    lit = b.mean(axis=2) > 0.02
+    assert lit.mean() > 0.2
+    assert abs(a[lit].mean() / b[lit].mean() - 1.0) < 0.02
+
+
 def test_a_camera_ray_that_meets_a_soft_box_sees_the_background():
     """A box in view (the rim box, behind the head, at a 90-degree field of view) is not a black hole in
     the frame: the camera sees the background there, exactly."""
     import mitsuba as mi
 
-    from shakehead.render.mitsuba_scene import soft_box_dicts
+    from shakehead.render.mitsuba_scene import look_light_dicts
     from shakehead.scene.camera import pinhole
 
     scene = _studio(**{"camera.fov": 90.0, "render.spp": 4})
     _, r = renderer_for(scene)
-    rim = np.array(soft_box_dicts(mi, scene)["softbox_2"]["to_world"].matrix)[:3, 3]
+    rim = np.array(look_light_dicts(mi, scene)["look_box_2"]["to_world"].matrix)[:3, 3]
     (u, v), z = pinhole(scene).project(rim)
     assert z > 0 and 0 <= u < 32 and 0 <= v < 24, (u, v, z)
     rgb = next(r.frames([0])).rgb
