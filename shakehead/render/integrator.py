@@ -27,6 +27,8 @@ CATCHER_SAMPLES = 2
 #: light samples of an environment map at every vertex (see the NEE loop): on the studio look, 4 bring the
 #: object's relRMSE from 0.085 to 0.061 for 35% more time a frame (error x sqrt(time) 0.022 against 0.025)
 ENV_SAMPLES = 4
+#: light samples of a sky whose sun is a light of its own (the outdoor look) at every vertex
+SKY_SAMPLES = 1
 #: light samples of each of a look's own lights (ids LOOK_LIGHT*: the procedural maps' soft boxes, the outdoor
 #: sun) at the camera ray's vertex, one at later vertices: measured on the studio look, 256x192, 16 spp, 2 take
 #: the milk truck's relRMSE from 0.0246 to 0.0206 in the same time, the duck's from 0.0374 to 0.0341 in 15% more

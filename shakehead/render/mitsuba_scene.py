@@ -275,6 +275,10 @@ def scene_dict(mi, scene: Scene, mesh_shape, emitting: dict[str, Any] | None = N
             integrator["object_reach"] = float(object_reach)
     if kind == "lights" and analytic_boxes(scene):
         integrator["env_samples"] = 0  # the map left is a smooth gradient: BSDF samples find it
+    elif kind == "lights" and analytic_sun(scene):
+        from . import integrator as lights
+
+        integrator["env_samples"] = lights.SKY_SAMPLES  # the map left is a sky without its sun
     aovs = aov_spec(r.passes)
     if aovs:  # the beauty pass is unchanged inside the aov integrator (same rays, same random numbers)
         integrator = {"type": "aov", "aovs": aovs, "beauty": integrator}
