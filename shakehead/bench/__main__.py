@@ -162,13 +162,16 @@ def _quality(args) -> int:
             print(format_looks(res))
             _write_json(args.json, res)
             return 0
-        from .looks import ASSET_FRAME, asset_scene
+        from .. import api
+        from .looks import ASSET_FRAME, ASSET_FRAMES
 
         out = {}
         for path in [Path(x) for x in args.assets.split(",") if x]:
             if not path.is_file():
                 raise cli.UsageError(f"argument --assets: {path}: no such file")
-            res = bench_looks(asset_scene(path, args.size), looks, rounds=args.rounds, ref_spp=args.reference_spp,
+            # a bare --mesh FILE --turntable --frames 24, at --size
+            asset = api.load_scene(mesh=str(path), turntable=True, frames=ASSET_FRAMES, size=list(args.size))
+            res = bench_looks(asset, looks, rounds=args.rounds, ref_spp=args.reference_spp,
                               log=lambda s: print(s, flush=True), frame=ASSET_FRAME)
             print(format_looks(res) + "\n", flush=True)
             out[path.name] = res

@@ -44,13 +44,6 @@ def _look_scene(scene, look: str, mis: bool = False):
     return under_look(scene, look, environment={"mis_compensation": False} if mis else None)
 
 
-def asset_scene(path, size) -> Any:
-    """A bare ``--mesh FILE --turntable --frames 24`` scene of the asset at ``path``, at ``size`` (w, h)."""
-    from .. import api
-
-    return api.load_scene(mesh=str(path), turntable=True, frames=ASSET_FRAMES, size=list(size))
-
-
 def bench_looks(scene, looks: list[str], rounds: int = 2, ref_spp: int = 1024, log=print,
                 frame: int = 0) -> dict[str, Any]:
     """Per look: its rows (see :func:`.quality.bench_quality`) at the pose of ``frame``, the seconds and spp
