@@ -49,11 +49,41 @@ def _mis(a, b):
     return dr.select(dr.isfinite(w), w, 0.0)
 
 
-def _bsdf_only(emitter, env_samples: int) -> bool:
-    """An environment found by BSDF sampling alone: a constant one (infinite, not a delta, as a directional
-    light is, not textured), or any map where ``env_samples`` is 0 (a smooth gradient)."""
-    flags = emitter.flags()
-    return emitter.is_environment() and (env_samples == 0 or not mi.has_flag(flags, mi.EmitterFlags.SpatiallyVarying))
+def _light_samples(emitter, env_samples: int, look_ids: set[str]) -> tuple[int, int]:
+    """An emitter's light samples at a vertex: (at every vertex, at the camera ray's vertex). (0, 0) for an
+    environment found by BSDF sampling alone: a constant one (infinite, not a delta, as a directional light is,
+    not textured), or any map where ``env_samples`` is 0 (a smooth gradient)."""
+    if emitter.is_environment():
+        if env_samples == 0 or not mi.has_flag(emitter.flags(), mi.EmitterFlags.SpatiallyVarying):
+            return 0, 0
+        return env_samples, env_samples
+    shape = emitter.get_shape()
+    if shape is not None and shape.id() in look_ids:
+        return 1, BOX_SAMPLES
+    return 1, 1
+
+
+def _plan(scene, env_samples: int):
+    """A look's own lights (its soft boxes, its sun: shapes with ids look_*; the camera sees the background
+    there), every emitter's light samples (:func:`_light_samples`), and the emitters light samples are taken
+    of, with theirs. A constant environment is found by
+    BSDF sampling alone: cosine-weighted BSDF samples beat its uniform sphere samples, and it saves a shadow
+    ray per vertex. An environment map (a look) is sampled several times a vertex: with one sample, which of
+    its soft boxes or its sun the sample lands on is most of the noise, as picking one light of a rig is. A
+    soft box takes BOX_SAMPLES light samples at the camera ray's vertex (the picture's direct light)."""
+    boxes = [x for x in scene.shapes() if x.id().startswith(LOOK_LIGHT)]
+    look_ids = {b.id() for b in boxes}
+    counts = [_light_samples(e, env_samples, look_ids) for e in scene.emitters()]
+    sampled = [(e, n, first) for e, (n, first) in zip(scene.emitters(), counts, strict=True) if n > 0]
+    return boxes, counts, sampled
+
+
+def _hits_any(si, shapes):
+    """Whether the interaction ``si`` (or a preliminary one) is on one of ``shapes``."""
+    on = mi.Bool(False)
+    for shape in shapes:
+        on |= si.shape == mi.ShapePtr(shape)
+    return on
 
 
 def _meets_sphere(p, d, radius: float):
@@ -71,19 +101,9 @@ def _meets_sphere(p, d, radius: float):
 def _sample(self, scene, sampler, ray, medium=None, active=True):
     """One path per lane: (radiance, valid, no AOVs). Wrapped in ``dr.syntax`` by :func:`register`."""
     ctx = mi.BSDFContext()
-    # a constant environment is found by BSDF sampling alone: cosine-weighted BSDF samples beat its uniform
-    # sphere samples, and it saves a shadow ray per vertex (weight 1 for those hits: nothing competes)
-    emitters = [e for e in scene.emitters() if not _bsdf_only(e, self.env_samples)]
-    env_by_bsdf_only = any(_bsdf_only(e, self.env_samples) for e in scene.emitters())
-    # an environment map (a look) is sampled several times a vertex: with one sample, which of its soft boxes
-    # or its sun the sample lands on is most of the noise, as picking one light of a rig is
-    env_n = [self.env_samples if e.is_environment() else 1 for e in emitters]
-    env_sampled = any(e.is_environment() for e in emitters)
-    # a look's own lights (its soft boxes, its sun: shapes with ids look_*): the camera sees the background there
-    boxes = [x for x in scene.shapes() if x.id().startswith(LOOK_LIGHT)]
-    # a soft box takes BOX_SAMPLES light samples at the camera ray's vertex (the picture's direct light)
-    box_n = [BOX_SAMPLES if e.get_shape() is not None and e.get_shape().id().startswith(LOOK_LIGHT) else 1
-             for e in emitters]
+    boxes, counts, sampled = _plan(scene, self.env_samples)
+    env_by_bsdf_only = any(c[0] == 0 for c in counts)
+    env_sampled = any(c[0].is_environment() for c in sampled)
     ray = mi.Ray3f(ray)
     depth = mi.UInt32(0)
     L = mi.Spectrum(0.0)
@@ -106,8 +126,8 @@ def _sample(self, scene, sampler, ray, medium=None, active=True):
         bsdf = si.bsdf(ray)
         # plain light sampling (the ratio needs no MIS), several samples: its noise is a fraction's
         for _ in range(CATCHER_SAMPLES):
-            for emitter in scene.emitters():
-                if dr.hint(_bsdf_only(emitter, self.env_samples), mode="scalar"):
+            for emitter, n in zip(scene.emitters(), counts, strict=True):
+                if dr.hint(n[0] == 0, mode="scalar"):
                     # an environment found by BSDF samples in the loop: cosine samples here (they beat its
                     # own, and cost a lookup, not a warp); the ground is diffuse, so these weigh its albedo
                     wo = mi.warp.square_to_cosine_hemisphere(sampler.next_2d(on_catcher))
@@ -131,10 +151,7 @@ def _sample(self, scene, sampler, ray, medium=None, active=True):
                     if dr.hint(len(boxes) > 0, mode="scalar"):
                         # the map behind a soft box is the box's light (its radiance holds it): a sample
                         # that meets a box counts in neither mean; one that meets anything else is shadowed
-                        on_box = mi.Bool(False)
-                        for box in boxes:
-                            on_box |= hit.shape == mi.ShapePtr(box)
-                        U = dr.select(near & hit.is_valid() & on_box, U - u, U)
+                        U = dr.select(near & hit.is_valid() & _hits_any(hit, boxes), U - u, U)
                     lit &= ~hit.is_valid()
                 else:
                     lit &= ~scene.ray_test(si.spawn_ray_to(d_s.p), near)
@@ -144,6 +161,7 @@ def _sample(self, scene, sampler, ray, medium=None, active=True):
 
     while dr.hint(active, max_iterations=self.max_depth, label="shakehead lights"):
         si = scene.ray_intersect(ray, ray_flags=mi.RayFlags.All, coherent=depth == 0)
+        on_box = _hits_any(si, boxes)  # a look's own light (False where there are none)
 
         # emission reached by BSDF sampling (or the camera ray), MIS against that emitter's own pdf
         ds = mi.DirectionSample3f(scene, si=si, ref=prev_si)
@@ -151,10 +169,7 @@ def _sample(self, scene, sampler, ray, medium=None, active=True):
         if env_sampled:  # a miss finds the map, whose light strategy took ENV_SAMPLES samples
             em_pdf = dr.select(si.is_valid(), em_pdf, em_pdf * self.env_samples)
         if dr.hint(len(boxes) > 0 and BOX_SAMPLES > 1, mode="scalar"):  # a box seen from the first vertex
-            seen = mi.Bool(False)
-            for box in boxes:
-                seen |= si.shape == mi.ShapePtr(box)
-            em_pdf = dr.select(seen & (depth == 1), em_pdf * BOX_SAMPLES, em_pdf)
+            em_pdf = dr.select(on_box & (depth == 1), em_pdf * BOX_SAMPLES, em_pdf)
         w_bsdf = dr.select(prev_delta, 1.0, _mis(prev_pdf, em_pdf))
         if env_by_bsdf_only:
             w_bsdf = dr.select(si.is_valid(), w_bsdf, 1.0)
@@ -162,20 +177,15 @@ def _sample(self, scene, sampler, ray, medium=None, active=True):
         if self.hide_emitters:  # render.alpha: what the camera sees directly of a light is left out
             emitted = dr.select(depth == 0, 0.0, emitted)
         L = L + emitted
-        if dr.hint(len(boxes) > 0, mode="scalar"):  # a camera ray that meets a soft box missed the object
-            on_box = mi.Bool(False)
-            for box in boxes:
-                on_box |= si.shape == mi.ShapePtr(box)
-            valid = dr.select(depth == 0, si.is_valid() & ~on_box, valid)
-        else:
-            valid = dr.select(depth == 0, si.is_valid(), valid)  # the camera ray hit a surface (alpha)
+        # the camera ray hit a surface (alpha); one that meets a soft box missed the object
+        valid = dr.select(depth == 0, si.is_valid() & ~on_box, valid)
 
         active_next = (depth + 1 < self.max_depth) & si.is_valid()
         bsdf = si.bsdf(ray)
 
         # next-event estimation: one sample from every emitter (unrolled: the list is fixed at load)
         smooth = active_next & mi.has_flag(bsdf.flags(), mi.BSDFFlags.Smooth)
-        for emitter, n, first in zip(emitters, env_n, box_n, strict=True):
+        for emitter, n, first in sampled:
             for k in range(max(n, first)):
                 # n samples (first at the camera ray's vertex): each weighs 1/n, and competes with BSDF
                 # sampling as n times its pdf
