@@ -31,8 +31,10 @@ from ..version import __version__
 #: of settings) are rendered again once, never refused as "other settings" (see job.plan.disk_conflict)
 KEY_SCHEMA = 2
 #: the looks' lighting as built (2: the procedural maps' soft boxes as rectangle lights, the shadow catcher a
-#: floor as bright as the picture shows it); scenes with an environment key on it, the rig's do not
-LOOK_LIGHTING = 2
+#: floor as bright as the picture shows it; 3: the catcher's and the boxes' extra light samples in branches of
+#: their own, which draw other random numbers); scenes with an environment or a shadow catcher key on it, the
+#: rig's alone do not
+LOOK_LIGHTING = 3
 #: What of the scene (dotted paths into :meth:`Scene.to_dict`, a table and all under it) the key leaves out.
 KEY_EXCLUDED = {
     "name": "names the output folder and the video, never a pixel",
@@ -85,7 +87,7 @@ def render_settings(scene: Scene, mesh_digest: str, variant_name: str, golden_ba
              "golden_batches": golden_batches,
              "environment_file": None if env is None or env.file is None else file_digest(env.file),
              "version": __version__}
-    if env is not None:  # frames lit by an earlier build of the looks' lighting are not this one's
+    if scene.composited:  # frames lit by an earlier build of the looks' lighting are not this one's
         extra["look_lighting"] = LOOK_LIGHTING
     assert not set(extra) & set(d), "a scene section named like one of the key's own entries"
     return {**d, **extra}

@@ -54,7 +54,9 @@ def _light_samples(emitter, env_samples: int, look_ids: set[str]) -> tuple[int, 
     environment found by BSDF sampling alone: a constant one (infinite, not a delta, as a directional light is,
     not textured), or any map where ``env_samples`` is 0 (a smooth gradient)."""
     if emitter.is_environment():
-        if env_samples == 0 or not mi.has_flag(emitter.flags(), mi.EmitterFlags.SpatiallyVarying):
+        if not mi.has_flag(emitter.flags(), mi.EmitterFlags.SpatiallyVarying):
+            return 0, 0
+        if env_samples == 0:
             return 0, 0
         return env_samples, env_samples
     shape = emitter.get_shape()
@@ -98,6 +100,60 @@ def _meets_sphere(p, d, radius: float):
     return (c <= 0.0) | ((disc >= 0.0) & (b < 0.0))
 
 
+def _catcher_light(scene, sampler, si, bsdf, on_catcher, counts, boxes, reach: float):
+    """The shadow catcher's light at the camera ray's hit ``si``: (U, S), the sums of its unshadowed and
+    shadowed light samples of every emitter."""
+    ctx = mi.BSDFContext()
+    S = mi.Spectrum(0.0)
+    U = mi.Spectrum(0.0)
+    # plain light sampling (the ratio needs no MIS), several samples: its noise is a fraction's
+    for _ in range(CATCHER_SAMPLES):
+        for emitter, n in zip(scene.emitters(), counts, strict=True):
+            if n[0] == 0:
+                # an environment found by BSDF samples in the loop: cosine samples here (they beat its
+                # own, and cost a lookup, not a warp); the ground is diffuse, so these weigh its albedo
+                wo = mi.warp.square_to_cosine_hemisphere(sampler.next_2d(on_catcher))
+                d = si.to_world(wo)
+                seen = dr.zeros(mi.SurfaceInteraction3f)
+                seen.wi = -d
+                pdf = mi.warp.square_to_cosine_hemisphere_pdf(wo)
+                u = bsdf.eval(ctx, si, wo, on_catcher) * emitter.eval(seen, on_catcher) / pdf
+                lit = on_catcher & (pdf > 0.0) & (dr.max(u) > 0.0)
+            else:
+                d_s, em_w = emitter.sample_direction(si, sampler.next_2d(on_catcher), on_catcher)
+                d = d_s.d
+                u = bsdf.eval(ctx, si, si.to_local(d), on_catcher) * em_w
+                lit = on_catcher & (d_s.pdf != 0.0) & (dr.max(u) > 0.0)
+            U = dr.select(lit, U + u, U)
+            # only the object shadows the catcher: a sample whose ray misses its sphere needs no ray
+            near = lit & _meets_sphere(si.p, d, reach)
+            if emitter.is_environment() and not mi.has_flag(emitter.flags(), mi.EmitterFlags.Delta):
+                hit = scene.ray_intersect_preliminary(si.spawn_ray(d), active=near)
+                if len(boxes) > 0:
+                    # the map behind a soft box is the box's light (its radiance holds it): a sample
+                    # that meets a box counts in neither mean; one that meets anything else is shadowed
+                    U = dr.select(near & hit.is_valid() & _hits_any(hit, boxes), U - u, U)
+                lit &= ~hit.is_valid()
+            else:
+                lit &= ~scene.ray_test(si.spawn_ray_to(d_s.p), near)
+            S = dr.select(lit, S + u, S)
+    return U, S
+
+
+def _light_samples_at(scene, sampler, si, bsdf, beta, emitter, m, on, L, ks):
+    """L with ``len(ks)`` light samples of ``emitter`` at the vertex ``si`` added where ``on`` (each weighing
+    1/m, MIS against BSDF sampling as m times its pdf); a shadow ray only where a sample carries light."""
+    ctx = mi.BSDFContext()
+    for _ in ks:
+        d_s, em_w = emitter.sample_direction(si, sampler.next_2d(on), on)
+        bsdf_val, bsdf_pdf = bsdf.eval_pdf(ctx, si, si.to_local(d_s.d), on)
+        contrib = beta * dr.select(d_s.delta, 1.0, _mis(m * d_s.pdf, bsdf_pdf)) * bsdf_val * em_w / m
+        vis = on & (d_s.pdf != 0.0) & (dr.max(contrib) > 0.0)  # not behind the surface, not off the light
+        vis &= ~scene.ray_test(si.spawn_ray_to(d_s.p), vis)
+        L = dr.select(vis, L + contrib, L)
+    return L
+
+
 def _sample(self, scene, sampler, ray, medium=None, active=True):
     """One path per lane: (radiance, valid, no AOVs). Wrapped in ``dr.syntax`` by :func:`register`."""
     ctx = mi.BSDFContext()
@@ -121,46 +177,19 @@ def _sample(self, scene, sampler, ray, medium=None, active=True):
     S = mi.Spectrum(0.0)
     U = mi.Spectrum(0.0)
     if dr.hint(len(catcher) > 0, mode="scalar"):  # before the loop: in it, every vertex would pay for it
-        si = scene.ray_intersect(ray, ray_flags=mi.RayFlags.All, coherent=True)
-        on_catcher = active & si.is_valid() & (si.shape == mi.ShapePtr(catcher[0]))
-        bsdf = si.bsdf(ray)
-        # plain light sampling (the ratio needs no MIS), several samples: its noise is a fraction's
-        for _ in range(CATCHER_SAMPLES):
-            for emitter, n in zip(scene.emitters(), counts, strict=True):
-                if dr.hint(n[0] == 0, mode="scalar"):
-                    # an environment found by BSDF samples in the loop: cosine samples here (they beat its
-                    # own, and cost a lookup, not a warp); the ground is diffuse, so these weigh its albedo
-                    wo = mi.warp.square_to_cosine_hemisphere(sampler.next_2d(on_catcher))
-                    d = si.to_world(wo)
-                    seen = dr.zeros(mi.SurfaceInteraction3f)
-                    seen.wi = -d
-                    pdf = mi.warp.square_to_cosine_hemisphere_pdf(wo)
-                    u = bsdf.eval(ctx, si, wo, on_catcher) * emitter.eval(seen, on_catcher) / pdf
-                    lit = on_catcher & (pdf > 0.0) & (dr.max(u) > 0.0)
-                else:
-                    d_s, em_w = emitter.sample_direction(si, sampler.next_2d(on_catcher), on_catcher)
-                    d = d_s.d
-                    u = bsdf.eval(ctx, si, si.to_local(d), on_catcher) * em_w
-                    lit = on_catcher & (d_s.pdf != 0.0) & (dr.max(u) > 0.0)
-                U = dr.select(lit, U + u, U)
-                # only the object shadows the catcher: a sample whose ray misses its sphere needs no ray
-                near = lit & _meets_sphere(si.p, d, self.object_reach)
-                if dr.hint(emitter.is_environment() and not mi.has_flag(emitter.flags(), mi.EmitterFlags.Delta),
-                           mode="scalar"):
-                    hit = scene.ray_intersect_preliminary(si.spawn_ray(d), active=near)
-                    if dr.hint(len(boxes) > 0, mode="scalar"):
-                        # the map behind a soft box is the box's light (its radiance holds it): a sample
-                        # that meets a box counts in neither mean; one that meets anything else is shadowed
-                        U = dr.select(near & hit.is_valid() & _hits_any(hit, boxes), U - u, U)
-                    lit &= ~hit.is_valid()
-                else:
-                    lit &= ~scene.ray_test(si.spawn_ray_to(d_s.p), near)
-                S = dr.select(lit, S + u, S)
+        si0 = scene.ray_intersect(ray, ray_flags=mi.RayFlags.All, coherent=True)  # the loop's first hit too
+        on_catcher = active & si0.is_valid() & (si0.shape == mi.ShapePtr(catcher[0]))
+        if on_catcher:  # a symbolic branch: a packet of lanes none of which sees the catcher skips its work
+            U, S = _catcher_light(scene, sampler, si0, si0.bsdf(ray), on_catcher, counts, boxes, self.object_reach)
         valid = mi.Bool(on_catcher)  # the camera saw something there (alpha); the catcher is not shaded
         active &= ~on_catcher
 
     while dr.hint(active, max_iterations=self.max_depth, label="shakehead lights"):
-        si = scene.ray_intersect(ray, ray_flags=mi.RayFlags.All, coherent=depth == 0)
+        if dr.hint(len(catcher) > 0, mode="scalar"):  # the camera ray's hit is known (si0): traced once
+            si = scene.ray_intersect(ray, ray_flags=mi.RayFlags.All, coherent=False, active=active & (depth > 0))
+            si = dr.select(depth == 0, si0, si)
+        else:
+            si = scene.ray_intersect(ray, ray_flags=mi.RayFlags.All, coherent=depth == 0)
         on_box = _hits_any(si, boxes)  # a look's own light (False where there are none)
 
         # emission reached by BSDF sampling (or the camera ray), MIS against that emitter's own pdf
@@ -186,22 +215,13 @@ def _sample(self, scene, sampler, ray, medium=None, active=True):
         # next-event estimation: one sample from every emitter (unrolled: the list is fixed at load)
         smooth = active_next & mi.has_flag(bsdf.flags(), mi.BSDFFlags.Smooth)
         for emitter, n, first in sampled:
-            for k in range(max(n, first)):
-                # n samples (first at the camera ray's vertex): each weighs 1/n, and competes with BSDF
-                # sampling as n times its pdf
-                if first > n:
-                    m = dr.select(depth == 0, mi.Float(first), mi.Float(n))
-                    on = smooth & ((depth == 0) | (k < n))
-                else:
-                    m, on = n, smooth
-                d_s, em_w = emitter.sample_direction(si, sampler.next_2d(on), on)
-                bsdf_val, bsdf_pdf = bsdf.eval_pdf(ctx, si, si.to_local(d_s.d), on)
-                contrib = beta * dr.select(d_s.delta, 1.0, _mis(m * d_s.pdf, bsdf_pdf)) * bsdf_val * em_w / m
-                smooth_k = on
-                # a shadow ray only where the sample carries light (not behind the surface, not off the light)
-                vis = smooth_k & (d_s.pdf != 0.0) & (dr.max(contrib) > 0.0)
-                vis &= ~scene.ray_test(si.spawn_ray_to(d_s.p), vis)
-                L = dr.select(vis, L + contrib, L)
+            # n samples (first at the camera ray's vertex): each weighs 1/n, and competes with BSDF sampling
+            # as n times its pdf
+            m = dr.select(depth == 0, mi.Float(first), mi.Float(n)) if first > n else n
+            L = _light_samples_at(scene, sampler, si, bsdf, beta, emitter, m, smooth, L, range(n))
+            if dr.hint(first > n, mode="scalar"):
+                if depth == 0:  # a symbolic branch: the later vertices skip these samples' work
+                    L = _light_samples_at(scene, sampler, si, bsdf, beta, emitter, m, smooth, L, range(n, first))
 
         # BSDF sampling: the path's next direction
         bs, bsdf_w = bsdf.sample(ctx, si, sampler.next_1d(active_next), sampler.next_2d(active_next), active_next)

@@ -11,7 +11,7 @@ import shakehead
 from conftest import ROOT, run_module
 from shakehead.errors import ShakeheadError
 from shakehead.files import json_digest
-from shakehead.job.key import KEY_EXCLUDED, render_settings
+from shakehead.job.key import KEY_EXCLUDED, LOOK_LIGHTING, render_settings
 from shakehead.output import frames as frames_io
 from shakehead.scene import look as looks, model
 
@@ -183,3 +183,24 @@ def test_frames_of_an_older_key_layout_are_rendered_again_not_refused(tmp_path):
     again = _job(out)  # no refusal: that frame alone is rendered again
     assert again.frames_reused == 3 and [f.index for f in again.frames if not f.reused] == [1]
     assert frames_io.read_attrs(exr)["settings"]["key_schema"] == 2
+
+
+def test_frames_of_the_looks_older_lighting_are_rendered_again_not_refused(tmp_path):
+    out = tmp_path / "o"
+    _job(out)  # a bare mesh: the studio look
+    exr = out / "frames" / "0002.exr"
+    channels, attrs = frames_io.read_channels(exr)
+    assert attrs["settings"]["look_lighting"] == LOOK_LIGHTING
+    attrs["settings"]["look_lighting"] = LOOK_LIGHTING - 1  # rendered by the looks' previous build
+    attrs["render_key"], attrs["frame_hash"] = "0" * 64, "0" * 64
+    frames_io.write_exr(exr, np.stack([channels[c] for c in "RGB"], axis=2), attrs)
+    again = _job(out)
+    assert again.frames_reused == 3 and [f.index for f in again.frames if not f.reused] == [2]
+    assert frames_io.read_attrs(exr)["settings"]["look_lighting"] == LOOK_LIGHTING
+
+
+def test_a_shadow_catcher_under_the_rig_keys_on_the_looks_lighting():
+    scene = shakehead.load_scene(mesh=str(ROOT / "scenes" / "head.ply"), look="rig")
+    caught = dataclasses.replace(scene, ground=dataclasses.replace(scene.ground, mode="shadow"))
+    assert scene.environment is None and "look_lighting" not in render_settings(scene, "d", "llvm_ad_rgb", 1)
+    assert render_settings(caught, "d", "llvm_ad_rgb", 1)["look_lighting"] == LOOK_LIGHTING
