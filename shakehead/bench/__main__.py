@@ -42,8 +42,8 @@ def build_parser() -> cli.ArgumentParser:
     p.add_argument("--threads", type=cli.nonnegative_int, default=0, metavar="N",
                    help="--quality: render threads, 0 = all cores")
     p.add_argument("--scenes", metavar="LIST",
-                   help="--quality on these scenes instead (default, matched, studio): fixed spp against adaptive "
-                        "sampling, and on matched each family's seconds at relRMSE 0.0070 "
+                   help="--quality on these scenes instead (default, matched, hdri, studio): fixed spp against "
+                        "adaptive sampling, and on matched each family's seconds at relRMSE 0.0070 "
                         "(see shakehead.bench.adaptive)")
     p.add_argument("--library", type=cli.positive_int, metavar="N",
                    help="the per-asset overhead of a library job of N small assets against a process per asset "

@@ -27,4 +27,15 @@ def test_scenes_bench_gives_both_families_and_the_time_at_the_target(tmp_path):
 
 def test_an_unknown_bench_scene_is_a_one_line_error():
     r = run_module("shakehead.bench", "--quality", "--scenes", "matched,nope")
-    assert r.returncode == 2 and "nope" in r.stderr and "default, matched, studio" in r.stderr, r.stderr
+    assert r.returncode == 2 and "nope" in r.stderr and "default, matched, hdri, studio" in r.stderr, r.stderr
+
+
+def test_the_hdri_scene_is_lit_by_the_city_map_alone(tmp_path):
+    out = tmp_path / "q.json"
+    r = run_module("shakehead.bench", "--quality", "--scenes", "hdri", "--size", "24x24", "--rounds", "1",
+                   "--reference-spp", "64", "--json", str(out))
+    assert r.returncode == 0, r.stderr
+    res = json.loads(out.read_text())["hdri"]
+    assert res["settings"]["lights"] == 0 and res["settings"]["max_depth"] == 3 and res["settings"]["threads"] == 2
+    rows = {x["label"]: x for x in res["rows"]}
+    assert rows["lights 64"]["relrmse"] < rows["new default: lights 16"]["relrmse"]
