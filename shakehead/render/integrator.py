@@ -24,9 +24,15 @@ NAME = "lights"
 #: measured on the studio look at 160x160, 16 spp: 1 sample leaves the ground's relRMSE at 0.015, 4 at 0.008 for
 #: 40% more time a frame; 2 is the middle
 CATCHER_SAMPLES = 2
-#: light samples of an environment map at every vertex (see the NEE loop): on the studio look, 4 bring the
-#: object's relRMSE from 0.085 to 0.061 for 35% more time a frame (error x sqrt(time) 0.022 against 0.025)
-ENV_SAMPLES = 4
+#: light samples of a photographic map at every vertex (see the NEE loop): measured against 1 and 4 (256 px,
+#: 16 and 32 spp, interleaved), 2 gave the least error x sqrt(time): relRMSE^2 x seconds 5.03 against 6.17 at 4 on
+#: the head lit by the city map alone (bench --quality --scenes hdri), 7.44 against 8.21 on the duck under city
+#: with its shadow catcher; FLIP^2 x seconds 0.325 against 0.424, and 1.72 against 1.95
+ENV_SAMPLES = 2
+#: the same, for a procedural map that keeps its soft boxes or its sun (one that follows the object): on the
+#: studio look, 4 brought the object's relRMSE from 0.085 to 0.061 for 35% more time a frame (error x
+#: sqrt(time) 0.022 against 0.025), when its boxes were in the map
+LIGHTS_IN_MAP_SAMPLES = 4
 #: light samples of a sky whose sun is a light of its own (the outdoor look) at every vertex
 SKY_SAMPLES = 1
 #: light samples of each of a look's own lights (ids LOOK_LIGHT*: the procedural maps' soft boxes, the outdoor

@@ -273,12 +273,17 @@ def scene_dict(mi, scene: Scene, mesh_shape, emitting: dict[str, Any] | None = N
         integrator["shadow_catcher"] = True
         if kind == "lights" and object_reach > 0.0:
             integrator["object_reach"] = float(object_reach)
+    env = scene.environment
     if kind == "lights" and analytic_boxes(scene):
         integrator["env_samples"] = 0  # the map left is a smooth gradient: BSDF samples find it
     elif kind == "lights" and analytic_sun(scene):
         from . import integrator as lights
 
         integrator["env_samples"] = lights.SKY_SAMPLES  # the map left is a sky without its sun
+    elif kind == "lights" and env is not None and env.file is None and env.preset in ("studio", "product", *SUNS):
+        from . import integrator as lights
+
+        integrator["env_samples"] = lights.LIGHTS_IN_MAP_SAMPLES  # its soft boxes or its sun are in the map
     aovs = aov_spec(r.passes)
     if aovs:  # the beauty pass is unchanged inside the aov integrator (same rays, same random numbers)
         integrator = {"type": "aov", "aovs": aovs, "beauty": integrator}

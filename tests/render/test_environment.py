@@ -287,3 +287,18 @@ def test_the_denoiser_leaves_the_background_exact():
     res = next(r.frames([0]))
     np.testing.assert_array_equal(res.rgb[:2], np.broadcast_to(np.float32(scene.environment.color), (2, 32, 3)))
     assert not np.array_equal(res.rgb, res.raw)
+
+
+@pytest.mark.parametrize(("over", "samples"), [
+    ({"environment.preset": "city"}, "ENV_SAMPLES"),  # a photograph
+    ({"environment.preset": "studio", "environment.follow": "object"}, "LIGHTS_IN_MAP_SAMPLES"),  # boxes in the map
+    ({"environment.preset": "outdoor", "environment.follow": "object"}, "LIGHTS_IN_MAP_SAMPLES"),  # its sun too
+    ({"environment.preset": "studio"}, None),  # the boxes are lights: the gradient by BSDF samples (0)
+    ({"environment.preset": "outdoor"}, "SKY_SAMPLES"),  # the sun is a light: the sky left
+])
+def test_each_map_takes_the_light_samples_measured_for_its_kind(over, samples):
+    from shakehead.render import integrator as lights
+
+    _, r = renderer_for(shakehead.load_scene(None, mesh=HEAD, size=[16, 16], overrides=over))
+    assert r.renderer.mi_scene.integrator().env_samples == (0 if samples is None else getattr(lights, samples))
+    assert lights.ENV_SAMPLES != lights.LIGHTS_IN_MAP_SAMPLES  # else the cases above could not tell them apart
