@@ -5,12 +5,17 @@ import json
 from conftest import run_module
 
 
-def test_scenes_bench_gives_both_families_and_the_time_at_the_target(tmp_path):
+def _bench_scene(tmp_path, name):
+    """(the run, its JSON result) of ``bench --quality --scenes NAME`` at 24x24, one round."""
     out = tmp_path / "q.json"
-    r = run_module("shakehead.bench", "--quality", "--scenes", "matched", "--size", "24x24", "--rounds", "1",
+    r = run_module("shakehead.bench", "--quality", "--scenes", name, "--size", "24x24", "--rounds", "1",
                    "--reference-spp", "64", "--json", str(out))
     assert r.returncode == 0, r.stderr
-    res = json.loads(out.read_text())["matched"]
+    return r, json.loads(out.read_text())[name]
+
+
+def test_scenes_bench_gives_both_families_and_the_time_at_the_target(tmp_path):
+    r, res = _bench_scene(tmp_path, "matched")
     rows = {x["label"]: x for x in res["rows"]}
     assert {"new default: lights 16", "lights 36", "lights 64", "adaptive 0.02", "adaptive 0.01"} <= set(rows)
     fixed, adaptive = rows["new default: lights 16"], rows["adaptive 0.01"]
@@ -31,11 +36,7 @@ def test_an_unknown_bench_scene_is_a_one_line_error():
 
 
 def test_the_hdri_scene_is_lit_by_the_city_map_alone(tmp_path):
-    out = tmp_path / "q.json"
-    r = run_module("shakehead.bench", "--quality", "--scenes", "hdri", "--size", "24x24", "--rounds", "1",
-                   "--reference-spp", "64", "--json", str(out))
-    assert r.returncode == 0, r.stderr
-    res = json.loads(out.read_text())["hdri"]
+    _, res = _bench_scene(tmp_path, "hdri")
     assert res["settings"]["lights"] == 0 and res["settings"]["max_depth"] == 3 and res["settings"]["threads"] == 2
     rows = {x["label"]: x for x in res["rows"]}
     assert rows["lights 64"]["relrmse"] < rows["new default: lights 16"]["relrmse"]
