@@ -60,25 +60,21 @@ def _light_samples(emitter, env_samples: int, look_ids: set[str]) -> tuple[int, 
     environment found by BSDF sampling alone: a constant one (infinite, not a delta, as a directional light is,
     not textured), or any map where ``env_samples`` is 0 (a smooth gradient)."""
     if emitter.is_environment():
-        if not mi.has_flag(emitter.flags(), mi.EmitterFlags.SpatiallyVarying):
-            return 0, 0
-        if env_samples == 0:
-            return 0, 0
-        return env_samples, env_samples
+        flat = not mi.has_flag(emitter.flags(), mi.EmitterFlags.SpatiallyVarying)
+        return (0, 0) if flat or env_samples == 0 else (env_samples, env_samples)
     shape = emitter.get_shape()
-    if shape is not None and shape.id() in look_ids:
-        return 1, BOX_SAMPLES
-    return 1, 1
+    return (1, BOX_SAMPLES) if shape is not None and shape.id() in look_ids else (1, 1)
 
 
 def _plan(scene, env_samples: int):
-    """A look's own lights (its soft boxes, its sun: shapes with ids look_*; the camera sees the background
-    there), every emitter's light samples (:func:`_light_samples`), and the emitters light samples are taken
-    of, with theirs. A constant environment is found by
-    BSDF sampling alone: cosine-weighted BSDF samples beat its uniform sphere samples, and it saves a shadow
-    ray per vertex. An environment map (a look) is sampled several times a vertex: with one sample, which of
-    its soft boxes or its sun the sample lands on is most of the noise, as picking one light of a rig is. A
-    soft box takes BOX_SAMPLES light samples at the camera ray's vertex (the picture's direct light)."""
+    """(a look's own lights, every emitter's light samples, the emitters sampled with theirs).
+
+    A look's own lights are its soft boxes and its sun (shapes with ids look_*; the camera sees the background
+    there). A constant environment is found by BSDF sampling alone: cosine-weighted BSDF samples beat its
+    uniform sphere samples, and it saves a shadow ray per vertex. An environment map (a look) is sampled several
+    times a vertex: with one sample, which of its soft boxes or its sun the sample lands on is most of the
+    noise, as picking one light of a rig is. A soft box takes BOX_SAMPLES light samples at the camera ray's
+    vertex (the picture's direct light). See :func:`_light_samples`."""
     boxes = [x for x in scene.shapes() if x.id().startswith(LOOK_LIGHT)]
     look_ids = {b.id() for b in boxes}
     counts = [_light_samples(e, env_samples, look_ids) for e in scene.emitters()]
@@ -114,8 +110,8 @@ def _catcher_light(scene, sampler, si, bsdf, on_catcher, counts, boxes, reach: f
     U = mi.Spectrum(0.0)
     # plain light sampling (the ratio needs no MIS), several samples: its noise is a fraction's
     for _ in range(CATCHER_SAMPLES):
-        for emitter, n in zip(scene.emitters(), counts, strict=True):
-            if n[0] == 0:
+        for emitter, (n, _) in zip(scene.emitters(), counts, strict=True):
+            if n == 0:
                 # an environment found by BSDF samples in the loop: cosine samples here (they beat its
                 # own, and cost a lookup, not a warp); the ground is diffuse, so these weigh its albedo
                 wo = mi.warp.square_to_cosine_hemisphere(sampler.next_2d(on_catcher))

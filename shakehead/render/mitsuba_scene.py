@@ -140,12 +140,16 @@ GROUND_HALF_SIZE = 200.0  # the ground plane's half side, in normalized units (t
 LOOK_LIGHT_DISTANCE = 50.0
 
 
+#: the procedural maps with soft boxes
+BOXED = ("studio", "product")
+
+
 def analytic_boxes(scene: Scene) -> bool:
     """Whether the environment's soft boxes are rectangle lights (:func:`look_light_dicts`) and the map keeps
     only its gradient: the ``studio`` and ``product`` presets, with the map fixed to the camera (a map that
     follows the object turns every frame, which only an envmap does without a rebuild)."""
     e = scene.environment
-    return e is not None and e.file is None and e.preset in ("studio", "product") and e.follow == "camera"
+    return e is not None and e.file is None and e.preset in BOXED and e.follow == "camera"
 
 
 def analytic_sun(scene: Scene) -> bool:
@@ -274,16 +278,15 @@ def scene_dict(mi, scene: Scene, mesh_shape, emitting: dict[str, Any] | None = N
         if kind == "lights" and object_reach > 0.0:
             integrator["object_reach"] = float(object_reach)
     env = scene.environment
-    if kind == "lights" and analytic_boxes(scene):
-        integrator["env_samples"] = 0  # the map left is a smooth gradient: BSDF samples find it
-    elif kind == "lights" and analytic_sun(scene):
+    if kind == "lights" and env is not None and env.file is None and env.preset in (*BOXED, *SUNS):
         from . import integrator as lights
 
-        integrator["env_samples"] = lights.SKY_SAMPLES  # the map left is a sky without its sun
-    elif kind == "lights" and env is not None and env.file is None and env.preset in ("studio", "product", *SUNS):
-        from . import integrator as lights
-
-        integrator["env_samples"] = lights.LIGHTS_IN_MAP_SAMPLES  # its soft boxes or its sun are in the map
+        if analytic_boxes(scene):
+            integrator["env_samples"] = 0  # the map left is a smooth gradient: BSDF samples find it
+        elif analytic_sun(scene):
+            integrator["env_samples"] = lights.SKY_SAMPLES  # the map left is a sky without its sun
+        else:  # the map follows the object: its soft boxes or its sun stay in it
+            integrator["env_samples"] = lights.LIGHTS_IN_MAP_SAMPLES
     aovs = aov_spec(r.passes)
     if aovs:  # the beauty pass is unchanged inside the aov integrator (same rays, same random numbers)
         integrator = {"type": "aov", "aovs": aovs, "beauty": integrator}
