@@ -35,6 +35,12 @@ KEY_SCHEMA = 2
 #: their own, which draw other random numbers); scenes with an environment or a shadow catcher key on it, the
 #: rig's alone do not
 LOOK_LIGHTING = 3
+#: the denoiser as built (2: its picture laid over the raw render by the aux pass's coverage, so that what no
+#: camera ray met stays exact); denoised scenes key on it
+DENOISER = 2
+#: the key's entries that record how shakehead builds a picture, not a setting: frames on disk whose record
+#: differs in one are rendered again, once, never refused as "other settings" (see job.plan.disk_conflict)
+BUILD_ENTRIES = ("key_schema", "look_lighting", "denoiser")
 #: What of the scene (dotted paths into :meth:`Scene.to_dict`, a table and all under it) the key leaves out.
 KEY_EXCLUDED = {
     "name": "names the output folder and the video, never a pixel",
@@ -89,6 +95,8 @@ def render_settings(scene: Scene, mesh_digest: str, variant_name: str, golden_ba
              "version": __version__}
     if scene.composited:  # frames lit by an earlier build of the looks' lighting are not this one's
         extra["look_lighting"] = LOOK_LIGHTING
+    if scene.render.denoise != "none":  # frames denoised by an earlier build of the denoiser are not this one's
+        extra["denoiser"] = DENOISER
     assert not set(extra) & set(d), "a scene section named like one of the key's own entries"
     return {**d, **extra}
 

@@ -26,7 +26,7 @@ from ..render import shutter as blur, variant
 from ..scene.model import Scene
 from ..scene.parse import derive
 from ..version import __version__
-from .key import KEY_SCHEMA, differences, frame_hash, frame_motion, render_settings
+from .key import BUILD_ENTRIES, differences, frame_hash, frame_motion, render_settings
 
 
 @dataclass(frozen=True, eq=False)
@@ -220,9 +220,8 @@ def select_frames(p: Plan, only: Sequence[int] | None = None, force: bool = Fals
 def disk_conflict(p: Plan) -> str | None:
     """Why the frames on disk forbid this job, or None: a frame of this very track rendered with
     other settings (another render key) would be overwritten. Frames of another track (an edited
-    keyframe, another seed), or of an older version (no recorded key, or a key of another
-    :data:`~shakehead.job.key.KEY_SCHEMA` or :data:`~shakehead.job.key.LOOK_LIGHTING`), are simply
-    rendered again."""
+    keyframe, another seed), or of an older version (no recorded key, or a key whose
+    :data:`~shakehead.job.key.BUILD_ENTRIES` differ from this one's), are simply rendered again."""
     for i in range(len(p.track)):
         exr = p.stem(i).with_suffix(".exr")
         if not exr.is_file():
@@ -231,8 +230,8 @@ def disk_conflict(p: Plan) -> str | None:
         if not attrs or attrs.get("track_hash") != p.track.content_hash or attrs.get("render_key") in (None, p.key):
             continue
         old = attrs.get("settings") or {}
-        if old.get("key_schema") != KEY_SCHEMA or old.get("look_lighting") != p.settings.get("look_lighting"):
-            continue  # an older shakehead's record (or its looks' lighting): rendered again, once
+        if any(old.get(k) != p.settings.get(k) for k in BUILD_ENTRIES):
+            continue  # an older shakehead's record (its key's layout, looks' lighting, denoiser): rendered again
         diff = differences(p.settings, attrs.get("settings") or {}) or ["the render settings"]
         return f"frames on disk ({exr.name} ...) were rendered with other settings ({'; '.join(diff[:3])})"
     return None

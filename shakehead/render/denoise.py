@@ -6,6 +6,12 @@ the albedo and the shading normals. They come from a separate, cheap
 frame's cost), which denoises as well as carrying them in the main pass
 (that doubles the main render). The aux pass takes its own seed, derived
 from the frame's, so reruns stay bit-identical.
+
+The denoised picture is laid over the raw render by the aux pass's coverage
+(the length of its mean shading normal: 1 where every aux sample met a
+surface, 0 where none did). What the camera rays saw of no surface (a
+constant backdrop) is exact in the raw render and stays so, where OIDN left
+low ripples over it (docs/pages/quality.md has the figures).
 """
 
 from __future__ import annotations
@@ -65,5 +71,13 @@ class Denoiser:
         """The denoised (H, W, 3) float32 linear RGB of the raw render ``rgb`` of ``mi_scene``."""
         albedo, normal = self.aux(mi_scene, seed)
         color = np.ascontiguousarray(np.maximum(np.nan_to_num(rgb, nan=0.0, posinf=0.0), 0.0), dtype=np.float32)
-        out = self._oidn.denoise(color, albedo=albedo, normal=normal, hdr=True, quality=self.quality)
-        return np.asarray(out, dtype=np.float32)
+        out = np.asarray(self._oidn.denoise(color, albedo=albedo, normal=normal, hdr=True, quality=self.quality),
+                         dtype=np.float32)
+        return blend(out, color, normal)
+
+
+def blend(denoised: np.ndarray, raw: np.ndarray, normal: np.ndarray) -> np.ndarray:
+    """``denoised`` where the aux pass met a surface, ``raw`` where it met none, weighted by the length of its
+    mean shading ``normal`` (its coverage of the pixel, for a surface smooth within it)."""
+    w = np.clip(np.linalg.norm(normal, axis=-1), 0.0, 1.0)[..., None]
+    return (w * denoised + (1.0 - w) * raw).astype(np.float32)

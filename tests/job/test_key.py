@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 
 import shakehead
-from conftest import ROOT, run_module
+from conftest import ROOT, require_module, run_module
 from shakehead.errors import ShakeheadError
 from shakehead.files import json_digest
-from shakehead.job.key import KEY_EXCLUDED, LOOK_LIGHTING, render_settings
+from shakehead.job.key import DENOISER, KEY_EXCLUDED, LOOK_LIGHTING, render_settings
 from shakehead.output import frames as frames_io
 from shakehead.scene import look as looks, model
 
@@ -204,3 +204,20 @@ def test_a_shadow_catcher_under_the_rig_keys_on_the_looks_lighting():
     caught = dataclasses.replace(scene, ground=dataclasses.replace(scene.ground, mode="shadow"))
     assert scene.environment is None and "look_lighting" not in render_settings(scene, "d", "llvm_ad_rgb", 1)
     assert render_settings(caught, "d", "llvm_ad_rgb", 1)["look_lighting"] == LOOK_LIGHTING
+
+
+def test_frames_of_an_older_denoiser_are_rendered_again_not_refused(tmp_path):
+    require_module("pyoidn")
+    out = tmp_path / "o"
+    _job(out, denoise="oidn")
+    exr = out / "frames" / "0001.exr"
+    channels, attrs = frames_io.read_channels(exr)
+    assert attrs["settings"]["denoiser"] == DENOISER
+    attrs["settings"]["denoiser"] = DENOISER - 1  # denoised by the previous build
+    attrs["render_key"], attrs["frame_hash"] = "0" * 64, "0" * 64
+    frames_io.write_exr(exr, np.stack([channels[c] for c in "RGB"], axis=2), attrs)
+    again = _job(out, denoise="oidn")
+    assert again.frames_reused == 3 and [f.index for f in again.frames if not f.reused] == [1]
+    assert frames_io.read_attrs(exr)["settings"]["denoiser"] == DENOISER
+    plain = render_settings(shakehead.load_scene(), "d", "llvm_ad_rgb", 1)
+    assert "denoiser" not in plain  # frames without the denoiser keep their keys

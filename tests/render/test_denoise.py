@@ -64,3 +64,21 @@ def test_the_picture_is_denoised_as_the_frames_are(tmp_path):
     frame = next(r.frames([0]))
     np.testing.assert_array_equal(r.picture(p.track.matrix[0], int(p.track.seed[0])), frame.rgb)
     assert not np.array_equal(frame.rgb, frame.raw)
+
+
+def test_what_no_camera_ray_met_stays_exact_under_the_denoiser():
+    """The rig's constant backdrop is exact in the raw render: the denoised frame keeps it bit for bit (OIDN
+    alone leaves low ripples over it), and denoises the head."""
+    from conftest import pipeline_of
+    from shakehead import api
+
+    scene = api.load_scene(size=[64, 48], spp=4, frames=1, denoise="oidn")
+    frame = next(pipeline_of(scene).frames([0]))
+    from scipy import ndimage
+
+    # the constant light seen by every sample, a pixel away from the head (the aux pass's own samples)
+    backdrop = ndimage.binary_erosion(np.all(frame.raw == np.float32(0.04), axis=-1))
+    assert 0.3 < backdrop.mean() < 0.9
+    np.testing.assert_array_equal(frame.rgb[backdrop], frame.raw[backdrop])
+    head = frame.raw.mean(axis=-1) > 0.1
+    assert head.mean() > 0.05 and np.mean(frame.rgb[head] != frame.raw[head]) > 0.9
