@@ -45,6 +45,10 @@ def build_parser() -> cli.ArgumentParser:
                    help="--quality on these scenes instead (default, matched, hdri, studio): fixed spp against "
                         "adaptive sampling, and on matched each family's seconds at relRMSE 0.0070 "
                         "(see shakehead.bench.adaptive)")
+    p.add_argument("--cycles", metavar="PYTHON",
+                   help="shakehead against Blender Cycles on the matched scenes (--scenes hdri,point by default): "
+                        "PYTHON is an interpreter with Blender's bpy module, e.g. a venv's after pip install "
+                        "bpy==5.0.1; --rounds passes (see shakehead.bench.cycles)")
     p.add_argument("--library", type=cli.positive_int, metavar="N",
                    help="the per-asset overhead of a library job of N small assets against a process per asset "
                         "(see shakehead.bench.library)")
@@ -62,6 +66,8 @@ def _main(argv: list[str] | None) -> int:
     from ..scene.parse import load_scene
 
     args = build_parser().parse_args(argv)
+    if args.cycles:
+        return _cycles(args)
     if args.quality:
         return _quality(args)
     if args.library:
@@ -114,6 +120,23 @@ def _main(argv: list[str] | None) -> int:
               "its exported frame 0, seconds per frame (see shakehead.bench.clean):")
         print(format_clean(extra["clean"]))
     _write_json(args.json, {"settings": settings, "results": results, **extra})
+    return 0
+
+
+def _cycles(args) -> int:
+    from ..scene.parse import load_scene
+    from .cycles import SCENES, bench_cycles, format_cycles
+
+    if not Path(args.cycles).is_file():
+        raise cli.UsageError(f"argument --cycles: {args.cycles}: no such file; give a Python that has bpy "
+                             "(python3.11 -m venv DIR && DIR/bin/pip install bpy==5.0.1, then DIR/bin/python)")
+    names = _names("--scenes", args.scenes or "hdri,point", SCENES, "a scene matched with Cycles")
+    scene = load_scene(DEFAULT_SCENE, {"render.variant": args.variant})
+    with tempfile.TemporaryDirectory(prefix="shakehead-bench-cycles-") as tmp:
+        res = bench_cycles(scene, args.cycles, names, args.rounds, args.reference_spp, Path(tmp),
+                           log=lambda s: print(s, flush=True))
+    print(format_cycles(res))
+    _write_json(args.json, res)
     return 0
 
 
