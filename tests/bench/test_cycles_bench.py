@@ -100,3 +100,14 @@ def test_a_missing_blender_python_is_a_usage_error(tmp_path):
     assert len(last) == 1 and "--cycles" in last[0] and "pip install bpy==5.0.1" in last[0]
     r = run_module("shakehead.bench", "--cycles", "/bin/true", "--scenes", "studio")
     assert r.returncode == 2 and "'studio' is not a scene matched with Cycles; valid: hdri, point" in r.stderr
+
+
+def test_a_python_without_bpy_is_one_line_naming_it():
+    """Blender's side fails in an interpreter without bpy (this one): one line, exit 2, the import named."""
+    import sys
+
+    r = run_module("shakehead.bench", "--cycles", sys.executable, "--scenes", "point", "--rounds", "1",
+                   "--reference-spp", "4")
+    assert r.returncode == 2 and "Traceback" not in r.stderr, r.stderr
+    last = r.stderr.strip().splitlines()[-1]
+    assert f"--cycles {sys.executable}: cycles_blender.py exited 1" in last and "bpy" in last, last
