@@ -41,7 +41,7 @@ import numpy as np
 from ..errors import RenderError
 from ..scene.parse import derive
 from .adaptive import hdri_scene, matched_scene
-from .quality import _reference, at_error
+from .quality import _reference, at_error, relrmse
 
 SCENES = {"hdri": hdri_scene, "point": matched_scene}
 SIZE = [256, 256]
@@ -114,7 +114,7 @@ def dump(job, path: Path) -> Path:
     return path
 
 
-def cycles(python: str, scene_npz: Path, runs: list[dict[str, Any]], work: Path) -> None:
+def render_cycles(python: str, scene_npz: Path, runs: list[dict[str, Any]], work: Path) -> None:
     """Render ``runs`` (see :mod:`.cycles_blender`) of the dumped scene with Blender's Python ``python``."""
     spec = work / f"job-{time.monotonic_ns()}.json"
     spec.write_text(json.dumps({"scene": str(scene_npz), "runs": runs}))
@@ -125,7 +125,7 @@ def cycles(python: str, scene_npz: Path, runs: list[dict[str, Any]], work: Path)
         raise RenderError(f"--cycles {python}: {BLENDER_SCRIPT.name} exited {r.returncode}: {tail[0]}")
 
 
-def shakehead(job, specs: list[str], out: Path) -> None:
+def render_shakehead(job, specs: list[str], out: Path) -> None:
     """Render ``specs`` (``fixed:N``, ``adaptive:THRESHOLD``) of ``job``'s frame 0, a picture per seed in
     :data:`SEEDS` to ``out/SPEC-SEED.npy`` after an untimed one; seconds and spp to ``out/times.json``."""
     from ..render.pipeline import FramePipeline
@@ -154,13 +154,13 @@ def shakehead(job, specs: list[str], out: Path) -> None:
 
 
 def rel_error(x: np.ndarray, ref: np.ndarray, mask: np.ndarray) -> float:
-    """relRMSE of ``x`` against ``ref`` over the pixels of ``mask`` (as :func:`.quality.relrmse`)."""
-    a, b = np.asarray(x, np.float64)[mask][:, :3], np.asarray(ref, np.float64)[mask][:, :3]
-    return float(np.sqrt(np.mean((a - b) ** 2 / (b * b + 1e-2))))
+    """:func:`.quality.relrmse` of ``x`` against ``ref`` over the pixels of ``mask`` (colour channels)."""
+    return relrmse(np.asarray(x)[mask][:, :3], np.asarray(ref)[mask][:, :3])
 
 
 def rows_of(who: str, out: Path, ref: np.ndarray, mask: np.ndarray) -> list[dict[str, Any]]:
-    """Each spec's fastest seconds and mean error (and spp), from what :func:`cycles` or :func:`shakehead` wrote."""
+    """Each spec's fastest seconds and mean error (and spp), from what :func:`render_cycles` or
+    :func:`render_shakehead` wrote."""
     import OpenImageIO as oiio
 
     rows = []
@@ -216,14 +216,15 @@ def bench_cycles(base, python: str, names: list[str], passes: int, ref_spp: int,
         npz = dump(job, d / f"{name}.npz")
         log(f"shakehead.bench: {name}: the references ({ref_spp} spp each)")
         sref, _ = _reference(job, job.track.matrix[0], 0, ref_spp, log)
-        cycles(python, npz, [{"spec": f"fixed:{ref_spp}", "seeds": [0], "out": str(d / "ref"), "warm": False}], work)
+        ref_run = {"spec": f"fixed:{ref_spp}", "seeds": [0], "out": str(d / "ref"), "warm": False}
+        render_cycles(python, npz, [ref_run], work)
         cref = oiio.ImageBuf(str(d / "ref" / f"fixed_{ref_spp}-0.exr")).get_pixels(oiio.FLOAT)
         mask = cref[..., 3] >= 0.999
         for k in range(passes):
             log(f"shakehead.bench: {name}: pass {k + 1} of {passes}")
-            cycles(python, npz, [{"spec": s, "seeds": list(SEEDS), "out": str(d / "cycles")} for s in CYCLES_SPECS],
-                   work)
-            shakehead(job, SHAKEHEAD_SPECS, d / "shakehead")
+            runs = [{"spec": s, "seeds": list(SEEDS), "out": str(d / "cycles")} for s in CYCLES_SPECS]
+            render_cycles(python, npz, runs, work)
+            render_shakehead(job, SHAKEHEAD_SPECS, d / "shakehead")
         rows = rows_of("cycles", d / "cycles", cref, mask) + rows_of("shakehead", d / "shakehead", sref, mask)
         res["scenes"][name] = {"rows": rows, "at_cycles_error": compare(rows), "covered": round(float(mask.mean()), 4),
                                "references_relrmse": round(rel_error(cref, sref, mask), 5)}
