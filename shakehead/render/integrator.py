@@ -216,31 +216,34 @@ def _sample(self, scene, sampler, ray, medium=None, active=True):
 
         # next-event estimation: one sample from every emitter (unrolled: the list is fixed at load)
         smooth = active_next & mi.has_flag(bsdf.flags(), mi.BSDFFlags.Smooth)
-        for emitter, n, first in sampled:
-            # n samples (first at the camera ray's vertex): each weighs 1/n, and competes with BSDF sampling
-            # as n times its pdf
-            m = dr.select(depth == 0, mi.Float(first), mi.Float(n)) if first > n else n
-            L = _light_samples_at(scene, sampler, si, bsdf, beta, emitter, m, smooth, L, range(n))
-            if dr.hint(first > n, mode="scalar"):
-                if depth == 0:  # a symbolic branch: the later vertices skip these samples' work
-                    L = _light_samples_at(scene, sampler, si, bsdf, beta, emitter, m, smooth, L, range(n, first))
+        if smooth:  # a symbolic branch: a packet of lanes that all missed (the backdrop) skips the samples' work
+            for emitter, n, first in sampled:
+                # n samples (first at the camera ray's vertex): each weighs 1/n, and competes with BSDF
+                # sampling as n times its pdf
+                m = dr.select(depth == 0, mi.Float(first), mi.Float(n)) if first > n else n
+                L = _light_samples_at(scene, sampler, si, bsdf, beta, emitter, m, smooth, L, range(n))
+                if dr.hint(first > n, mode="scalar"):
+                    if depth == 0:  # a symbolic branch: the later vertices skip these samples' work
+                        L = _light_samples_at(scene, sampler, si, bsdf, beta, emitter, m, smooth, L,
+                                              range(n, first))
 
-        # BSDF sampling: the path's next direction
-        bs, bsdf_w = bsdf.sample(ctx, si, sampler.next_1d(active_next), sampler.next_2d(active_next), active_next)
-        beta *= bsdf_w
-        eta *= bs.eta
-        prev_si = dr.detach(si, True)
-        prev_pdf = bs.pdf
-        prev_delta = mi.has_flag(bs.sampled_type, mi.BSDFFlags.Delta)
-        ray = si.spawn_ray(si.to_world(bs.wo))
+        if active_next:  # a symbolic branch: what missed (or ends here) skips sampling its next direction
+            # BSDF sampling: the path's next direction
+            bs, bsdf_w = bsdf.sample(ctx, si, sampler.next_1d(active_next), sampler.next_2d(active_next), active_next)
+            beta *= bsdf_w
+            eta *= bs.eta
+            prev_si = dr.detach(si, True)
+            prev_pdf = bs.pdf
+            prev_delta = mi.has_flag(bs.sampled_type, mi.BSDFFlags.Delta)
+            ray = si.spawn_ray(si.to_world(bs.wo))
 
-        # Russian roulette, as in ``path``
-        q = dr.minimum(dr.max(beta) * dr.square(eta), 0.95)
-        rr = active_next & (depth + 1 >= self.rr_depth)
-        survive = sampler.next_1d(rr) < q
-        beta = dr.select(rr, beta * dr.rcp(q), beta)
-        active_next &= ~rr | survive
-        active_next &= dr.max(beta) != 0.0
+            # Russian roulette, as in ``path``
+            q = dr.minimum(dr.max(beta) * dr.square(eta), 0.95)
+            rr = active_next & (depth + 1 >= self.rr_depth)
+            survive = sampler.next_1d(rr) < q
+            beta = dr.select(rr, beta * dr.rcp(q), beta)
+            active_next &= ~rr | survive
+            active_next &= dr.max(beta) != 0.0
         depth += 1
         active = active_next
     aovs = [dr.select(on_catcher, 1.0, 0.0), S[0], S[1], S[2], U[0], U[1], U[2]] if catcher else []
