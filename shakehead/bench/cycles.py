@@ -49,9 +49,11 @@ SEEDS = (1, 2, 3)
 CYCLES_SPECS = ["fixed:8", "fixed:16", "fixed:32", "fixed:64", "fixed:128", "fixed:256", "adaptive:512:0.1",
                 "adaptive:512:0.05", "adaptive:512:0.03", "adaptive:512:0.02", "adaptive:512:0.01"]
 #: shakehead's counts are those its default sampler (multijitter, w x h with w = floor(sqrt(spp))) takes exactly
-SHAKEHEAD_SPECS = ["fixed:4", "fixed:8", "fixed:16", "fixed:36", "fixed:64", "fixed:144", "fixed:256", "adaptive:0.04",
-                   "adaptive:0.03", "adaptive:0.02", "adaptive:0.015", "adaptive:0.01", "adaptive:0.007",
-                   "adaptive:0.005"]
+#: (fixed:N; adaptive:MAX_SPP:THRESHOLD, as Cycles' specs): at most 1024 spp, where 256 stopped every object pixel
+#: of the hdri scene at its last pass (mean 90 spp, relRMSE 0.019, short of Cycles' 128-spp error)
+SHAKEHEAD_SPECS = ["fixed:4", "fixed:8", "fixed:16", "fixed:36", "fixed:64", "fixed:144", "fixed:256",
+                   "adaptive:1024:0.04", "adaptive:1024:0.03", "adaptive:1024:0.02", "adaptive:1024:0.015",
+                   "adaptive:1024:0.01", "adaptive:1024:0.007", "adaptive:1024:0.005", "adaptive:1024:0.0035"]
 #: Cycles' fixed sample counts whose errors bound the comparison
 CYCLES_RANGE = (32, 128)
 BLENDER_SCRIPT = Path(__file__).with_name("cycles_blender.py")
@@ -125,8 +127,16 @@ def render_cycles(python: str, scene_npz: Path, runs: list[dict[str, Any]], work
         raise RenderError(f"--cycles {python}: {BLENDER_SCRIPT.name} exited {r.returncode}: {tail[0]}")
 
 
+def spec_settings(spec: str) -> dict[str, Any]:
+    """The render settings of one of shakehead's specs: ``fixed:N`` or ``adaptive:MAX_SPP:THRESHOLD``."""
+    kind, *value = spec.split(":")
+    if kind == "fixed":
+        return {"render.spp": int(value[0])}
+    return {"render.adaptive": True, "render.max_spp": int(value[0]), "render.noise_threshold": float(value[1])}
+
+
 def render_shakehead(job, specs: list[str], out: Path) -> None:
-    """Render ``specs`` (``fixed:N``, ``adaptive:THRESHOLD``) of ``job``'s frame 0, a picture per seed in
+    """Render ``specs`` (``fixed:N``, ``adaptive:MAX_SPP:THRESHOLD``) of ``job``'s frame 0, a picture per seed in
     :data:`SEEDS` to ``out/SPEC-SEED.npy`` after an untimed one; seconds and spp to ``out/times.json``."""
     from ..render.pipeline import FramePipeline
     from ..render.renderer import Renderer
@@ -135,10 +145,7 @@ def render_shakehead(job, specs: list[str], out: Path) -> None:
     path = out / "times.json"
     times = json.loads(path.read_text()) if path.is_file() else {}
     for spec in specs:
-        kind, value = spec.split(":")
-        change = {"render.spp": int(value)} if kind == "fixed" else \
-            {"render.adaptive": True, "render.noise_threshold": float(value)}
-        r = FramePipeline(Renderer(job.derive(change)))
+        r = FramePipeline(Renderer(job.derive(spec_settings(spec))))
         r.picture(m, 0)
         entry = times.setdefault(spec, {"seconds": [], "spp": []})
         for seed in SEEDS:

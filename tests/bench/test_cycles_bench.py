@@ -12,7 +12,9 @@ import pytest
 
 import shakehead
 from conftest import run_module
+from shakehead import api
 from shakehead.bench import cycles
+from shakehead.job.plan import plan
 from shakehead.scene.parse import derive
 
 
@@ -111,3 +113,18 @@ def test_a_python_without_bpy_is_one_line_naming_it():
     assert r.returncode == 2 and "Traceback" not in r.stderr, r.stderr
     last = r.stderr.strip().splitlines()[-1]
     assert f"--cycles {sys.executable}: cycles_blender.py exited 1" in last and "bpy" in last, last
+
+
+def test_every_adaptive_spec_names_its_cap_and_the_job_takes_it():
+    """shakehead's adaptive specs carry their max_spp (as Cycles' do): the hdri scene's family stopped at the
+    default cap of 256, short of Cycles' 128-spp error."""
+    assert cycles.spec_settings("fixed:36") == {"render.spp": 36}
+    assert cycles.spec_settings("adaptive:1024:0.005") == {"render.adaptive": True, "render.max_spp": 1024,
+                                                             "render.noise_threshold": 0.005}
+    job0 = plan(cycles.matched(api.load_scene(), "hdri"), ".", make_output=False)
+    for spec in cycles.SHAKEHEAD_SPECS:
+        job = job0.derive(cycles.spec_settings(spec))
+        if spec.startswith("adaptive"):
+            assert job.scene.render.adaptive and job.scene.render.max_spp == int(spec.split(":")[1]) > 256
+        else:
+            assert job.scene.render.spp == int(spec.split(":")[1]) and not job.scene.render.adaptive
