@@ -24,6 +24,7 @@ from typing import Any
 from ..files import json_digest
 from ..motion.track import Track
 from ..render import shutter as blur
+from ..render.integrator import sky_split
 from ..scene.model import Scene
 from ..version import __version__
 
@@ -40,7 +41,7 @@ LOOK_LIGHTING = 3
 DENOISER = 2
 #: the key's entries that record how shakehead builds a picture, not a setting: frames on disk whose record
 #: differs in one are rendered again, once, never refused as "other settings" (see job.plan.disk_conflict)
-BUILD_ENTRIES = ("key_schema", "look_lighting", "denoiser")
+BUILD_ENTRIES = ("key_schema", "look_lighting", "denoiser", "sky_split")
 #: What of the scene (dotted paths into :meth:`Scene.to_dict`, a table and all under it) the key leaves out.
 KEY_EXCLUDED = {
     "name": "names the output folder and the video, never a pixel",
@@ -97,6 +98,8 @@ def render_settings(scene: Scene, mesh_digest: str, variant_name: str, golden_ba
         extra["look_lighting"] = LOOK_LIGHTING
     if scene.render.denoise != "none":  # frames denoised by an earlier build of the denoiser are not this one's
         extra["denoiser"] = DENOISER
+    if sky_split(scene):  # a sky split at the camera ray's vertex (render.integrator.sky_split): other noise
+        extra["sky_split"] = sky_split(scene)
     assert not set(extra) & set(d), "a scene section named like one of the key's own entries"
     return {**d, **extra}
 

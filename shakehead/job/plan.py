@@ -231,7 +231,7 @@ def disk_conflict(p: Plan) -> str | None:
             continue
         old = attrs.get("settings") or {}
         if any(old.get(k) != p.settings.get(k) for k in BUILD_ENTRIES):
-            continue  # an older shakehead's record (its key's layout, looks' lighting, denoiser): rendered again
+            continue  # an older build's record (key layout, looks' lighting, denoiser, sky split): rendered again
         diff = differences(p.settings, attrs.get("settings") or {}) or ["the render settings"]
         return f"frames on disk ({exr.name} ...) were rendered with other settings ({'; '.join(diff[:3])})"
     return None

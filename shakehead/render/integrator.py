@@ -40,6 +40,12 @@ SKY_SAMPLES = 1
 #: the milk truck's relRMSE from 0.0246 to 0.0206 in the same time, the duck's from 0.0374 to 0.0341 in 15% more
 BOX_SAMPLES = 2
 LOOK_LIGHT = "look_"
+#: extra BSDF samples at the camera ray's vertex that look only for a constant environment (found by BSDF samples
+#: alone), where it is the scene's one light but for point and directional lights (:func:`sky_split`): each a
+#: shadow ray, no path, and the path's own escape then weighs 1/(1 + SKY_SPLIT). On the point-light scene (256x256,
+#: 16 spp, 12 seeds) 1 took relRMSE 0.0118 -> 0.0097 for 1.23x the time (relRMSE^2 x seconds 0.108 -> 0.089), 2
+#: gave 0.086; under the rig (a dim backdrop beside three area lights) it bought nothing for 1.15x the time
+SKY_SPLIT = 1
 #: the channels the shadow catcher adds (its AOVs): its coverage, and the shadowed and unshadowed light samples'
 #: means. Defined here, with nothing imported: the bench's clean process loads this file on its own.
 CATCHER_CHANNELS = ("catcher.cov", "catcher.S.R", "catcher.S.G", "catcher.S.B", "catcher.U.R", "catcher.U.G",
@@ -53,6 +59,19 @@ def _mis(a, b):
     a2, b2 = dr.square(a), dr.square(b)
     w = a2 / (a2 + b2)
     return dr.select(dr.isfinite(w), w, 0.0)
+
+
+def sky_split(scene) -> int:
+    """The camera ray's vertex's extra samples of a constant environment (:data:`SKY_SPLIT`) for ``scene`` (a
+    :class:`shakehead.scene.model.Scene`), 0 for none: a constant light (or the ``flat`` look's environment) that
+    is all of the scene's light but for point and directional lights (whose samples are exact), rendered by
+    ``lights``. Where area lights or a map light the scene, the sky is not the noise."""
+    env = scene.environment
+    flat = env is not None and env.preset == "flat"
+    constant = sum(x.type == "constant" for x in scene.lights) + int(flat)
+    others = any(x.type not in ("constant", "point", "directional") for x in scene.lights)
+    mapped = env is not None and not flat
+    return SKY_SPLIT if scene.render.integrator == NAME and constant == 1 and not others and not mapped else 0
 
 
 def _light_samples(emitter, env_samples: int, look_ids: set[str]) -> tuple[int, int]:
@@ -156,11 +175,37 @@ def _light_samples_at(scene, sampler, si, bsdf, beta, emitter, m, on, L, ks):
     return L
 
 
+def _split_envs(scene, counts, k: int):
+    """The constant environment (not a map) found by BSDF samples alone, in a list, where the scene builder
+    asked for ``k`` > 0 extra samples of it (:func:`sky_split`); [] otherwise."""
+    if k == 0:
+        return []
+    return [e for e, (n, _) in zip(scene.emitters(), counts, strict=True)
+            if n == 0 and e.is_environment() and not mi.has_flag(e.flags(), mi.EmitterFlags.SpatiallyVarying)]
+
+
+def _split_env(scene, sampler, si, bsdf, beta, env, k: int, on, L):
+    """L with ``k`` more BSDF samples at ``si`` that look for the constant environment ``env`` alone (a shadow
+    ray each: where it meets nothing the environment is seen), each weighing 1/(1 + k)."""
+    ctx = mi.BSDFContext()
+    for _ in range(k):
+        bs, w = bsdf.sample(ctx, si, sampler.next_1d(on), sampler.next_2d(on), on)
+        d = si.to_world(bs.wo)
+        seen = on & (dr.max(w) > 0.0)
+        seen &= ~scene.ray_test(si.spawn_ray(d), seen)
+        sky = dr.zeros(mi.SurfaceInteraction3f)
+        sky.wi = -d
+        L = dr.select(seen, L + beta * w * env.eval(sky, seen) / (1 + k), L)
+    return L
+
+
 def _sample(self, scene, sampler, ray, medium=None, active=True):
     """One path per lane: (radiance, valid, no AOVs). Wrapped in ``dr.syntax`` by :func:`register`."""
     ctx = mi.BSDFContext()
     boxes, counts, sampled = _plan(scene, self.env_samples)
     env_by_bsdf_only = any(c[0] == 0 for c in counts)
+    split = _split_envs(scene, counts, self.sky_split)  # the constant sky split at the camera ray's vertex
+    split_taken = mi.Bool(False)
     env_sampled = any(c[0].is_environment() for c in sampled)
     ray = mi.Ray3f(ray)
     depth = mi.UInt32(0)
@@ -204,6 +249,8 @@ def _sample(self, scene, sampler, ray, medium=None, active=True):
         w_bsdf = dr.select(prev_delta, 1.0, _mis(prev_pdf, em_pdf))
         if env_by_bsdf_only:
             w_bsdf = dr.select(si.is_valid(), w_bsdf, 1.0)
+            if dr.hint(len(split) > 0, mode="scalar"):  # the camera ray's vertex took sky_split more of these
+                w_bsdf = dr.select(~si.is_valid() & split_taken & (depth == 1), 1.0 / (1 + self.sky_split), w_bsdf)
         emitted = beta * w_bsdf * ds.emitter.eval(si, active)
         if self.hide_emitters:  # render.alpha: what the camera sees directly of a light is left out
             emitted = dr.select(depth == 0, 0.0, emitted)
@@ -226,6 +273,10 @@ def _sample(self, scene, sampler, ray, medium=None, active=True):
                     if depth == 0:  # a symbolic branch: the later vertices skip these samples' work
                         L = _light_samples_at(scene, sampler, si, bsdf, beta, emitter, m, smooth, L,
                                               range(n, first))
+            if dr.hint(len(split) > 0, mode="scalar"):
+                if depth == 0:  # a symbolic branch, as above
+                    L = _split_env(scene, sampler, si, bsdf, beta, split[0], self.sky_split, smooth, L)
+                    split_taken = mi.Bool(smooth)
 
         if active_next:  # a symbolic branch: what missed (or ends here) skips sampling its next direction
             # BSDF sampling: the path's next direction
@@ -269,6 +320,7 @@ def register(mitsuba) -> None:
             self.hide_emitters = bool(props.get("hide_emitters", False))
             self.shadow_catcher = bool(props.get("shadow_catcher", False))
             self.env_samples = int(props.get("env_samples", ENV_SAMPLES))
+            self.sky_split = int(props.get("sky_split", 0))  # see sky_split(): the scene builder's choice
             # the radius about the origin that the object never leaves (0: not known): what can shadow the catcher
             self.object_reach = float(props.get("object_reach", 0.0))
 

@@ -277,10 +277,12 @@ def scene_dict(mi, scene: Scene, mesh_shape, emitting: dict[str, Any] | None = N
         integrator["shadow_catcher"] = True
         if kind == "lights" and object_reach > 0.0:
             integrator["object_reach"] = float(object_reach)
+    from . import integrator as lights
+
+    if kind == "lights" and lights.sky_split(scene):
+        integrator["sky_split"] = lights.sky_split(scene)
     env = scene.environment
     if kind == "lights" and env is not None and env.file is None and env.preset in (*BOXED, *SUNS):
-        from . import integrator as lights
-
         if analytic_boxes(scene):
             integrator["env_samples"] = 0  # the map left is a smooth gradient: BSDF samples find it
         elif analytic_sun(scene):

@@ -221,3 +221,23 @@ def test_frames_of_an_older_denoiser_are_rendered_again_not_refused(tmp_path):
     assert frames_io.read_attrs(exr)["settings"]["denoiser"] == DENOISER
     plain = render_settings(shakehead.load_scene(), "d", "llvm_ad_rgb", 1)
     assert "denoiser" not in plain  # frames without the denoiser keep their keys
+
+
+def test_frames_of_the_build_before_the_sky_split_are_rendered_again_not_refused(tmp_path):
+    """The flat look's constant sky is split at the camera ray's vertex (render.integrator.sky_split): other
+    random numbers, the same picture. Frames an older build rendered (no sky_split entry) are rendered again
+    once; the rig's scenes, whose sky is not split, keep their keys."""
+    from shakehead.render.integrator import SKY_SPLIT
+
+    out = tmp_path / "o"
+    _job(out, look="flat")
+    exr = out / "frames" / "0001.exr"
+    channels, attrs = frames_io.read_channels(exr)
+    assert attrs["settings"]["sky_split"] == SKY_SPLIT
+    del attrs["settings"]["sky_split"]  # as the build before it recorded the frame
+    attrs["render_key"], attrs["frame_hash"] = "0" * 64, "0" * 64
+    frames_io.write_exr(exr, np.stack([channels[c] for c in "RGBA" if c in channels], axis=2), attrs)
+    again = _job(out, look="flat")
+    assert again.frames_reused == 3 and [f.index for f in again.frames if not f.reused] == [1]
+    assert frames_io.read_attrs(exr)["settings"]["sky_split"] == SKY_SPLIT
+    assert "sky_split" not in render_settings(shakehead.load_scene(), "d", "llvm_ad_rgb", 1)

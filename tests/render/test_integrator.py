@@ -99,3 +99,54 @@ def test_lights_converges_to_path_under_an_environment_map(setup):
     z_all = np.sum(mean_l - mean_p) / np.sqrt(np.sum(sigma2))
     assert abs(z_all) < 4.0, z_all
     assert np.mean(var_l[covered]) * 128 < np.mean(var_p[covered]) * 512
+
+
+def _point_scene(size=(24, 18)):
+    """The point-light scene of bench --cycles (one point light and a constant sky of 1, the head in diffuse
+    0.5), from the default scene."""
+    from shakehead.bench.adaptive import matched_scene
+    from shakehead.scene.parse import load_scene
+
+    return matched_scene(load_scene(ROOT / "scenes" / "shakehead.toml", {"render.size": list(size),
+                                                                         "render.sampler": "independent"}))
+
+
+def test_a_sky_split_at_the_camera_vertex_keeps_the_picture_and_lowers_its_noise(monkeypatch):
+    """Where a constant sky is all the light but for point lights, the camera ray's vertex takes SKY_SPLIT more
+    BSDF samples of it: the same converged picture (against the build without them), less noise per sample."""
+    from shakehead.render import integrator
+
+    scene = _point_scene((96, 72))  # pixels small enough that their noise is the light's, not the pixel's area
+    assert integrator.sky_split(scene) == integrator.SKY_SPLIT > 0
+    job = job_of(scene)
+    mesh, track, choice = job.mesh, job.track, job.choice
+    m, batches = track.matrix[0], 16
+    mean_s, var_s = _renderer((scene, mesh, track, choice), spp=16).golden(m, 5, batches)
+    mean_s = mean_s[..., :3]
+    monkeypatch.setattr(integrator, "SKY_SPLIT", 0)
+    assert integrator.sky_split(scene) == 0
+    mean_n, var_n = _renderer((scene, mesh, track, choice), spp=16).golden(m, 6, batches)
+    mean_n = mean_n[..., :3]
+    sigma2 = (var_s + var_n) / batches
+    z_all = np.sum(mean_s - mean_n) / np.sqrt(np.sum(sigma2))
+    assert abs(z_all) < 4.0, z_all
+    # the bench's measure (relative: the sky's noise is in the crevices it half reaches): 0.78x measured
+    assert np.mean(var_s / (mean_s ** 2 + 1e-2)) < 0.88 * np.mean(var_n / (mean_n ** 2 + 1e-2))
+
+
+def test_the_sky_is_split_only_where_it_is_the_noise():
+    """The rule (render.integrator.sky_split): not under area lights (the default rig, whose frames keep their
+    keys) nor under a map; under the flat look's constant environment, and not for Mitsuba's path."""
+    from shakehead.render.integrator import SKY_SPLIT, sky_split
+    from shakehead.scene.parse import derive, load_scene, under_look
+
+    default = load_scene(ROOT / "scenes" / "shakehead.toml")
+    assert sky_split(default) == 0
+    assert sky_split(under_look(default, "flat")) == SKY_SPLIT
+    assert sky_split(under_look(default, "studio")) == 0
+    point = _point_scene()
+    assert sky_split(point) == SKY_SPLIT
+    assert sky_split(derive(point, {"render.integrator": "path"})) == 0
+    two = derive(point, {"lights": [{"type": "constant", "radiance": [1, 1, 1]},
+                                    {"type": "area", "position": [0, 2, 4], "radiance": [5, 5, 5]}]})
+    assert sky_split(two) == 0
