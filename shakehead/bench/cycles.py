@@ -49,8 +49,9 @@ SEEDS = (1, 2, 3)
 CYCLES_SPECS = ["fixed:8", "fixed:16", "fixed:32", "fixed:64", "fixed:128", "fixed:256", "adaptive:512:0.1",
                 "adaptive:512:0.05", "adaptive:512:0.03", "adaptive:512:0.02", "adaptive:512:0.01"]
 #: shakehead's counts are those its default sampler (multijitter, w x h with w = floor(sqrt(spp))) takes exactly
-#: (fixed:N; adaptive:MAX_SPP:THRESHOLD, as Cycles' specs): at most 1024 spp, where 256 stopped every object pixel
-#: of the hdri scene at its last pass (mean 90 spp, relRMSE 0.019, short of Cycles' 128-spp error)
+#: (fixed:N; adaptive:MAX_SPP:THRESHOLD, as Cycles' specs): a cap of 1024 that never binds (a pixel takes at most
+#: its passes' 228 spp, render.adaptive.PASS_SIZES), and thresholds down to 0.0035, where 0.005 ended short of the
+#: point scene's Cycles 128-spp error
 SHAKEHEAD_SPECS = ["fixed:4", "fixed:8", "fixed:16", "fixed:36", "fixed:64", "fixed:144", "fixed:256",
                    "adaptive:1024:0.04", "adaptive:1024:0.03", "adaptive:1024:0.02", "adaptive:1024:0.015",
                    "adaptive:1024:0.01", "adaptive:1024:0.007", "adaptive:1024:0.005", "adaptive:1024:0.0035"]

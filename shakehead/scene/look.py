@@ -22,7 +22,10 @@ LOOKS: dict[str, dict[str, dict[str, Any]]] = {
                "ground": {"mode": "shadow"}, "render": {"view": "neutral"}},
     "product": {"environment": {"preset": "product", "background": "color", "color": [0.8, 0.8, 0.8]},
                 "ground": {"mode": "shadow"}, "render": {"view": "neutral"}},
-    "outdoor": {"environment": {"preset": "outdoor", "background": "blurred"},
+    # the sky left once its sun is a light of its own is smooth: its warp with the mean kept (bench --looks:
+    # relRMSE 0.0292 -> 0.0279 and FLIP67 0.0161 -> 0.0145 on the duck, 0.0238 -> 0.0230 and 0.0099 -> 0.0092
+    # on the milk truck, 256x192, the same time)
+    "outdoor": {"environment": {"preset": "outdoor", "background": "blurred", "mis_compensation": False},
                 "ground": {"mode": "shadow"}, "render": {"view": "agx"}},
     "flat": {"environment": {"preset": "flat", "background": "color", "color": [0.5, 0.5, 0.5]},
              "ground": {"mode": "none"}, "render": {"view": "standard"}},
@@ -50,7 +53,8 @@ class Environment:
     background: str = "color"
     color: tuple[float, float, float] = (0.05, 0.05, 0.05)  # linear RGB of background = "color"
     # Mitsuba's envmap warp built without the map's mean (light samples go to the bright parts, BSDF samples
-    # find the rest): on every look measured, less error in less time (docs/pages/quality.md, bench --looks)
+    # find the rest): less error in less time on a map with its sun in it (docs/pages/quality.md, bench
+    # --looks); the outdoor look, whose sun is a light of its own, turns it off
     mis_compensation: bool = True
 
     def __post_init__(self) -> None:

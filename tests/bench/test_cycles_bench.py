@@ -116,8 +116,7 @@ def test_a_python_without_bpy_is_one_line_naming_it():
 
 
 def test_every_adaptive_spec_names_its_cap_and_the_job_takes_it():
-    """shakehead's adaptive specs carry their max_spp (as Cycles' do): the hdri scene's family stopped at the
-    default cap of 256, short of Cycles' 128-spp error."""
+    """shakehead's adaptive specs carry their max_spp (as Cycles' do), and the job takes it."""
     assert cycles.spec_settings("fixed:36") == {"render.spp": 36}
     assert cycles.spec_settings("adaptive:1024:0.005") == {"render.adaptive": True, "render.max_spp": 1024,
                                                              "render.noise_threshold": 0.005}

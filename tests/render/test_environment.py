@@ -302,3 +302,21 @@ def test_each_map_takes_the_light_samples_measured_for_its_kind(over, samples):
     _, r = renderer_for(shakehead.load_scene(None, mesh=HEAD, size=[16, 16], overrides=over))
     assert r.renderer.mi_scene.integrator().env_samples == (0 if samples is None else getattr(lights, samples))
     assert lights.ENV_SAMPLES != lights.LIGHTS_IN_MAP_SAMPLES  # else the cases above could not tell them apart
+
+
+def test_the_outdoor_sky_is_warped_with_its_mean_and_a_key_given_wins():
+    """Once its sun is a light of its own, the outdoor look's sky is smooth: its envmap warp keeps the map's
+    mean (no MIS compensation, measured by bench --looks), where a photograph with its sun in it takes it out."""
+    import mitsuba as mi
+
+    from shakehead.render.mitsuba_scene import environment_dict
+    from shakehead.scene.parse import under_look
+
+    base = shakehead.load_scene(None, mesh=HEAD, size=[16, 16])
+    outdoor = under_look(base, "outdoor")
+    city = shakehead.load_scene(None, mesh=HEAD, size=[16, 16], overrides={"environment.preset": "city"})
+    renderer_for(outdoor)  # the variant set
+    assert environment_dict(mi, outdoor)["mis_compensation"] is False
+    assert environment_dict(mi, city)["mis_compensation"] is True
+    given = under_look(base, "outdoor", environment={"mis_compensation": True})
+    assert environment_dict(mi, given)["mis_compensation"] is True
