@@ -98,8 +98,9 @@ def render_settings(scene: Scene, mesh_digest: str, variant_name: str, golden_ba
         extra["look_lighting"] = LOOK_LIGHTING
     if scene.render.denoise != "none":  # frames denoised by an earlier build of the denoiser are not this one's
         extra["denoiser"] = DENOISER
-    if sky_split(scene):  # a sky split at the camera ray's vertex (render.integrator.sky_split): other noise
-        extra["sky_split"] = sky_split(scene)
+    split = sky_split(scene)
+    if split:  # a sky split at the camera ray's vertex (render.integrator.sky_split): other noise
+        extra["sky_split"] = split
     assert not set(extra) & set(d), "a scene section named like one of the key's own entries"
     return {**d, **extra}
 

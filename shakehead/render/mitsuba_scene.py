@@ -279,8 +279,9 @@ def scene_dict(mi, scene: Scene, mesh_shape, emitting: dict[str, Any] | None = N
             integrator["object_reach"] = float(object_reach)
     from . import integrator as lights
 
-    if kind == "lights" and lights.sky_split(scene):
-        integrator["sky_split"] = lights.sky_split(scene)
+    split = lights.sky_split(scene) if kind == "lights" else 0
+    if split:
+        integrator["sky_split"] = split
     env = scene.environment
     if kind == "lights" and env is not None and env.file is None and env.preset in (*BOXED, *SUNS):
         if analytic_boxes(scene):
