@@ -33,9 +33,10 @@ from ..version import __version__
 KEY_SCHEMA = 2
 #: the looks' lighting as built (2: the procedural maps' soft boxes as rectangle lights, the shadow catcher a
 #: floor as bright as the picture shows it; 3: the catcher's and the boxes' extra light samples in branches of
-#: their own, which draw other random numbers; 4: the outdoor look's sky map without MIS compensation); scenes
-#: with an environment or a shadow catcher key on it, the rig's alone do not
-LOOK_LIGHTING = 4
+#: their own, which draw other random numbers; 4: the outdoor look's sky map without MIS compensation; 5: a
+#: photograph's sun a disc light of its own, a sun's disc sending the sky behind it too, one sample of it at
+#: the camera ray's vertex); scenes with an environment or a shadow catcher key on it, the rig's alone do not
+LOOK_LIGHTING = 5
 #: the denoiser as built (2: its picture laid over the raw render by the aux pass's coverage, so that what no
 #: camera ray met stays exact); denoised scenes key on it
 DENOISER = 2

@@ -163,26 +163,92 @@ def sun_direction(elevation: float, azimuth: float) -> np.ndarray:
     return np.array([math.sin(az) * math.cos(el), math.sin(el), math.cos(az) * math.cos(el)])
 
 
-@functools.lru_cache(maxsize=4)
-def sun_split(name: str) -> tuple[np.ndarray, np.ndarray, float, np.ndarray]:
-    """The map ``name`` (in :data:`SUNS`) split into its sky and its sun: (the map with the sun's disc filled
-    with the sky around it, read-only; the sun's unit direction; its radius in degrees; the radiance RGB of an
-    even disc of that radius that sends the light the map's disc sends above the sky)."""
-    img = load(name, None)
-    elevation, azimuth, radius = SUNS[name]
-    sun = sun_direction(elevation, azimuth)
-    h, w = img.shape[:2]
-    cos = directions(h, w) @ sun
-    disc = cos > math.cos(math.radians(radius))
-    ring = (cos > math.cos(math.radians(3 * radius))) & ~disc
-    solid = ((2 * np.pi / w) * (np.pi / h) * np.sin(np.pi * (np.arange(h) + 0.5) / h))[:, None] * np.ones(w)
-    sky = np.average(img[ring].astype(np.float64), axis=0, weights=solid[ring])
-    light = ((img[disc] - sky) * solid[disc][:, None]).sum(axis=0)
+#: a photographic map's sun: its brightest compact part, a disc light of its own where it sends at least this
+#: share of the map's light (the bundled city map's sends 0.23; forest's 0.05 and sunset's 0.03 stay in the map)
+SUN_SHARE = 0.1
+#: the largest radius in degrees of a sun that :func:`find_sun` takes out of a map
+SUN_MAX_RADIUS = 5.0
+
+
+def solid_angles(h: int, w: int) -> np.ndarray:
+    """(h, w) float64 solid angle of each pixel of a lat-long map."""
+    return ((2 * np.pi / w) * (np.pi / h) * np.sin(np.pi * (np.arange(h) + 0.5) / h))[:, None] * np.ones(w)
+
+
+def find_sun(image: np.ndarray) -> tuple[np.ndarray, float, float] | None:
+    """A photographic map's sun: (its unit direction, the radius in degrees of the part of the map taken out,
+    the radius of the even disc that sends its light), or None where the map has no small bright part that
+    sends :data:`SUN_SHARE` of its light.
+
+    The centre is the light-weighted mean direction within 2 degrees of the brightest pixel (then of that
+    mean, three times); the sky about it
+    is the median of the ring from :data:`SUN_MAX_RADIUS` to twice that; the disc reaches half a pixel past
+    the farthest pixel inside that radius brighter than ten times the sky (the sun and its glow). The even
+    disc has the light's spread as the envmap's bilinear lookup sends it (its mean squared angle from the
+    centre, a disc's R^2 / 2, plus the lookup's tent of a pixel, p^2 / 6 along each axis): shadows keep
+    their penumbra, where a disc of the whole part taken out would soften them."""
+    h, w = image.shape[:2]
+    d = directions(h, w)
+    lum = image.mean(axis=2, dtype=np.float64)
+    solid = solid_angles(h, w)
+    power = lum * solid
+    total = float(power.sum())
+    if total <= 0.0:
+        return None
+    centre = d[np.unravel_index(int(np.argmax(lum)), lum.shape)]
+    for _ in range(3):  # the brightest pixel may lie at the sun's edge: the window moves to the light
+        near = d @ centre > math.cos(math.radians(2.0))
+        centre = (d[near] * power[near][:, None]).sum(axis=0)
+        centre /= np.linalg.norm(centre)
+    angle = np.degrees(np.arccos(np.clip(d @ centre, -1.0, 1.0)))
+    sky = float(np.median(lum[(angle >= SUN_MAX_RADIUS) & (angle < 2 * SUN_MAX_RADIUS)]))
+    bright = (lum > 10.0 * sky) & (angle < SUN_MAX_RADIUS)
+    if not bright.any():
+        return None
+    radius = float(angle[bright].max()) + 90.0 / h
+    disc = angle < radius
+    above = float(power[disc].sum()) - sky * float(solid[disc].sum())
+    if above < SUN_SHARE * total:
+        return None
+    spread = float((power[disc] * angle[disc] ** 2).sum() / power[disc].sum()) + (180.0 / h) ** 2 / 3.0
+    return centre, radius, min(math.sqrt(2.0 * spread), radius)
+
+
+def disc_split(image: np.ndarray, sun: np.ndarray, taken: float, radius: float) -> tuple[np.ndarray, np.ndarray]:
+    """The map ``image`` split into a sky and a sun about the unit direction ``sun``: (the map with its pixels
+    within ``taken`` degrees of it black, read-only; the radiance RGB of an even disc of ``radius`` degrees
+    that sends all the light those pixels send). Together they send the map's light: nothing is lost or
+    counted twice (the disc light hides the sky behind it, and the sky is black there)."""
+    h, w = image.shape[:2]
+    disc = directions(h, w) @ sun > math.cos(math.radians(taken))
+    light = (image[disc].astype(np.float64) * solid_angles(h, w)[disc][:, None]).sum(axis=0)
     radiance = light / (2 * np.pi * (1 - math.cos(math.radians(radius))))
-    out = np.array(img, np.float32)
-    out[disc] = sky
+    out = np.array(image, np.float32)
+    out[disc] = 0.0
     out.setflags(write=False)
-    return out, sun, radius, radiance
+    return out, radiance
+
+
+@functools.lru_cache(maxsize=4)
+def sun_split(preset: str | None, file: str | None = None
+              ) -> tuple[np.ndarray, np.ndarray, float, np.ndarray] | None:
+    """The map of ``preset`` or ``file`` split into its sky and its sun (:func:`disc_split`): (the sky, the
+    sun's unit direction, its radius in degrees, the disc's radiance RGB), or None where the map has no sun
+    to take out. A preset of :data:`SUNS` has its sun where it was baked; a photographic map has its sun
+    where :func:`find_sun` finds one; the procedural maps' soft boxes are no sun."""
+    if file is None and preset in SUNS:
+        elevation, azimuth, radius = SUNS[preset]
+        sun, taken = sun_direction(elevation, azimuth), radius
+    elif file is None and preset not in FILES:
+        return None
+    else:
+        img = load(preset, file)
+        found = find_sun(img)
+        if found is None:
+            return None
+        sun, taken, radius = found
+    sky, radiance = disc_split(load(preset, file), sun, taken, radius)
+    return sky, sun, radius, radiance
 
 
 def floor_light(image: np.ndarray) -> tuple[float, float]:
@@ -190,7 +256,7 @@ def floor_light(image: np.ndarray) -> tuple[float, float]:
     each the mean over R, G, B, at a strength of 1."""
     h, w = image.shape[:2]
     d = directions(h, w)
-    solid = (2 * np.pi / w) * (np.pi / h) * np.sin(np.pi * (np.arange(h) + 0.5) / h)[:, None]
+    solid = solid_angles(h, w)
     lum = image.mean(axis=2)
     below = (d[..., 1] < 0) * solid
     return float((lum * np.clip(d[..., 1], 0.0, None) * solid).sum()), float((lum * below).sum() / below.sum())
@@ -268,7 +334,7 @@ def bake_outdoor(path: Path, elevation: float = 35.0, azimuth: float = -40.0, su
     sky = np.nan_to_num(np.clip(sky, 0, None))
     sky = sky / max(float(sky[: h // 2].mean()), 1e-6) * 0.23  # normalized: the upper half averages 0.23
     dirs = directions(h, w)
-    solid = (2 * np.pi / w) * (np.pi / h) * np.sin(np.pi * (np.arange(h) + 0.5) / h)[:, None]
+    solid = solid_angles(h, w)
     e_sky = float((sky.mean(axis=2) * np.clip(dirs[..., 1], 0, None) * solid).sum())  # on a level ground
     cos = dirs @ sun
     disc = cos > math.cos(math.radians(1.0))

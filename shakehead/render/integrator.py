@@ -35,11 +35,17 @@ ENV_SAMPLES = 2
 LIGHTS_IN_MAP_SAMPLES = 4
 #: light samples of a sky whose sun is a light of its own (the outdoor look) at every vertex
 SKY_SAMPLES = 1
-#: light samples of each of a look's own lights (ids LOOK_LIGHT*: the procedural maps' soft boxes, the outdoor
-#: sun) at the camera ray's vertex, one at later vertices: measured on the studio look, 256x192, 16 spp, 2 take
-#: the milk truck's relRMSE from 0.0246 to 0.0206 in the same time, the duck's from 0.0374 to 0.0341 in 15% more
+#: light samples of a photograph's sky whose sun is a light of its own, at every vertex: on the head under the
+#: city map (bench --scenes hdri: 256x256, 16 spp, 8 seeds, no MIS compensation), 2 gave relRMSE^2 x seconds
+#: 0.63, 3 gave 0.54 and 4 gave 0.55 (the whole map with its sun, 2 samples: 1.01)
+PHOTO_SKY_SAMPLES = 3
+#: light samples of each of a look's soft boxes (ids LOOK_BOX*) at the camera ray's vertex, one at later
+#: vertices: measured on the studio look, 256x192, 16 spp, 2 take the milk truck's relRMSE from 0.0246 to
+#: 0.0206 in the same time, the duck's from 0.0374 to 0.0341 in 15% more. A sun (LOOK_SUN) takes one: its
+#: samples differ only in its penumbra (on the head under the city map, 2 cost 7% more time for no less error)
 BOX_SAMPLES = 2
 LOOK_LIGHT = "look_"
+LOOK_BOX = "look_box"
 #: extra BSDF samples at the camera ray's vertex that look only for a constant environment (found by BSDF samples
 #: alone), where it is the scene's one light but for point and directional lights (:func:`sky_split`): each a
 #: shadow ray, no path, and the path's own escape then weighs 1/(1 + SKY_SPLIT). On the point-light scene (256x256,
@@ -74,7 +80,7 @@ def sky_split(scene) -> int:
     return SKY_SPLIT if scene.render.integrator == NAME and constant == 1 and not others and not mapped else 0
 
 
-def _light_samples(emitter, env_samples: int, look_ids: set[str]) -> tuple[int, int]:
+def _light_samples(emitter, env_samples: int, box_ids: set[str]) -> tuple[int, int]:
     """An emitter's light samples at a vertex: (at every vertex, at the camera ray's vertex). (0, 0) for an
     environment found by BSDF sampling alone: a constant one (infinite, not a delta, as a directional light is,
     not textured), or any map where ``env_samples`` is 0 (a smooth gradient)."""
@@ -82,7 +88,7 @@ def _light_samples(emitter, env_samples: int, look_ids: set[str]) -> tuple[int, 
         flat = not mi.has_flag(emitter.flags(), mi.EmitterFlags.SpatiallyVarying)
         return (0, 0) if flat or env_samples == 0 else (env_samples, env_samples)
     shape = emitter.get_shape()
-    return (1, BOX_SAMPLES) if shape is not None and shape.id() in look_ids else (1, 1)
+    return (1, BOX_SAMPLES) if shape is not None and shape.id() in box_ids else (1, 1)
 
 
 def _plan(scene, env_samples: int):
@@ -93,10 +99,10 @@ def _plan(scene, env_samples: int):
     uniform sphere samples, and it saves a shadow ray per vertex. An environment map (a look) is sampled several
     times a vertex: with one sample, which of its soft boxes or its sun the sample lands on is most of the
     noise, as picking one light of a rig is. A soft box takes BOX_SAMPLES light samples at the camera ray's
-    vertex (the picture's direct light). See :func:`_light_samples`."""
+    vertex (the picture's direct light), a sun one. See :func:`_light_samples`."""
     boxes = [x for x in scene.shapes() if x.id().startswith(LOOK_LIGHT)]
-    look_ids = {b.id() for b in boxes}
-    counts = [_light_samples(e, env_samples, look_ids) for e in scene.emitters()]
+    box_ids = {b.id() for b in boxes if b.id().startswith(LOOK_BOX)}
+    counts = [_light_samples(e, env_samples, box_ids) for e in scene.emitters()]
     sampled = [(e, n, first) for e, (n, first) in zip(scene.emitters(), counts, strict=True) if n > 0]
     return boxes, counts, sampled
 
@@ -162,11 +168,17 @@ def _catcher_light(scene, sampler, si, bsdf, on_catcher, counts, boxes, reach: f
 
 
 def _light_samples_at(scene, sampler, si, bsdf, beta, emitter, m, on, L, ks):
-    """L with ``len(ks)`` light samples of ``emitter`` at the vertex ``si`` added where ``on`` (each weighing
-    1/m, MIS against BSDF sampling as m times its pdf); a shadow ray only where a sample carries light."""
+    """L with light samples ``ks`` (their indices among the vertex's m) of ``emitter`` at the vertex ``si``
+    added where ``on`` (each weighing 1/m, MIS against BSDF sampling as m times its pdf); a shadow ray only
+    where a sample carries light. Sample j of m draws from strip j of the light's sample square, so that the m
+    are a stratified set (each is still uniform over the square): on the head under the city map's sky (3
+    samples) relRMSE 0.0483 -> 0.0449 in the same time."""
     ctx = mi.BSDFContext()
-    for _ in ks:
-        d_s, em_w = emitter.sample_direction(si, sampler.next_2d(on), on)
+    for j in ks:
+        u = sampler.next_2d(on)
+        if dr.hint(not (isinstance(m, int) and m == 1), mode="scalar"):
+            u = mi.Point2f(dr.minimum((u.x + j) / m, 0.99999994), u.y)  # below 1: the warps' domain
+        d_s, em_w = emitter.sample_direction(si, u, on)
         bsdf_val, bsdf_pdf = bsdf.eval_pdf(ctx, si, si.to_local(d_s.d), on)
         contrib = beta * dr.select(d_s.delta, 1.0, _mis(m * d_s.pdf, bsdf_pdf)) * bsdf_val * em_w / m
         vis = on & (d_s.pdf != 0.0) & (dr.max(contrib) > 0.0)  # not behind the surface, not off the light
@@ -203,6 +215,7 @@ def _sample(self, scene, sampler, ray, medium=None, active=True):
     """One path per lane: (radiance, valid, no AOVs). Wrapped in ``dr.syntax`` by :func:`register`."""
     ctx = mi.BSDFContext()
     boxes, counts, sampled = _plan(scene, self.env_samples)
+    soft = [b for b in boxes if b.id().startswith(LOOK_BOX)]  # the soft boxes (BOX_SAMPLES), not a sun
     env_by_bsdf_only = any(c[0] == 0 for c in counts)
     split = _split_envs(scene, counts, self.sky_split)  # the constant sky split at the camera ray's vertex
     split_taken = mi.Bool(False)
@@ -242,10 +255,10 @@ def _sample(self, scene, sampler, ray, medium=None, active=True):
         # emission reached by BSDF sampling (or the camera ray), MIS against that emitter's own pdf
         ds = mi.DirectionSample3f(scene, si=si, ref=prev_si)
         em_pdf = ds.emitter.pdf_direction(prev_si, ds, active & ~prev_delta)
-        if env_sampled:  # a miss finds the map, whose light strategy took ENV_SAMPLES samples
+        if env_sampled:  # a miss finds the map, whose light strategy took env_samples samples
             em_pdf = dr.select(si.is_valid(), em_pdf, em_pdf * self.env_samples)
-        if dr.hint(len(boxes) > 0 and BOX_SAMPLES > 1, mode="scalar"):  # a box seen from the first vertex
-            em_pdf = dr.select(on_box & (depth == 1), em_pdf * BOX_SAMPLES, em_pdf)
+        if dr.hint(len(soft) > 0 and BOX_SAMPLES > 1, mode="scalar"):  # a box seen from the first vertex
+            em_pdf = dr.select(_hits_any(si, soft) & (depth == 1), em_pdf * BOX_SAMPLES, em_pdf)
         w_bsdf = dr.select(prev_delta, 1.0, _mis(prev_pdf, em_pdf))
         if env_by_bsdf_only:
             w_bsdf = dr.select(si.is_valid(), w_bsdf, 1.0)

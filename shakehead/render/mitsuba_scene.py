@@ -138,6 +138,9 @@ GROUND_HALF_SIZE = 200.0  # the ground plane's half side, in normalized units (t
 #: how far a look's own lights (its soft boxes, its sun) stand from the object (normalized units: the object
 #: is in the unit sphere, so that they subtend the map's boxes and sun to within a few percent from anywhere on it)
 LOOK_LIGHT_DISTANCE = 50.0
+#: how far the sun stands: a sun of a degree's radius moved by the object's 1/50 of a radian would shift its
+#: light by a degree across the object (measured on the city map: relRMSE 0.011 against the map's own sun)
+SUN_DISTANCE = 1000.0
 
 
 #: the procedural maps with soft boxes
@@ -152,11 +155,17 @@ def analytic_boxes(scene: Scene) -> bool:
     return e is not None and e.file is None and e.preset in BOXED and e.follow == "camera"
 
 
+def _map_file(e) -> str | None:
+    return None if e.file is None else str(e.file)
+
+
 def analytic_sun(scene: Scene) -> bool:
     """Whether the environment's sun is a disc light (:func:`look_light_dicts`) and the map keeps its sky:
-    the ``outdoor`` preset, with the map fixed to the camera."""
+    the ``outdoor`` preset, or a photographic map (bundled or a file) with a sun in it
+    (:func:`~shakehead.render.environment.sun_split`), with the map fixed to the camera."""
     e = scene.environment
-    return e is not None and e.file is None and e.preset in SUNS and e.follow == "camera"
+    return (e is not None and e.follow == "camera" and e.preset != "flat"
+            and sun_split(e.preset, _map_file(e)) is not None)
 
 
 def environment_dict(mi, scene: Scene, yaw: float = 0.0) -> dict[str, Any]:
@@ -168,17 +177,24 @@ def environment_dict(mi, scene: Scene, yaw: float = 0.0) -> dict[str, Any]:
     if analytic_boxes(scene):
         img = gradient_map(e.preset)
     elif analytic_sun(scene):
-        img = sun_split(e.preset)[0]
+        img = sun_split(e.preset, _map_file(e))[0]
     else:
-        img = load(e.preset, None if e.file is None else str(e.file))
+        img = load(e.preset, _map_file(e))
     return {"type": "envmap", "bitmap": mi.Bitmap(np.array(img, dtype=np.float32)), "scale": e.strength,
-            "to_world": environment_to_world(mi, e.rotation, yaw), "mis_compensation": e.mis_compensation}
+            "to_world": environment_to_world(mi, e.rotation, yaw), "mis_compensation": mis_compensation(scene)}
 
 
-def _far_light(mi, shape: str, c, t, b, half: tuple[float, float], radiance, turn) -> dict[str, Any]:
-    """A black ``shape`` (rectangle or disk) at :data:`LOOK_LIGHT_DISTANCE` in direction ``c``, facing the
-    origin, of half-extents ``half`` (tan of the half angles along ``t`` and ``b``), emitting ``radiance``."""
-    r = LOOK_LIGHT_DISTANCE
+def mis_compensation(scene: Scene) -> bool:
+    """The environment's ``mis_compensation``, "auto" resolved: off where its sun is a light of its own
+    (:func:`analytic_sun`), so that the sky left is warped with its mean; on elsewhere."""
+    e = scene.environment
+    return (not analytic_sun(scene)) if e.mis_compensation == "auto" else bool(e.mis_compensation)
+
+
+def _far_light(mi, shape: str, c, t, b, half: tuple[float, float], radiance, turn,
+               r: float = LOOK_LIGHT_DISTANCE) -> dict[str, Any]:
+    """A black ``shape`` (rectangle or disk) at distance ``r`` in direction ``c``, facing the origin, of
+    half-extents ``half`` (tan of the half angles along ``t`` and ``b``), emitting ``radiance``."""
     m = np.eye(4)  # columns: the shape's x along t, y along b, its normal (+z) towards the origin
     m[:3, 0], m[:3, 1], m[:3, 2], m[:3, 3] = t * (r * half[0]), b * (r * half[1]), -np.asarray(c), np.asarray(c) * r
     return {"type": shape, "to_world": turn @ mi.ScalarTransform4f(m.tolist()),
@@ -200,11 +216,12 @@ def look_light_dicts(mi, scene: Scene) -> dict[str, Any]:
         for i, (c, t, b, half, radiance) in enumerate(soft_boxes(e.preset)):
             out[f"look_box_{i}"] = _far_light(mi, "rectangle", c, t, b, half, radiance * e.strength, turn)
     if analytic_sun(scene):
-        _, c, radius, radiance = sun_split(e.preset)
+        _, c, radius, radiance = sun_split(e.preset, _map_file(e))
         t = np.cross([0.0, 1.0, 0.0], c)
         t /= np.linalg.norm(t)
         k = math.tan(math.radians(radius))
-        out["look_sun"] = _far_light(mi, "disk", c, t, np.cross(c, t), (k, k), radiance * e.strength, turn)
+        out["look_sun"] = _far_light(mi, "disk", c, t, np.cross(c, t), (k, k), radiance * e.strength, turn,
+                                     SUN_DISTANCE)
     return out
 
 
@@ -283,12 +300,13 @@ def scene_dict(mi, scene: Scene, mesh_shape, emitting: dict[str, Any] | None = N
     if split:
         integrator["sky_split"] = split
     env = scene.environment
-    if kind == "lights" and env is not None and env.file is None and env.preset in (*BOXED, *SUNS):
+    procedural = env is not None and env.file is None and env.preset in (*BOXED, *SUNS)
+    if kind == "lights" and env is not None:
         if analytic_boxes(scene):
             integrator["env_samples"] = 0  # the map left is a smooth gradient: BSDF samples find it
-        elif analytic_sun(scene):
-            integrator["env_samples"] = lights.SKY_SAMPLES  # the map left is a sky without its sun
-        else:  # the map follows the object: its soft boxes or its sun stay in it
+        elif analytic_sun(scene):  # the map left is a sky without its sun
+            integrator["env_samples"] = lights.SKY_SAMPLES if procedural else lights.PHOTO_SKY_SAMPLES
+        elif procedural:  # the map follows the object: its soft boxes or its sun stay in it
             integrator["env_samples"] = lights.LIGHTS_IN_MAP_SAMPLES
     aovs = aov_spec(r.passes)
     if aovs:  # the beauty pass is unchanged inside the aov integrator (same rays, same random numbers)

@@ -22,10 +22,7 @@ LOOKS: dict[str, dict[str, dict[str, Any]]] = {
                "ground": {"mode": "shadow"}, "render": {"view": "neutral"}},
     "product": {"environment": {"preset": "product", "background": "color", "color": [0.8, 0.8, 0.8]},
                 "ground": {"mode": "shadow"}, "render": {"view": "neutral"}},
-    # the sky left once its sun is a light of its own is smooth: its warp with the mean kept (bench --looks:
-    # relRMSE 0.0292 -> 0.0279 and FLIP67 0.0161 -> 0.0145 on the duck, 0.0238 -> 0.0230 and 0.0099 -> 0.0092
-    # on the milk truck, 256x192, the same time)
-    "outdoor": {"environment": {"preset": "outdoor", "background": "blurred", "mis_compensation": False},
+    "outdoor": {"environment": {"preset": "outdoor", "background": "blurred"},
                 "ground": {"mode": "shadow"}, "render": {"view": "agx"}},
     "flat": {"environment": {"preset": "flat", "background": "color", "color": [0.5, 0.5, 0.5]},
              "ground": {"mode": "none"}, "render": {"view": "standard"}},
@@ -53,9 +50,12 @@ class Environment:
     background: str = "color"
     color: tuple[float, float, float] = (0.05, 0.05, 0.05)  # linear RGB of background = "color"
     # Mitsuba's envmap warp built without the map's mean (light samples go to the bright parts, BSDF samples
-    # find the rest): less error in less time on a map with its sun in it (docs/pages/quality.md, bench
-    # --looks); the outdoor look, whose sun is a light of its own, turns it off
-    mis_compensation: bool = True
+    # find the rest): true or false, or "auto": less error in less time on a map with its sun in it
+    # (docs/pages/quality.md), so false where the sun is a light of its own (the outdoor look, a photograph's
+    # sun taken out) and the sky left is smooth (bench --looks: relRMSE 0.0292 -> 0.0279 and FLIP67 0.0161 ->
+    # 0.0145 on the outdoor duck, 0.0238 -> 0.0230 and 0.0099 -> 0.0092 on the milk truck, 256x192, the same
+    # time), true elsewhere
+    mis_compensation: bool | str = "auto"
 
     def __post_init__(self) -> None:
         if (self.preset is None) == (self.file is None):

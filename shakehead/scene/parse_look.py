@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from .checks import Ctx, boolean, check_keys, choice, number, section_table, triple
+from .checks import Ctx, check_keys, choice, number, section_table, triple
 from .look import BACKGROUNDS, ENV_FOLLOW, ENVIRONMENT_PRESETS, GROUND_MODES, LOOKS, Environment, Ground
 
 
@@ -38,8 +38,14 @@ def parse_environment(ctx: Ctx, t: dict[str, Any], base: Path | None) -> Environ
         follow=choice(ctx, "follow", t.get("follow", d.follow), ENV_FOLLOW),
         background=choice(ctx, "background", t.get("background", d.background), BACKGROUNDS),
         color=triple(ctx, "color", t.get("color", list(d.color)), lo=0.0),
-        mis_compensation=boolean(ctx, "mis_compensation", t.get("mis_compensation", d.mis_compensation)),
+        mis_compensation=_mis_compensation(ctx, t.get("mis_compensation", d.mis_compensation)),
     )
+
+
+def _mis_compensation(ctx: Ctx, v: Any) -> bool | str:
+    if v != "auto" and not isinstance(v, bool):
+        raise ctx.fail("mis_compensation", v, 'must be true, false or "auto"')
+    return v
 
 
 def parse_ground(ctx: Ctx, t: dict[str, Any]) -> Ground:

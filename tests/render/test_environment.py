@@ -195,19 +195,22 @@ def test_the_soft_boxes_are_rectangle_lights_that_light_as_the_map_does():
     assert np.median(np.abs(a[lit] - b[lit]) / b[lit]) < 0.06  # pixel by pixel too: the same picture
 
 
-def test_the_outdoor_sun_is_a_disc_light_that_lights_as_the_map_does():
-    """outdoor's sun is a disc light (the map keeps its sky) of the map's sun's light, where the map is fixed
-    to the camera; the picture converges to that of the map with its sun (follow = "object", still)."""
-    irradiance, _ = env.floor_light(env.load("outdoor", None))
-    sky, sun, radius, radiance = env.sun_split("outdoor")
+@pytest.mark.parametrize(("look", "preset"), [("outdoor", "outdoor"), ("studio", "city")])
+def test_a_sun_is_a_disc_light_that_lights_as_the_map_does(look, preset):
+    """outdoor's sun, and the sun of a photograph (the city map), is a disc light (the map keeps its sky) of
+    the map's sun's light, where the map is fixed to the camera; the picture converges to that of the map with
+    its sun (follow = "object", still), pixel by pixel."""
+    img = env.load(preset, None)
+    irradiance, _ = env.floor_light(img)
+    sky, sun, radius, radiance = env.sun_split(preset)
     sun_on_floor = radiance.mean() * 2 * np.pi * (1 - np.cos(np.radians(radius))) * sun[1]
-    assert env.floor_light(sky)[0] + sun_on_floor == pytest.approx(irradiance, rel=1e-3)  # no light lost
-    assert sky.max() < 10 and radiance.min() > 1000  # the sun left the map
+    assert env.floor_light(sky)[0] + sun_on_floor == pytest.approx(irradiance, rel=2e-3)  # no light lost
+    assert sky.max() < 0.01 * img.max() and radiance.min() > 1000  # the sun left the map
     means, shapes = {}, {}
     for follow in ("camera", "object"):
-        scene = shakehead.load_scene(None, mesh=HEAD, size=[32, 24], look="outdoor", variant="llvm_ad_rgb",
+        scene = shakehead.load_scene(None, mesh=HEAD, size=[32, 24], look=look, variant="llvm_ad_rgb",
                                      overrides={"render.sampler": "independent", "environment.follow": follow,
-                                                "ground.mode": "none"})
+                                                "environment.preset": preset, "ground.mode": "none"})
         _, r = renderer_for(scene)
         shapes[follow] = sorted(s.id() for s in r.renderer.mi_scene.shapes() if s.id().startswith("look_"))
         mean, _ = r.golden(np.eye(4), 5, 8)
@@ -217,6 +220,34 @@ def test_the_outdoor_sun_is_a_disc_light_that_lights_as_the_map_does():
     lit = b.mean(axis=2) > 0.02
     assert lit.mean() > 0.2
     assert abs(a[lit].mean() / b[lit].mean() - 1.0) < 0.02
+    assert np.median(np.abs(a[lit] - b[lit]) / b[lit]) < 0.06
+
+
+def test_a_photographs_sun_is_found_where_it_is_and_only_where_one_is():
+    """find_sun takes out a small bright disc that sends a tenth of a map's light, at its place and of its
+    spread (a synthetic sky with a sun of 1.5 degrees), and the bundled city map's sun (a quarter of its
+    light); not the broad light of forest, courtyard, sunset (a weak sun low down) or the soft boxes."""
+    h, w = 256, 512
+    d = env.directions(h, w)
+    true = np.array([0.3, 0.6, -0.5])
+    true /= np.linalg.norm(true)
+    sky = np.ones((h, w, 3), np.float32) * np.float32(0.5 + 0.5 * np.clip(d[..., 1:2], 0, 1))
+    disc = d @ true > np.cos(np.radians(1.5))
+    sunny = sky.copy()
+    sunny[disc] += 2000.0
+    found = env.find_sun(sunny)
+    assert found is not None
+    centre, taken, radius = found
+    assert np.degrees(np.arccos(centre @ true)) < 0.2
+    assert taken >= 1.5 and 1.2 < radius < 1.9  # all of the disc taken out, an even disc of its spread
+    assert env.find_sun(sky) is None  # no sun
+    weak = sky.copy()
+    weak[disc] += 20.0  # a sun that sends 3% of the light
+    assert env.find_sun(weak) is None
+    c, _, r = env.find_sun(env.load("city", None))
+    assert 0.3 < r < 1.0 and c[1] > 0.5  # high in the sky, a degree across
+    for name in ("forest", "courtyard", "sunset", "studio", "product"):
+        assert env.sun_split(name) is None, name
 
 
 def test_a_camera_ray_that_meets_a_soft_box_sees_the_background():
@@ -290,7 +321,9 @@ def test_the_denoiser_leaves_the_background_exact():
 
 
 @pytest.mark.parametrize(("over", "samples"), [
-    ({"environment.preset": "city"}, "ENV_SAMPLES"),  # a photograph
+    ({"environment.preset": "forest"}, "ENV_SAMPLES"),  # a photograph with no sun to take out
+    ({"environment.preset": "city", "environment.follow": "object"}, "ENV_SAMPLES"),  # its sun stays in it
+    ({"environment.preset": "city"}, "PHOTO_SKY_SAMPLES"),  # the sun is a light: the sky left
     ({"environment.preset": "studio", "environment.follow": "object"}, "LIGHTS_IN_MAP_SAMPLES"),  # boxes in the map
     ({"environment.preset": "outdoor", "environment.follow": "object"}, "LIGHTS_IN_MAP_SAMPLES"),  # its sun too
     ({"environment.preset": "studio"}, None),  # the boxes are lights: the gradient by BSDF samples (0)
@@ -301,22 +334,32 @@ def test_each_map_takes_the_light_samples_measured_for_its_kind(over, samples):
 
     _, r = renderer_for(shakehead.load_scene(None, mesh=HEAD, size=[16, 16], overrides=over))
     assert r.renderer.mi_scene.integrator().env_samples == (0 if samples is None else getattr(lights, samples))
-    assert lights.ENV_SAMPLES != lights.LIGHTS_IN_MAP_SAMPLES  # else the cases above could not tell them apart
+    # else the cases above could not tell them apart
+    assert len({lights.ENV_SAMPLES, lights.LIGHTS_IN_MAP_SAMPLES, lights.PHOTO_SKY_SAMPLES, lights.SKY_SAMPLES}) == 4
 
 
-def test_the_outdoor_sky_is_warped_with_its_mean_and_a_key_given_wins():
-    """Once its sun is a light of its own, the outdoor look's sky is smooth: its envmap warp keeps the map's
-    mean (no MIS compensation, measured by bench --looks), where a photograph with its sun in it takes it out."""
+def test_a_sky_without_its_sun_is_warped_with_its_mean_and_a_key_given_wins():
+    """Once its sun is a light of its own, a sky is smooth: its envmap warp keeps the map's mean (no MIS
+    compensation, measured by bench --looks and --scenes hdri), where a photograph with its sun in it (or none
+    to take out) takes it out; "auto" is the default, and true or false given wins."""
     import mitsuba as mi
 
     from shakehead.render.mitsuba_scene import environment_dict
     from shakehead.scene.parse import under_look
 
     base = shakehead.load_scene(None, mesh=HEAD, size=[16, 16])
-    outdoor = under_look(base, "outdoor")
-    city = shakehead.load_scene(None, mesh=HEAD, size=[16, 16], overrides={"environment.preset": "city"})
-    renderer_for(outdoor)  # the variant set
-    assert environment_dict(mi, outdoor)["mis_compensation"] is False
-    assert environment_dict(mi, city)["mis_compensation"] is True
+
+    def env(**over):
+        return shakehead.load_scene(None, mesh=HEAD, size=[16, 16],
+                                    overrides={f"environment.{k}": v for k, v in over.items()})
+
+    renderer_for(base)  # the variant set
+    assert base.environment.mis_compensation == "auto"
+    assert environment_dict(mi, under_look(base, "outdoor"))["mis_compensation"] is False
+    assert environment_dict(mi, env(preset="city"))["mis_compensation"] is False  # its sun taken out
+    assert environment_dict(mi, env(preset="city", follow="object"))["mis_compensation"] is True  # left in
+    assert environment_dict(mi, env(preset="forest"))["mis_compensation"] is True  # no sun to take out
     given = under_look(base, "outdoor", environment={"mis_compensation": True})
     assert environment_dict(mi, given)["mis_compensation"] is True
+    assert environment_dict(mi, env(preset="city", mis_compensation=True))["mis_compensation"] is True
+    assert environment_dict(mi, env(preset="forest", mis_compensation=False))["mis_compensation"] is False

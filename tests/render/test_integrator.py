@@ -134,6 +134,29 @@ def test_a_sky_split_at_the_camera_vertex_keeps_the_picture_and_lowers_its_noise
     assert np.mean(var_s / (mean_s ** 2 + 1e-2)) < 0.88 * np.mean(var_n / (mean_n ** 2 + 1e-2))
 
 
+def test_a_photographs_sun_as_a_light_of_its_own_lowers_the_noise():
+    """The head under the city map alone (bench --scenes hdri, smaller): with the map's sun a disc light of its
+    own, sampled at every vertex, and the sky left warped with its mean (render.mitsuba_scene.analytic_sun),
+    the noise per sample is under 0.6x that of the map with its sun in it (the same picture: follow = "object"
+    keeps the sun in the map; tests/render/test_environment.py compares the two)."""
+    from shakehead.bench.adaptive import hdri_scene
+    from shakehead.render.mitsuba_scene import analytic_sun
+    from shakehead.scene.parse import derive, load_scene
+
+    split = hdri_scene(load_scene(ROOT / "scenes" / "shakehead.toml", {"render.size": [64, 64]}))
+    whole = derive(split, {"environment.follow": "object"})
+    assert analytic_sun(split) and not analytic_sun(whole)
+    rel = []
+    for scene in (split, whole):
+        job = job_of(scene)
+        mean, var = pipeline_of(scene, job.mesh, job.choice).golden(job.track.matrix[0], 5, 12)
+        lit = mean[..., :3].mean(axis=2) > 0.05
+        lit[1:-1, 1:-1] &= lit[:-2, 1:-1] & lit[2:, 1:-1] & lit[1:-1, :-2] & lit[1:-1, 2:]  # not its outline
+        assert lit.mean() > 0.2
+        rel.append(np.mean((var / (mean[..., :3] ** 2 + 1e-2))[lit]))
+    assert rel[0] < 0.6 * rel[1], rel
+
+
 def test_the_sky_is_split_only_where_it_is_the_noise():
     """The rule (render.integrator.sky_split): not under area lights (the default rig, whose frames keep their
     keys) nor under a map; under the flat look's constant environment, and not for Mitsuba's path."""
