@@ -181,9 +181,9 @@ def find_sun(image: np.ndarray) -> tuple[np.ndarray, float, float] | None:
     sends :data:`SUN_SHARE` of its light.
 
     The centre is the light-weighted mean direction within 2 degrees of the brightest pixel (then of that
-    mean, three times); the sky about it
-    is the median of the ring from :data:`SUN_MAX_RADIUS` to twice that; the disc reaches half a pixel past
-    the farthest pixel inside that radius brighter than ten times the sky (the sun and its glow). The even
+    mean, three times); the sky about it is the median of the ring from :data:`SUN_MAX_RADIUS` to twice that;
+    the part taken out reaches half a pixel past the farthest pixel inside that radius brighter than ten
+    times the sky (the sun and its glow). The even
     disc has the light's spread as the envmap's bilinear lookup sends it (its mean squared angle from the
     centre, a disc's R^2 / 2, plus the lookup's tent of a pixel, p^2 / 6 along each axis): shadows keep
     their penumbra, where a disc of the whole part taken out would soften them."""

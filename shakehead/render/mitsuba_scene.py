@@ -138,8 +138,9 @@ GROUND_HALF_SIZE = 200.0  # the ground plane's half side, in normalized units (t
 #: how far a look's own lights (its soft boxes, its sun) stand from the object (normalized units: the object
 #: is in the unit sphere, so that they subtend the map's boxes and sun to within a few percent from anywhere on it)
 LOOK_LIGHT_DISTANCE = 50.0
-#: how far the sun stands: a sun of a degree's radius moved by the object's 1/50 of a radian would shift its
-#: light by a degree across the object (measured on the city map: relRMSE 0.011 against the map's own sun)
+#: how far a sun stands: at LOOK_LIGHT_DISTANCE its direction would swing by a degree across the object (the
+#: head under the city map's sun disc: relRMSE 0.0137 against the head under the whole map at 50 units, a
+#: smooth shift of its light; 0.0085 at 1000, the two 4096-spp renders' own noise)
 SUN_DISTANCE = 1000.0
 
 
