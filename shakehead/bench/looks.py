@@ -6,8 +6,9 @@ or, with ``--assets``, each asset file's frame 5 of a 24-frame turntable
 measured as :mod:`.quality` measures the default scene: against its own
 converged reference, at several spp of the default integrator and sampler
 (the product's default, ``lights`` 16 spp, is the row named ``default``),
-with the denoiser, with adaptive sampling at two thresholds, and (for maps) without Mitsuba's
-``mis_compensation`` (on by default). The
+with the denoiser, with adaptive sampling at two thresholds, and (for maps) with Mitsuba's
+``mis_compensation`` the other way from the default (``"auto"``: off where the map's sun is a light of its
+own, on elsewhere; the row is named ``lights 16 mis_compensation off`` or ``... on``). The
 figure a user compares is the seconds per frame at which a look reaches the
 error of the first look (the rig) at its default, and the spp that
 take it there, both interpolated log-log between the nearest measured spp;
@@ -35,13 +36,16 @@ def look_options(has_map: bool) -> list[Option]:
     # adaptive sampling at two thresholds: where its samples go (the object, or the shadow catcher too)
     opts += [Option(f"lights adaptive {t:g}", "lights", MJ, 16, threshold=t) for t in ADAPTIVE_THRESHOLDS]
     if has_map:
-        opts.append(Option("lights 16 no mis_compensation", "lights", MJ, 16, "none", "mis"))
+        opts.append(Option("lights 16 mis_compensation flipped", "lights", MJ, 16, "none", "mis"))
     return opts
 
 
 def _look_scene(scene, look: str, mis: bool = False):
-    # mis: the other way from the default
-    return under_look(scene, look, environment={"mis_compensation": False} if mis else None)
+    """``scene`` under ``look``; ``mis``: its map's ``mis_compensation`` the other way from the default's."""
+    from ..render.mitsuba_scene import mis_compensation
+
+    s = under_look(scene, look)
+    return under_look(scene, look, environment={"mis_compensation": not mis_compensation(s)}) if mis else s
 
 
 def bench_looks(scene, looks: list[str], rounds: int = 2, ref_spp: int = 1024, log=print,
@@ -58,9 +62,11 @@ def bench_looks(scene, looks: list[str], rounds: int = 2, ref_spp: int = 1024, l
                             frame=frame)
         mis = [o for o in opts if o.quality == "mis"]
         if mis:  # the same map, its warp built with the mean: another scene (the reference is the same picture)
-            m = bench_quality(_look_scene(scene, look, mis=True), rounds=rounds, ref_spp=ref_spp,
+            flipped = _look_scene(scene, look, mis=True)
+            m = bench_quality(flipped, rounds=rounds, ref_spp=ref_spp,
                               options=[RIG_DEFAULT], log=log, base_option=RIG_DEFAULT, frame=frame)
-            row = dict(m["rows"][0], label=mis[0].label)
+            on = "on" if flipped.environment.mis_compensation else "off"
+            row = dict(m["rows"][0], label=f"lights 16 mis_compensation {on}")
             res["rows"].append(row)
         rows = {r["label"]: r for r in res["rows"]}
         if target is None:  # the first look is the yardstick: the rig at its default

@@ -20,6 +20,8 @@ def test_looks_bench_on_an_asset_gives_each_looks_default_against_the_rig(tmp_pa
         assert {"default: lights 16", "lights 4", "lights 32", "lights 64", "lights 16 oidn fast"} <= set(rows)
         assert rows["default: lights 16"]["spp"] == 16 and e["settings"]["frame"] == 5
         assert rows["lights 64"]["relrmse"] < rows["lights 4"]["relrmse"]
+    # studio's map keeps MIS compensation by default ("auto": no sun of its own): the row turns it off
+    assert "lights 16 mis_compensation off" in {x["label"] for x in res["looks"]["studio"]["rows"]}
     assert res["looks"]["rig"]["default_over_rig"] == {"relrmse": 1.0, "flip67": 1.0, "flicker": 1.0, "seconds": 1.0}
     studio = res["looks"]["studio"]["default_over_rig"]
     assert studio["seconds"] > 0 and studio["relrmse"] > 0
