@@ -242,8 +242,7 @@ def sun_split(preset: str | None, file: str | None = None
     elif file is None and preset not in FILES:
         return None
     else:
-        img = load(preset, file)
-        found = find_sun(img)
+        found = find_sun(load(preset, file))
         if found is None:
             return None
         sun, taken, radius = found

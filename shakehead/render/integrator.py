@@ -92,7 +92,8 @@ def _light_samples(emitter, env_samples: int, box_ids: set[str]) -> tuple[int, i
 
 
 def _plan(scene, env_samples: int):
-    """(a look's own lights, every emitter's light samples, the emitters sampled with theirs).
+    """(a look's own lights, its soft boxes among them, every emitter's light samples, the emitters sampled
+    with theirs).
 
     A look's own lights are its soft boxes and its sun (shapes with ids look_*; the camera sees the background
     there). A constant environment is found by BSDF sampling alone: cosine-weighted BSDF samples beat its
@@ -101,10 +102,10 @@ def _plan(scene, env_samples: int):
     noise, as picking one light of a rig is. A soft box takes BOX_SAMPLES light samples at the camera ray's
     vertex (the picture's direct light), a sun one. See :func:`_light_samples`."""
     boxes = [x for x in scene.shapes() if x.id().startswith(LOOK_LIGHT)]
-    box_ids = {b.id() for b in boxes if b.id().startswith(LOOK_BOX)}
-    counts = [_light_samples(e, env_samples, box_ids) for e in scene.emitters()]
+    soft = [b for b in boxes if b.id().startswith(LOOK_BOX)]
+    counts = [_light_samples(e, env_samples, {b.id() for b in soft}) for e in scene.emitters()]
     sampled = [(e, n, first) for e, (n, first) in zip(scene.emitters(), counts, strict=True) if n > 0]
-    return boxes, counts, sampled
+    return boxes, soft, counts, sampled
 
 
 def _hits_any(si, shapes):
@@ -214,8 +215,7 @@ def _split_env(scene, sampler, si, bsdf, beta, env, k: int, on, L):
 def _sample(self, scene, sampler, ray, medium=None, active=True):
     """One path per lane: (radiance, valid, no AOVs). Wrapped in ``dr.syntax`` by :func:`register`."""
     ctx = mi.BSDFContext()
-    boxes, counts, sampled = _plan(scene, self.env_samples)
-    soft = [b for b in boxes if b.id().startswith(LOOK_BOX)]  # the soft boxes (BOX_SAMPLES), not a sun
+    boxes, soft, counts, sampled = _plan(scene, self.env_samples)  # soft: the boxes (BOX_SAMPLES), not a sun
     env_by_bsdf_only = any(c[0] == 0 for c in counts)
     split = _split_envs(scene, counts, self.sky_split)  # the constant sky split at the camera ray's vertex
     split_taken = mi.Bool(False)
