@@ -191,14 +191,16 @@ OPTIONS: dict[str, Option] = {o.name: o for o in (
     Option("sampler", "render.sampler", "Mitsuba sampler", choices=SAMPLERS),
     Option("integrator", "render.integrator", "lights: every light sampled at each vertex (default); path: "
            "Mitsuba's", choices=INTEGRATORS),
-    Option("denoise", "render.denoise", "denoiser", choices=DENOISERS),
+    Option("denoise", "render.denoise", "denoiser (OIDN): oidn the whole picture; indirect only what the camera "
+           "ray's surface gathers by its BSDF sample (bounce light, reflections), its light samples kept as "
+           "rendered", choices=DENOISERS),
     Option("denoise_quality", "render.denoise_quality", "OIDN preset", choices=DENOISE_QUALITIES),
     Option("view", "render.view", "view transform of the PNG frames, video and review page: standard (sRGB "
            "clip), agx, filmic (ACES fit), neutral (Khronos PBR Neutral); EXR frames stay linear", choices=VIEWS),
     Option("exposure", "render.exposure", "exposure in stops before the view transform, -10 to 10", exposure,
            metavar="EV"),
     # the look
-    Option("look", "look", "environment, ground, background and view together (the scene's and the flags' "
+    Option("look", "look", "environment, ground, background, view and denoiser together (the scene's and the flags' "
            "own keys win)", choices=tuple(LOOKS)),
     Option("env", "environment.preset", f"environment map: a preset ({', '.join(ENVIRONMENT_PRESETS)}) or a "
            "lat-long .exr/.hdr (environment.file)", metavar="NAME|PATH"),

@@ -5,8 +5,11 @@ or, with ``--assets``, each asset file's frame 5 of a 24-frame turntable
 (as ``shakehead render --mesh FILE --turntable --frames 24`` renders it),
 measured as :mod:`.quality` measures the default scene: against its own
 converged reference, at several spp of the default integrator and sampler
-(the product's default, ``lights`` 16 spp, is the row named ``default``),
-with the denoiser, with adaptive sampling at two thresholds, and (for maps) with Mitsuba's
+(the product's default under the look, ``lights`` 16 spp with the look's
+denoiser, is the row named ``default``: raw under the rig, ``indirect``
+under the map-lit looks, beside them their raw ``lights 16`` row),
+with the denoiser (on the whole picture, ``oidn``, and on what the camera ray's surface gathers by its
+BSDF sample, ``indirect``), with adaptive sampling at two thresholds, and (for maps) with Mitsuba's
 ``mis_compensation`` the other way from the default (``"auto"``: off where the map's sun is a light of its
 own, on elsewhere; the row is named ``lights 16 mis_compensation off`` or ``... on``). The
 figure a user compares is the seconds per frame at which a look reaches the
@@ -20,23 +23,37 @@ from __future__ import annotations
 
 from typing import Any
 
+from ..scene.look import look_denoise
 from ..scene.parse import under_look
 from .quality import Option, at_error, bench_quality
 
 MJ = "multijitter"
-RIG_DEFAULT = Option("default: lights 16", "lights", MJ, 16)  # the product's default, under every look
+RIG_DEFAULT = Option("default: lights 16", "lights", MJ, 16)  # the product's default under the rig
 #: with --assets: the pose measured, of a 24-frame turntable (as the issue of the looks' grain measured it)
 ASSET_FRAMES, ASSET_FRAME = 24, 5
 ADAPTIVE_THRESHOLDS = (0.05, 0.03)
 
 
-def look_options(has_map: bool) -> list[Option]:
-    opts = [RIG_DEFAULT if n == 16 else Option(f"lights {n}", "lights", MJ, n) for n in (4, 16, 32, 64)]
-    opts.append(Option("lights 16 oidn fast", "lights", MJ, 16, "oidn", "fast"))
+def look_default(look: str) -> Option:
+    """The product's default under ``look``: lights 16 spp, with the look's denoiser (OIDN's fast preset)."""
+    denoise = look_denoise(look)
+    if denoise == "none":
+        return RIG_DEFAULT
+    return Option(f"default: lights 16 {denoise} fast", "lights", MJ, 16, denoise, "fast")
+
+
+def look_options(has_map: bool, default: Option = RIG_DEFAULT) -> list[Option]:
+    opts = [Option(f"lights {n}", "lights", MJ, n) for n in (4, 16, 32, 64)]
+    if default is RIG_DEFAULT:
+        opts[1] = RIG_DEFAULT
+    else:
+        opts.insert(1, default)
+    opts += [Option(f"lights 16 {d} fast", "lights", MJ, 16, d, "fast") for d in ("oidn", "indirect")
+             if d != default.denoise]
     # adaptive sampling at two thresholds: where its samples go (the object, or the shadow catcher too)
     opts += [Option(f"lights adaptive {t:g}", "lights", MJ, 16, threshold=t) for t in ADAPTIVE_THRESHOLDS]
-    if has_map:
-        opts.append(Option("lights 16 mis_compensation flipped", "lights", MJ, 16, "none", "mis"))
+    if has_map:  # the default's settings with the map's MIS compensation flipped
+        opts.append(Option("lights 16 mis_compensation flipped", "lights", MJ, 16, default.denoise, "mis"))
     return opts
 
 
@@ -56,23 +73,26 @@ def bench_looks(scene, looks: list[str], rounds: int = 2, ref_spp: int = 1024, l
     target = None
     for look in looks:
         s = _look_scene(scene, look)
-        opts = look_options(s.environment is not None)
+        default = look_default(look)
+        opts = look_options(s.environment is not None, default)
         plain = [o for o in opts if o.quality != "mis"]
-        res = bench_quality(s, rounds=rounds, ref_spp=ref_spp, options=plain, log=log, base_option=RIG_DEFAULT,
+        res = bench_quality(s, rounds=rounds, ref_spp=ref_spp, options=plain, log=log, base_option=default,
                             frame=frame)
         mis = [o for o in opts if o.quality == "mis"]
         if mis:  # the same map, its warp built with the mean: another scene (the reference is the same picture)
             flipped = _look_scene(scene, look, mis=True)
+            options = [Option(default.label, "lights", MJ, 16, default.denoise, default.quality)]
             m = bench_quality(flipped, rounds=rounds, ref_spp=ref_spp,
-                              options=[RIG_DEFAULT], log=log, base_option=RIG_DEFAULT, frame=frame)
+                              options=options, log=log, base_option=options[0], frame=frame)
             on = "on" if flipped.environment.mis_compensation else "off"
-            row = dict(m["rows"][0], label=f"lights 16 mis_compensation {on}")
+            den = "" if default.denoise == "none" else f" {default.denoise}"
+            row = dict(m["rows"][0], label=f"lights 16{den} mis_compensation {on}")
             res["rows"].append(row)
         rows = {r["label"]: r for r in res["rows"]}
+        d = rows[default.label]
         if target is None:  # the first look is the yardstick: the rig at its default
-            target = {"relrmse": rows[RIG_DEFAULT.label]["relrmse"], "flip67": rows[RIG_DEFAULT.label]["flip67"],
-                      "flicker": rows[RIG_DEFAULT.label]["flicker"], "seconds": rows[RIG_DEFAULT.label]["seconds"],
-                      "look": look}
+            target = {"relrmse": d["relrmse"], "flip67": d["flip67"], "flicker": d["flicker"],
+                      "seconds": d["seconds"], "look": look, "label": default.label}
         family = [r for r in res["rows"] if r["denoise"] == "none" and r["family"] == f"lights {MJ}"
                   and "mis" not in r["label"] and r["noise_threshold"] is None]
         entry = {"rows": res["rows"], "settings": res["settings"]}
@@ -81,7 +101,7 @@ def bench_looks(scene, looks: list[str], rounds: int = 2, ref_spp: int = 1024, l
             spp, _ = at_error([(float(r["spp"]), r[metric]) for r in family], target[metric])
             entry[f"at_rig_{metric}"] = {"seconds": round(sec, 4), "spp": round(spp, 1),
                                          "time_ratio": round(sec / target["seconds"], 3), "extrapolated": extra}
-        d = rows[RIG_DEFAULT.label]
+        entry["default"] = default.label
         entry["default_over_rig"] = {m: round(d[m] / target[m], 3) for m in ("relrmse", "flip67", "flicker", "seconds")}
         out["looks"][look] = entry
     out["target"] = target
@@ -90,12 +110,13 @@ def bench_looks(scene, looks: list[str], rounds: int = 2, ref_spp: int = 1024, l
 
 def format_looks(res: dict[str, Any]) -> str:
     t = res["target"]
+    label = t.get("label", RIG_DEFAULT.label).removeprefix("default: ")
     lines = [f"{res.get('scene', '')} (frame {res.get('frame', 0)}): the yardstick is {t['look']} at its default "
-             f"(lights 16 spp): relRMSE {t['relrmse']:.4f}, FLIP67 {t['flip67']:.4f}, {t['seconds']:.3f} s a frame", "",
-             f"{'look':<10}{'option':<28}{'spp':>5}{'s/frame':>9}{'relRMSE':>9}{'FLIP67':>8}{'flicker':>9}"]
+             f"({label}): relRMSE {t['relrmse']:.4f}, FLIP67 {t['flip67']:.4f}, {t['seconds']:.3f} s a frame", "",
+             f"{'look':<10}{'option':<36}{'spp':>5}{'s/frame':>9}{'relRMSE':>9}{'FLIP67':>8}{'flicker':>9}"]
     for look, e in res["looks"].items():
         for r in e["rows"]:
-            lines.append(f"{look:<10}{r['label']:<28}{r['spp']:>5}{r['seconds']:>9.3f}{r['relrmse']:>9.4f}"
+            lines.append(f"{look:<10}{r['label']:<36}{r['spp']:>5}{r['seconds']:>9.3f}{r['relrmse']:>9.4f}"
                          f"{r['flip67']:>8.4f}{r['flicker']:>9.4f}")
     lines += ["", "at the yardstick's error (lights, multijitter; * = extrapolated):"]
     for look, e in res["looks"].items():

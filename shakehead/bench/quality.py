@@ -77,6 +77,7 @@ def default_options() -> list[Option]:
     opts += [Option("lights 4", "lights", mj, 4), NEW_DEFAULT, Option("lights 64", "lights", mj, 64)]
     opts += [Option(f"lights {n} oidn {q}", "lights", mj, n, "oidn", q) for q in ("fast", "high") for n in (4, 16)]
     opts += [Option("path 16 oidn fast", "path", "ldsampler", 16, "oidn", "fast")]
+    opts += [Option(f"lights {n} indirect fast", "lights", mj, n, "indirect", "fast") for n in (4, 16)]
     return opts
 
 

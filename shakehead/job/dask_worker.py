@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 import os
 import socket
 import threading
@@ -39,11 +40,18 @@ class JobPlugin(WorkerPlugin):
         _JOBS[self.spec["id"]] = (self.spec, self.plan)
         if self.spec.get("local"):  # a worker of the job's own LocalCluster: the job's signals are not its
             signals.ignore()
+            logging.getLogger("distributed.worker").addFilter(_closing_scheduler)
 
     def teardown(self, worker=None) -> None:
         _JOBS.pop(self.spec["id"], None)
         if _WORKER.get("id") == self.spec["id"]:
             _WORKER.clear()
+
+
+def _closing_scheduler(record: logging.LogRecord) -> bool:
+    """False for the error (and its traceback) a local worker logs when its heartbeat meets the scheduler that
+    the job is closing (after Ctrl-C or at its end, a race): the job's one line says what happened."""
+    return not record.getMessage().startswith("Failed to communicate with scheduler during heartbeat")
 
 
 def _worker_job(job_id: str) -> tuple[dict[str, Any], Plan, FramePipeline]:

@@ -10,11 +10,13 @@ The order, as Mitsuba 3.9 gives it (measured, ``tests/render/test_channels.py``)
 
 - ``R, G, B``, then ``A`` when the film is RGBA (``render.alpha``, or a look
   whose background is laid in afterwards);
-- the shadow catcher's :data:`CATCHER_CHANNELS` (the ``lights`` integrator's
-  AOVs), right after colour and alpha. With AOV passes as well, the beauty
-  integrator sits inside Mitsuba's ``aov`` integrator, whose film lists the
-  inner integrator's AOVs twice (the ``beauty.``-prefixed copy is the same
-  numbers): the layout takes the first copy;
+- the ``lights`` integrator's own AOVs, right after colour and alpha: the
+  shadow catcher's :data:`CATCHER_CHANNELS`, then (``render.denoise =
+  "indirect"``) the light that came by a bounce, :data:`INDIRECT_CHANNELS`.
+  With AOV passes as well, the beauty integrator sits inside Mitsuba's
+  ``aov`` integrator, whose film lists the inner integrator's AOVs twice (the
+  ``beauty.``-prefixed copy is the same numbers): the layout takes the first
+  copy;
 - the AOV passes (:data:`AOV_PASSES`, in the scene's pass order) last.
 """
 
@@ -25,7 +27,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import RenderError
-from .integrator import CATCHER_CHANNELS
+from .integrator import CATCHER_CHANNELS, INDIRECT_CHANNELS
 
 #: passes that Mitsuba's aov integrator renders alongside the beauty pass: name -> (aov type, channels)
 AOV_PASSES = {"albedo": ("albedo", 3), "normal": ("sh_normal", 3), "uv": ("uv", 2)}
@@ -43,13 +45,15 @@ def aov_spec(passes) -> str:
 @dataclass(frozen=True)
 class Channels:
     """One stack cut into its parts: (H, W, 3) ``rgb`` (premultiplied where there is alpha), (H, W)
-    ``alpha`` or None, (H, W, 7) ``catcher`` (:data:`CATCHER_CHANNELS`) or None, and the AOV passes'
-    EXR channels by name (:data:`PASS_CHANNELS`), each (H, W)."""
+    ``alpha`` or None, (H, W, 7) ``catcher`` (:data:`CATCHER_CHANNELS`) or None, the AOV passes'
+    EXR channels by name (:data:`PASS_CHANNELS`), each (H, W), and the (H, W, 3) part of ``rgb`` that came
+    by a bounce (:data:`INDIRECT_CHANNELS`) or None."""
 
     rgb: np.ndarray
     alpha: np.ndarray | None
     catcher: np.ndarray | None
     aovs: dict[str, np.ndarray] = field(default_factory=dict)
+    indirect: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -64,18 +68,21 @@ class ChannelLayout:
         A shadow catcher's channels follow colour and alpha (``ground.mode = "shadow"``).
     aovs : tuple of str
         The AOV passes (keys of :data:`AOV_PASSES`), in the order the aov integrator renders them.
+    indirect : bool
+        The light that came by a bounce follows the catcher's channels (``render.denoise = "indirect"``).
     """
 
     alpha: bool
     catcher: bool
     aovs: tuple[str, ...] = ()
+    indirect: bool = False
 
     @classmethod
     def of(cls, scene) -> ChannelLayout:
         """The layout of ``scene``'s (a :class:`shakehead.scene.model.Scene`) renders."""
         r = scene.render
         return cls(alpha=bool(r.alpha or scene.composited), catcher=scene.ground.mode == "shadow",
-                   aovs=tuple(name for name in r.passes if name in AOV_PASSES))
+                   aovs=tuple(name for name in r.passes if name in AOV_PASSES), indirect=r.denoise == "indirect")
 
     @property
     def base(self) -> int:
@@ -91,6 +98,11 @@ class ChannelLayout:
         return len(CATCHER_CHANNELS) if self.catcher else 0
 
     @property
+    def inner_width(self) -> int:
+        """The ``lights`` integrator's own AOVs: the catcher's channels and the indirect light's."""
+        return self.catcher_width + (len(INDIRECT_CHANNELS) if self.indirect else 0)
+
+    @property
     def shadow_light(self) -> tuple[tuple[int, int, int], tuple[int, int, int]] | None:
         """Where the catcher's shadowed (S) and unshadowed (U) light sit, R, G, B each; None without a
         catcher. The picture's shadow is their ratio (R, G, B are 0 on the catcher)."""
@@ -100,10 +112,10 @@ class ChannelLayout:
         return (b + 1, b + 2, b + 3), (b + 4, b + 5, b + 6)
 
     def widths(self) -> tuple[int, ...]:
-        """The channel counts a stack of this layout may have: the catcher's once, or (inside the aov
-        integrator's film) twice."""
-        one = self.base + self.catcher_width + self.aov_width
-        return (one, one + self.catcher_width) if self.catcher and self.aovs else (one,)
+        """The channel counts a stack of this layout may have: the integrator's own AOVs once, or (inside
+        the aov integrator's film) twice."""
+        one = self.base + self.inner_width + self.aov_width
+        return (one, one + self.inner_width) if self.inner_width and self.aovs else (one,)
 
     def split(self, stack: np.ndarray) -> Channels:
         """Cut an (H, W, C) stack into its :class:`Channels`.
@@ -120,10 +132,12 @@ class ChannelLayout:
                               f"{' or '.join(map(str, self.widths()))}")
         base = self.base
         catcher = stack[..., base:base + self.catcher_width] if self.catcher else None
+        at = base + self.catcher_width
+        indirect = stack[..., at:at + len(INDIRECT_CHANNELS)] if self.indirect else None
         aovs: dict[str, np.ndarray] = {}
         k = c - self.aov_width
         for name in self.aovs:
             for channel in PASS_CHANNELS[name]:
                 aovs[channel] = stack[..., k]
                 k += 1
-        return Channels(stack[..., :3], stack[..., 3] if self.alpha else None, catcher, aovs)
+        return Channels(stack[..., :3], stack[..., 3] if self.alpha else None, catcher, aovs, indirect)

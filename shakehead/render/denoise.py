@@ -1,4 +1,18 @@
-"""``render.denoise = "oidn"``: Intel Open Image Denoise on the CPU (PyPI ``pyoidn``).
+"""``render.denoise``: Intel Open Image Denoise on the CPU (PyPI ``pyoidn``).
+
+``oidn`` denoises the whole picture. ``indirect`` denoises only the light
+that reached the camera ray's surface by a bounce (the ``lights``
+integrator renders it as AOVs of its own, :data:`~.integrator.INDIRECT_CHANNELS`)
+and adds it to the direct light as rendered: the direct light holds the
+picture's detail (texture, highlights, shadow edges), which OIDN at a few
+samples per pixel smooths away, and the bounce light is smooth by nature but
+noisy (it is one path per sample). What the BSDF sample met of a light or
+the map goes with the bounces: the two are one hemisphere's light split by
+what the sample happened to meet, so that each alone is noisier than their
+sum (measured: with the lights' part left raw, the milk truck under
+``outdoor`` was worse denoised than raw). On scalar variants (Mitsuba's
+``path`` integrator, no split) ``indirect`` denoises the whole picture.
+Measured in ``docs/pages/quality.md``.
 
 OIDN's ``RT`` filter takes the linear HDR colour and two auxiliary images,
 the albedo and the shading normals. They come from a separate, cheap
@@ -52,8 +66,8 @@ class Denoiser:
         try:
             import pyoidn
         except ImportError as err:
-            raise RenderError("render.denoise = \"oidn\" needs Intel Open Image Denoise: "
-                              "pip install pyoidn (or pip install 'shakehead[denoise]')") from err
+            raise RenderError("render.denoise (oidn, indirect) needs Intel Open Image Denoise, a dependency of "
+                              "shakehead: pip install pyoidn") from err
         self._oidn = pyoidn
         self.mi = mi
         self.quality = quality
@@ -67,13 +81,17 @@ class Denoiser:
         normal = np.ascontiguousarray(np.clip(img[..., 3:6], -1.0, 1.0))
         return albedo, normal
 
-    def __call__(self, mi_scene, rgb: np.ndarray, seed: int) -> np.ndarray:
-        """The denoised (H, W, 3) float32 linear RGB of the raw render ``rgb`` of ``mi_scene``."""
+    def __call__(self, mi_scene, rgb: np.ndarray, seed: int, indirect: np.ndarray | None = None) -> np.ndarray:
+        """The denoised (H, W, 3) float32 linear RGB of the raw render ``rgb`` of ``mi_scene``; with
+        ``indirect`` (the part of ``rgb`` that came by a bounce) only that part is denoised."""
         albedo, normal = self.aux(mi_scene, seed)
-        color = np.ascontiguousarray(np.maximum(np.nan_to_num(rgb, nan=0.0, posinf=0.0), 0.0), dtype=np.float32)
-        out = np.asarray(self._oidn.denoise(color, albedo=albedo, normal=normal, hdr=True, quality=self.quality),
-                         dtype=np.float32)
-        return blend(out, color, normal)
+        part = rgb if indirect is None else indirect
+        color = np.ascontiguousarray(np.maximum(np.nan_to_num(part, nan=0.0, posinf=0.0), 0.0), dtype=np.float32)
+        out = blend(np.asarray(self._oidn.denoise(color, albedo=albedo, normal=normal, hdr=True,
+                                                  quality=self.quality), dtype=np.float32), color, normal)
+        if indirect is None:
+            return out
+        return np.maximum(rgb - indirect, 0.0).astype(np.float32) + out
 
 
 def blend(denoised: np.ndarray, raw: np.ndarray, normal: np.ndarray) -> np.ndarray:

@@ -56,6 +56,10 @@ SKY_SPLIT = 1
 #: means. Defined here, with nothing imported: the bench's clean process loads this file on its own.
 CATCHER_CHANNELS = ("catcher.cov", "catcher.S.R", "catcher.S.G", "catcher.S.B", "catcher.U.R", "catcher.U.G",
                     "catcher.U.B")
+#: with ``split_indirect`` (render.denoise = "indirect"): the part of the picture that the camera ray's vertex
+#: gathered by its BSDF sample (every later vertex's light, and what the sample met of a light or the map, MIS
+#: weighted), the rest being its light samples; the denoiser takes this part alone (see render/denoise.py)
+INDIRECT_CHANNELS = ("indirect.R", "indirect.G", "indirect.B")
 _REGISTERED: set[str] = set()
 mi = dr = None  # set by register(): importing Mitsuba here would come before the variant's LLVM is chosen
 
@@ -236,6 +240,7 @@ def _sample(self, scene, sampler, ray, medium=None, active=True):
     on_catcher = mi.Bool(False)
     S = mi.Spectrum(0.0)
     U = mi.Spectrum(0.0)
+    Lind = mi.Spectrum(0.0)  # split_indirect: what the camera ray's vertex gathered by its BSDF sample
     if dr.hint(len(catcher) > 0, mode="scalar"):  # before the loop: in it, every vertex would pay for it
         si0 = scene.ray_intersect(ray, ray_flags=mi.RayFlags.All, coherent=True)  # the loop's first hit too
         on_catcher = active & si0.is_valid() & (si0.shape == mi.ShapePtr(catcher[0]))
@@ -268,6 +273,8 @@ def _sample(self, scene, sampler, ray, medium=None, active=True):
         if self.hide_emitters:  # render.alpha: what the camera sees directly of a light is left out
             emitted = dr.select(depth == 0, 0.0, emitted)
         L = L + emitted
+        if dr.hint(self.split_indirect, mode="scalar"):
+            Lind = dr.select(depth >= 1, Lind + emitted, Lind)
         # the camera ray hit a surface (alpha); one that meets a soft box missed the object
         valid = dr.select(depth == 0, si.is_valid() & ~on_box, valid)
 
@@ -276,6 +283,7 @@ def _sample(self, scene, sampler, ray, medium=None, active=True):
 
         # next-event estimation: one sample from every emitter (unrolled: the list is fixed at load)
         smooth = active_next & mi.has_flag(bsdf.flags(), mi.BSDFFlags.Smooth)
+        L_before = L
         if smooth:  # a symbolic branch: a packet of lanes that all missed (the backdrop) skips the samples' work
             for emitter, n, first in sampled:
                 # n samples (first at the camera ray's vertex): each weighs 1/n, and competes with BSDF
@@ -288,8 +296,14 @@ def _sample(self, scene, sampler, ray, medium=None, active=True):
                                               range(n, first))
             if dr.hint(len(split) > 0, mode="scalar"):
                 if depth == 0:  # a symbolic branch, as above
+                    if dr.hint(self.split_indirect, mode="scalar"):  # BSDF samples: the indirect part's
+                        Lind = Lind - L
                     L = _split_env(scene, sampler, si, bsdf, beta, split[0], self.sky_split, smooth, L)
+                    if dr.hint(self.split_indirect, mode="scalar"):
+                        Lind = Lind + L
                     split_taken = mi.Bool(smooth)
+        if dr.hint(self.split_indirect, mode="scalar"):
+            Lind = dr.select(depth >= 1, Lind + (L - L_before), Lind)
 
         if active_next:  # a symbolic branch: what missed (or ends here) skips sampling its next direction
             # BSDF sampling: the path's next direction
@@ -311,6 +325,8 @@ def _sample(self, scene, sampler, ray, medium=None, active=True):
         depth += 1
         active = active_next
     aovs = [dr.select(on_catcher, 1.0, 0.0), S[0], S[1], S[2], U[0], U[1], U[2]] if catcher else []
+    if dr.hint(self.split_indirect, mode="scalar"):
+        aovs += [Lind[0], Lind[1], Lind[2]]
     return L, valid, aovs
 
 
@@ -336,9 +352,11 @@ def register(mitsuba) -> None:
             self.sky_split = int(props.get("sky_split", 0))  # see sky_split(): the scene builder's choice
             # the radius about the origin that the object never leaves (0: not known): what can shadow the catcher
             self.object_reach = float(props.get("object_reach", 0.0))
+            self.split_indirect = bool(props.get("split_indirect", False))
 
         def aov_names(self):
-            return list(CATCHER_CHANNELS) if self.shadow_catcher else []
+            return (list(CATCHER_CHANNELS) if self.shadow_catcher else []) + \
+                (list(INDIRECT_CHANNELS) if self.split_indirect else [])
 
         def to_string(self):
             return f"AllLights[max_depth={self.max_depth}, rr_depth={self.rr_depth}]"

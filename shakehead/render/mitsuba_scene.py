@@ -297,6 +297,8 @@ def scene_dict(mi, scene: Scene, mesh_shape, emitting: dict[str, Any] | None = N
             integrator["object_reach"] = float(object_reach)
     from . import integrator as lights
 
+    if kind == "lights" and r.denoise == "indirect":  # the light that came by a bounce, an AOV of its own
+        integrator["split_indirect"] = True
     split = lights.sky_split(scene) if kind == "lights" else 0
     if split:
         integrator["sky_split"] = split

@@ -38,7 +38,7 @@ class FramePipeline:
         self.geometry = exact.GeometryPasses(r.mi, r.mi_scene, r.camera) if {"depth", "mask", "flow"} & want \
             else None
         self._denoiser = None
-        if scene.render.denoise == "oidn":
+        if scene.render.denoise != "none":
             self._denoiser = Denoiser(r.mi, scene.render.denoise_quality)
         self.background = scene.backdrop()
 
@@ -82,7 +82,7 @@ class FramePipeline:
         parts = r.layout.split(stack)
         raw = None
         if self._denoiser is not None and seed is not None:
-            rgb = self._denoiser(r.mi_scene, parts.rgb, int(seed))
+            rgb = self._denoiser(r.mi_scene, parts.rgb, int(seed), parts.indirect)  # indirect: None for "oidn"
             if parts.alpha is not None:  # what no camera ray met stays empty (the denoiser leaves a trace there)
                 rgb = np.where(parts.alpha[..., None] > 0.0, rgb, 0.0).astype(np.float32)
             raw, parts = parts, replace(parts, rgb=rgb)

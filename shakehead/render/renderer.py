@@ -15,6 +15,7 @@ same seed gives bit-identical frames on one machine and variant.
 
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -99,6 +100,8 @@ class Renderer:
         self.camera = pinhole(scene)
         #: where colour, alpha, the catcher's channels and the AOV passes sit in every stack rendered here
         self.layout = ChannelLayout.of(scene)
+        if self.variant.startswith("scalar"):  # Mitsuba's path integrator renders there: no indirect split, the
+            self.layout = replace(self.layout, indirect=False)  # denoiser then takes the whole picture
         self.compositor = composite.Compositor(mi, self.mi_scene, scene, self.camera, job.track.matrix[0]) \
             if scene.composited else None
         self.spp_map = None  # the last adaptive render's (H, W) samples per pixel

@@ -16,20 +16,28 @@ GROUND_MODES = ("shadow", "visible", "none")
 #: bundled environment maps: procedural (studio, product: soft boxes on a gradient; flat: even light), the
 #: sky baked from Mitsuba's sunsky with a sun (outdoor), and CC0 photographs from Blender's studio lights
 ENVIRONMENT_PRESETS = ("studio", "product", "flat", "outdoor", "forest", "city", "courtyard", "sunset")
-#: --look NAME: environment, ground, background and view together; the scene file's and the flags' keys win
+#: --look NAME: environment, ground, background, view and denoiser together; the scene file's and the flags' keys
+#: win. The map-lit looks denoise what the camera ray's surface gathers by its BSDF sample (render.denoise =
+#: "indirect"): on trimesh's duck and milk truck it lowered relRMSE, FLIP and flicker under each of them
+#: (python -m shakehead.bench --quality --looks, docs/pages/looks.md)
 LOOKS: dict[str, dict[str, dict[str, Any]]] = {
     "studio": {"environment": {"preset": "studio", "background": "color", "color": [0.045, 0.045, 0.05]},
-               "ground": {"mode": "shadow"}, "render": {"view": "neutral"}},
+               "ground": {"mode": "shadow"}, "render": {"view": "neutral", "denoise": "indirect"}},
     "product": {"environment": {"preset": "product", "background": "color", "color": [0.8, 0.8, 0.8]},
-                "ground": {"mode": "shadow"}, "render": {"view": "neutral"}},
+                "ground": {"mode": "shadow"}, "render": {"view": "neutral", "denoise": "indirect"}},
     "outdoor": {"environment": {"preset": "outdoor", "background": "blurred"},
-                "ground": {"mode": "shadow"}, "render": {"view": "agx"}},
+                "ground": {"mode": "shadow"}, "render": {"view": "agx", "denoise": "indirect"}},
     "flat": {"environment": {"preset": "flat", "background": "color", "color": [0.5, 0.5, 0.5]},
              "ground": {"mode": "none"}, "render": {"view": "standard"}},
     "rig": {},  # no environment: the scene's lights (the default key, fill and rim rig), as before looks
 }
 #: what a bare ``--mesh FILE`` (no scene file) is rendered with (see docs/pages/looks.md)
 DEFAULT_MESH_LOOK = "studio"
+
+
+def look_denoise(name: str) -> str:
+    """The denoiser look ``name`` renders with where the scene names none (``render.denoise``)."""
+    return LOOKS[name].get("render", {}).get("denoise", "none")
 
 
 @dataclass(frozen=True)

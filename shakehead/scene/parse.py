@@ -146,6 +146,11 @@ def _parse_render(ctx: Ctx, t: dict[str, Any]) -> RenderSettings:
     hi_spp = integer(ctx, "max_spp", t.get("max_spp", d.max_spp), lo=1, hi=1 << 16)
     if hi_spp < lo_spp:
         raise ctx.fail("max_spp", hi_spp, f"must be at least render.min_spp ({lo_spp})")
+    integrator_name = choice(ctx, "integrator", t.get("integrator", d.integrator), INTEGRATORS)
+    denoise = choice(ctx, "denoise", t.get("denoise", d.denoise), DENOISERS)
+    if denoise == "indirect" and integrator_name != "lights":
+        raise ctx.fail("denoise", denoise, f'needs integrator = "lights" (integrator "{integrator_name}" does not '
+                       'split its light); use "oidn" to denoise the whole picture')
     return RenderSettings(
         width=size[0], height=size[1],
         spp=integer(ctx, "spp", t.get("spp", d.spp), lo=1, hi=1 << 20),
@@ -157,8 +162,8 @@ def _parse_render(ctx: Ctx, t: dict[str, Any]) -> RenderSettings:
         passes=subset(ctx, "passes", t.get("passes", []), PASSES),
         alpha=boolean(ctx, "alpha", t.get("alpha", d.alpha)),
         shutter=number(ctx, "shutter", t.get("shutter", d.shutter), lo=0.0, hi=1.0),
-        integrator=choice(ctx, "integrator", t.get("integrator", d.integrator), INTEGRATORS),
-        denoise=choice(ctx, "denoise", t.get("denoise", d.denoise), DENOISERS),
+        integrator=integrator_name,
+        denoise=denoise,
         denoise_quality=choice(ctx, "denoise_quality", t.get("denoise_quality", d.denoise_quality),
                                DENOISE_QUALITIES),
         view=choice(ctx, "view", t.get("view", d.view), VIEWS),

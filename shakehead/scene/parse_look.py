@@ -56,7 +56,7 @@ def parse_ground(ctx: Ctx, t: dict[str, Any]) -> Ground:
 
 
 def apply_look(top: Ctx, raw: dict[str, Any]) -> str | None:
-    """Fill what ``raw["look"]`` sets (environment, ground, background, view) where raw says nothing."""
+    """Fill what ``raw["look"]`` sets (environment, ground, background, view, denoiser) where raw says nothing."""
     look = raw.get("look")
     if look is None:
         return None
@@ -65,5 +65,7 @@ def apply_look(top: Ctx, raw: dict[str, Any]) -> str | None:
         table = section_table(top, raw, section)
         if section == "environment" and "file" in table:  # a file of one's own replaces the preset's map
             values = {k: v for k, v in values.items() if k != "preset"}
+        if section == "render" and table.get("integrator", "lights") != "lights":  # the indirect split is the
+            values = {k: v for k, v in values.items() if k != "denoise"}  # lights integrator's: none for another
         raw[section] = {**values, **table}
     return look

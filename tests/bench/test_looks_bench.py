@@ -14,14 +14,20 @@ def test_looks_bench_on_an_asset_gives_each_looks_default_against_the_rig(tmp_pa
     assert r.returncode == 0, r.stderr
     res = json.loads(out.read_text())["figure.glb"]
     assert res["frame"] == 5 and res["scene"] == "figure" and res["target"]["look"] == "rig"
+    defaults = {"rig": "default: lights 16", "studio": "default: lights 16 indirect fast"}
     for look in ("rig", "studio"):
         e = res["looks"][look]
         rows = {x["label"]: x for x in e["rows"]}
-        assert {"default: lights 16", "lights 4", "lights 32", "lights 64", "lights 16 oidn fast"} <= set(rows)
-        assert rows["default: lights 16"]["spp"] == 16 and e["settings"]["frame"] == 5
+        assert e["default"] == defaults[look]
+        assert {"lights 4", "lights 32", "lights 64", "lights 16 oidn fast", defaults[look]} <= set(rows)
+        assert rows[defaults[look]]["spp"] == 16 and e["settings"]["frame"] == 5
         assert rows["lights 64"]["relrmse"] < rows["lights 4"]["relrmse"]
-    # studio's map keeps MIS compensation by default ("auto": no sun of its own): the row turns it off
-    assert "lights 16 mis_compensation off" in {x["label"] for x in res["looks"]["studio"]["rows"]}
+    # the rig renders raw by default, the studio look denoises what the BSDF samples gathered: each beside the other
+    assert rows["lights 16"]["denoise"] == "none" and rows[defaults["studio"]]["denoise"] == "indirect"
+    assert "lights 16 indirect fast" in {x["label"] for x in res["looks"]["rig"]["rows"]}
+    # studio's map keeps MIS compensation by default ("auto": no sun of its own): the row turns it off, at the
+    # look's default otherwise
+    assert "lights 16 indirect mis_compensation off" in {x["label"] for x in res["looks"]["studio"]["rows"]}
     assert res["looks"]["rig"]["default_over_rig"] == {"relrmse": 1.0, "flip67": 1.0, "flicker": 1.0, "seconds": 1.0}
     studio = res["looks"]["studio"]["default_over_rig"]
     assert studio["seconds"] > 0 and studio["relrmse"] > 0

@@ -241,3 +241,16 @@ def test_frames_of_the_build_before_the_sky_split_are_rendered_again_not_refused
     assert again.frames_reused == 3 and [f.index for f in again.frames if not f.reused] == [1]
     assert frames_io.read_attrs(exr)["settings"]["sky_split"] == SKY_SPLIT
     assert "sky_split" not in render_settings(shakehead.load_scene(), "d", "llvm_ad_rgb", 1)
+
+
+def test_frames_of_the_studio_look_before_it_denoised_are_rendered_again_not_refused(tmp_path):
+    """The map-lit looks denoise by default (render.denoise = "indirect"): frames a bare mesh got before
+    (raw, no denoiser in their record) are rendered again, once, never refused as other settings."""
+    require_module("pyoidn")
+    out = tmp_path / "o"
+    _job(out, denoise="none")  # what the studio look rendered before it denoised by default
+    assert "denoiser" not in frames_io.read_attrs(out / "frames" / "0001.exr")["settings"]
+    again = _job(out)
+    assert again.frames_reused == 0 and len(again.frames) == 4
+    settings = frames_io.read_attrs(out / "frames" / "0001.exr")["settings"]
+    assert settings["render"]["denoise"] == "indirect" and settings["denoiser"] == DENOISER

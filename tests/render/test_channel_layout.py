@@ -7,7 +7,7 @@ import shakehead
 from assets import textured_plane_glb
 from shakehead.errors import RenderError
 from shakehead.output import frames as frames_io
-from shakehead.render.channels import CATCHER_CHANNELS, ChannelLayout
+from shakehead.render.channels import CATCHER_CHANNELS, INDIRECT_CHANNELS, ChannelLayout
 
 PASSES = "albedo,normal,uv,depth,mask"
 COMPARED = ("albedo.R", "albedo.G", "albedo.B", "N.X", "N.Y", "N.Z", "uv.U", "uv.V", "Z")
@@ -28,6 +28,20 @@ def test_split_finds_each_part_in_either_film_width():
             "N.X": 100, "N.Y": 101, "N.Z": 102, "uv.U": 103, "uv.V": 104}
     with pytest.raises(RenderError, match="returned 12 channels"):
         layout.split(np.zeros((h, w, 12), np.float32))
+
+
+def test_split_finds_the_indirect_light_after_the_catchers_channels_in_either_film_width():
+    layout = ChannelLayout(alpha=True, catcher=True, aovs=("uv",), indirect=True)
+    h, w = 2, 3
+    rgba = [np.full((h, w), v, np.float32) for v in (0.1, 0.2, 0.3, 0.9)]
+    inner = [np.full((h, w), 10 + k, np.float32) for k in range(len(CATCHER_CHANNELS) + len(INDIRECT_CHANNELS))]
+    aovs = [np.full((h, w), 100 + k, np.float32) for k in range(2)]
+    for stack in (np.stack(rgba + inner + aovs, -1), np.stack(rgba + inner + inner + aovs, -1)):
+        parts = layout.split(stack)
+        assert parts.catcher[0, 0].tolist() == list(range(10, 17))
+        assert parts.indirect[0, 0].tolist() == [17, 18, 19]
+        assert {c: float(v[0, 0]) for c, v in parts.aovs.items()} == {"uv.U": 100, "uv.V": 101}
+    assert ChannelLayout(alpha=False, catcher=False).split(np.zeros((h, w, 3), np.float32)).indirect is None
 
 
 def _object_passes(tmp_path, ground, **extra):

@@ -82,3 +82,31 @@ def test_what_no_camera_ray_met_stays_exact_under_the_denoiser():
     np.testing.assert_array_equal(frame.rgb[backdrop], frame.raw[backdrop])
     head = frame.raw.mean(axis=-1) > 0.1
     assert head.mean() > 0.05 and np.mean(frame.rgb[head] != frame.raw[head]) > 0.9
+
+
+def test_denoising_what_the_bsdf_sample_gathered_keeps_the_detail_that_oidn_smooths():
+    """render.denoise = "indirect" against "oidn" and the raw render, each against a converged render of the same
+    look (the default head under product, whose sweep and bright floor send much light by a bounce): the split
+    lowers relRMSE below both and keeps the raw render's FLIP, where OIDN on the whole picture raises FLIP (its
+    smoothing of the direct light's detail costs more than its lower noise gains). Measured here (96x72, 3
+    seeds): relRMSE 0.0217 against 0.0350 raw and 0.0258 oidn, FLIP67 0.0117 against 0.0116 and 0.0141."""
+    look = "product"
+    from conftest import pipeline_of
+    from shakehead import api
+    from shakehead.bench.quality import flip, relrmse
+
+    def pipe(denoise):
+        return pipeline_of(api.load_scene(size=[96, 72], spp=16, frames=1, denoise=denoise, look=look))
+
+    base = pipe("none")
+    m = base.job.track.matrix[0]
+    # converged: the mean of four 256-spp stacks (every channel a mean, the catcher's shadow their ratio)
+    ref = base.composite(np.mean([base.renderer.render(m, 900 + k, spp=256) for k in range(4)], axis=0), m)[0]
+    scores = {}
+    for name in ("none", "oidn", "indirect"):
+        p = base if name == "none" else pipe(name)
+        pics = [p.picture(m, 10 + k) for k in range(3)]
+        scores[name] = (np.mean([relrmse(x, ref) for x in pics]), np.mean([flip(x, ref, 67) for x in pics]))
+    (e_raw, f_raw), (e_oidn, f_oidn), (e_ind, f_ind) = scores["none"], scores["oidn"], scores["indirect"]
+    assert e_ind < 0.7 * e_raw and e_ind < 0.9 * e_oidn, scores
+    assert f_ind < 1.03 * f_raw and f_ind < 0.9 * f_oidn, scores

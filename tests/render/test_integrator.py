@@ -173,3 +173,33 @@ def test_the_sky_is_split_only_where_it_is_the_noise():
     two = derive(point, {"lights": [{"type": "constant", "radiance": [1, 1, 1]},
                                     {"type": "area", "position": [0, 2, 4], "radiance": [5, 5, 5]}]})
     assert sky_split(two) == 0
+
+
+def test_the_indirect_split_is_all_but_the_camera_rays_light_samples_and_keeps_the_picture():
+    """render.denoise = "indirect": the integrator's indirect channels hold what the camera ray's surface gathered
+    along its BSDF sample (the bounces, and what the sample met of a light); the rest is its light samples,
+    which do not depend on how deep the path goes. The picture itself is the unsplit render's, bit for bit."""
+    from shakehead import api
+
+    def stack(depth, denoise="indirect", spp=256):
+        scene = api.load_scene(overrides={"render.max_depth": depth}, size=[24, 18], spp=spp, frames=1,
+                               denoise=denoise, look="studio")
+        r = pipeline_of(scene).renderer
+        parts = r.layout.split(r.render(r.job.track.matrix[0], 5))
+        return parts
+
+    split, plain = stack(4), stack(4, "none")
+    np.testing.assert_array_equal(split.rgb, plain.rgb)
+    assert plain.indirect is None and split.indirect.shape == split.rgb.shape
+    assert np.all(split.indirect >= -1e-6) and np.all(split.indirect <= split.rgb + 1e-5)
+    hit = split.alpha > 0.999
+    assert hit.mean() > 0.2 and split.indirect[hit].mean() > 0.05 * split.rgb[hit].mean()
+    assert np.all(split.indirect[split.alpha == 0.0] == 0.0)  # what met nothing gathered nothing
+    # one bounce more adds to the indirect part only: the light samples' part is the same picture
+    shallow = stack(2)
+    direct4, direct2 = (split.rgb - split.indirect)[hit], (shallow.rgb - shallow.indirect)[hit]
+    assert split.rgb[hit].mean() > 1.02 * shallow.rgb[hit].mean()  # the bounce is there to be split off
+    assert direct4.mean() == pytest.approx(direct2.mean(), rel=0.01)
+    assert split.indirect[hit].mean() > 1.1 * shallow.indirect[hit].mean()
+    # without a bounce, the indirect part is what the BSDF sample met of the boxes and the map (MIS-weighted)
+    assert shallow.indirect[hit].mean() > 0.02 * shallow.rgb[hit].mean()

@@ -58,7 +58,9 @@ def test_overrides_replace_file_values():
     ({"render": {"size": [0, 10]}}, r"\[render\] size = \[0, 10\]"),
     ({"render": {"variant": "gpu"}}, r"variant = 'gpu'"),
     ({"render": {"integrator": "pth"}}, r"integrator = 'pth': must be one of lights, path; did you mean 'path'\?"),
-    ({"render": {"denoise": "optix"}}, r"denoise = 'optix': must be one of none, oidn"),
+    ({"render": {"denoise": "optix"}}, r"denoise = 'optix': must be one of none, oidn, indirect"),
+    ({"render": {"denoise": "indirect", "integrator": "path"}},
+     r"\[render\] denoise = 'indirect': needs integrator = \"lights\" \(integrator \"path\" does not split"),
     ({"render": {"denoise_quality": "hgh"}}, r"denoise_quality = 'hgh': must be one of fast, balanced, high"),
     ({"video": {"preset": "veryfst"}}, r"preset = 'veryfst': must be one of ultrafast, .*; did you mean 'veryfast'\?"),
     ({"lights": [{"type": "spot"}]}, r"\[lights\[0\]\] type = 'spot'"),
@@ -123,3 +125,16 @@ def test_render_quality_keys_default_and_round_trip():
     assert (s.render.integrator, s.render.denoise, s.render.denoise_quality) == ("lights", "none", "fast")
     old = parse_scene({"render": {"integrator": "path", "denoise": "oidn", "denoise_quality": "high"}})
     assert parse_scene(old.to_dict()).render == old.render
+
+
+def test_the_map_lit_looks_denoise_by_default_and_a_key_given_wins():
+    studio = parse_scene({"look": "studio"})
+    assert studio.render.denoise == "indirect" and studio.render.integrator == "lights"
+    assert parse_scene({"look": "outdoor"}).render.denoise == "indirect"
+    assert parse_scene({"look": "rig"}).render.denoise == "none" and parse_scene({}).render.denoise == "none"
+    assert parse_scene({"look": "studio", "render": {"denoise": "none"}}).render.denoise == "none"
+    assert parse_scene({"look": "studio", "render": {"denoise": "oidn"}}).render.denoise == "oidn"
+    # the split is the lights integrator's: under another the look renders raw, a denoiser asked for is refused
+    assert parse_scene({"look": "studio", "render": {"integrator": "path"}}).render.denoise == "none"
+    with pytest.raises(SceneError, match="needs integrator"):
+        parse_scene({"look": "studio", "render": {"integrator": "path", "denoise": "indirect"}})
