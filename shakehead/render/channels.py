@@ -46,14 +46,16 @@ def aov_spec(passes) -> str:
 class Channels:
     """One stack cut into its parts: (H, W, 3) ``rgb`` (premultiplied where there is alpha), (H, W)
     ``alpha`` or None, (H, W, 7) ``catcher`` (:data:`CATCHER_CHANNELS`) or None, the AOV passes'
-    EXR channels by name (:data:`PASS_CHANNELS`), each (H, W), and the (H, W, 3) part of ``rgb`` that came
-    by a bounce (:data:`INDIRECT_CHANNELS`) or None."""
+    EXR channels by name (:data:`PASS_CHANNELS`), each (H, W), and (:data:`INDIRECT_CHANNELS`) the (H, W, 3)
+    part of ``rgb`` that the camera ray's surface gathered by its BSDF sample, and the denoiser's guides there,
+    (H, W, 3) albedo and shading normal, or None."""
 
     rgb: np.ndarray
     alpha: np.ndarray | None
     catcher: np.ndarray | None
     aovs: dict[str, np.ndarray] = field(default_factory=dict)
     indirect: np.ndarray | None = None
+    guides: tuple[np.ndarray, np.ndarray] | None = None
 
 
 @dataclass(frozen=True)
@@ -133,11 +135,14 @@ class ChannelLayout:
         base = self.base
         catcher = stack[..., base:base + self.catcher_width] if self.catcher else None
         at = base + self.catcher_width
-        indirect = stack[..., at:at + len(INDIRECT_CHANNELS)] if self.indirect else None
+        indirect = guides = None
+        if self.indirect:
+            indirect = stack[..., at:at + 3]
+            guides = stack[..., at + 3:at + 6], stack[..., at + 6:at + 9]
         aovs: dict[str, np.ndarray] = {}
         k = c - self.aov_width
         for name in self.aovs:
             for channel in PASS_CHANNELS[name]:
                 aovs[channel] = stack[..., k]
                 k += 1
-        return Channels(stack[..., :3], stack[..., 3] if self.alpha else None, catcher, aovs, indirect)
+        return Channels(stack[..., :3], stack[..., 3] if self.alpha else None, catcher, aovs, indirect, guides)

@@ -15,13 +15,17 @@ sum (measured: with the lights' part left raw, the milk truck under
 Measured in ``docs/pages/quality.md``.
 
 OIDN's ``RT`` filter takes the linear HDR colour and two auxiliary images,
-the albedo and the shading normals. They come from a separate, cheap
-``aov`` pass (``AUX_SPP`` samples per pixel, about a tenth of a 16-spp
-frame's cost), which denoises as well as carrying them in the main pass
-(that doubles the main render). The aux pass takes its own seed, derived
-from the frame's, so reruns stay bit-identical.
+the albedo and the shading normals. For ``oidn`` they come from a separate,
+cheap ``aov`` pass (``AUX_SPP`` samples per pixel, about a tenth of a 16-spp
+frame's cost), which denoises as well as carrying them in Mitsuba's ``aov``
+integrator around the main pass (that doubles the main render); it takes
+its own seed, derived from the frame's, so reruns stay bit-identical. For
+``indirect`` the ``lights`` integrator renders them itself, at the camera
+ray's vertex of every sample (six AOVs more, no second pass): the same
+error on the duck and the milk truck under the looks (256x192, against
+1024 spp), less time.
 
-The denoised picture is laid over the raw render by the aux pass's coverage
+The denoised picture is laid over the raw render by the guides' coverage
 (the length of its mean shading normal: 1 where every aux sample met a
 surface, 0 where none did). What the camera rays saw of no surface (a
 constant backdrop) is exact in the raw render and stays so, where OIDN left
@@ -81,10 +85,14 @@ class Denoiser:
         normal = np.ascontiguousarray(np.clip(img[..., 3:6], -1.0, 1.0))
         return albedo, normal
 
-    def __call__(self, mi_scene, rgb: np.ndarray, seed: int, indirect: np.ndarray | None = None) -> np.ndarray:
+    def __call__(self, mi_scene, rgb: np.ndarray, seed: int, indirect: np.ndarray | None = None,
+                 guides: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
         """The denoised (H, W, 3) float32 linear RGB of the raw render ``rgb`` of ``mi_scene``; with
-        ``indirect`` (the part of ``rgb`` that came by a bounce) only that part is denoised."""
-        albedo, normal = self.aux(mi_scene, seed)
+        ``indirect`` (the part of ``rgb`` the BSDF samples gathered) only that part is denoised; ``guides``
+        (albedo, normal) from the render itself, else from the aux pass."""
+        albedo, normal = self.aux(mi_scene, seed) if guides is None else (
+            np.ascontiguousarray(np.clip(guides[0], 0.0, 1.0), dtype=np.float32),
+            np.ascontiguousarray(np.clip(guides[1], -1.0, 1.0), dtype=np.float32))
         part = rgb if indirect is None else indirect
         color = np.ascontiguousarray(np.maximum(np.nan_to_num(part, nan=0.0, posinf=0.0), 0.0), dtype=np.float32)
         out = blend(np.asarray(self._oidn.denoise(color, albedo=albedo, normal=normal, hdr=True,

@@ -59,7 +59,9 @@ CATCHER_CHANNELS = ("catcher.cov", "catcher.S.R", "catcher.S.G", "catcher.S.B", 
 #: with ``split_indirect`` (render.denoise = "indirect"): the part of the picture that the camera ray's vertex
 #: gathered by its BSDF sample (every later vertex's light, and what the sample met of a light or the map, MIS
 #: weighted), the rest being its light samples; the denoiser takes this part alone (see render/denoise.py)
-INDIRECT_CHANNELS = ("indirect.R", "indirect.G", "indirect.B")
+#: and beside it the denoiser's guides at that vertex, its albedo and shading normal, from the picture's own samples
+INDIRECT_CHANNELS = ("indirect.R", "indirect.G", "indirect.B", "guide.albedo.R", "guide.albedo.G", "guide.albedo.B",
+                     "guide.N.X", "guide.N.Y", "guide.N.Z")
 _REGISTERED: set[str] = set()
 mi = dr = None  # set by register(): importing Mitsuba here would come before the variant's LLVM is chosen
 
@@ -241,6 +243,8 @@ def _sample(self, scene, sampler, ray, medium=None, active=True):
     S = mi.Spectrum(0.0)
     U = mi.Spectrum(0.0)
     Lind = mi.Spectrum(0.0)  # split_indirect: what the camera ray's vertex gathered by its BSDF sample
+    albedo = mi.Color3f(0.0)  # ... and its albedo and shading normal, the denoiser's guides
+    normal = mi.Vector3f(0.0)
     if dr.hint(len(catcher) > 0, mode="scalar"):  # before the loop: in it, every vertex would pay for it
         si0 = scene.ray_intersect(ray, ray_flags=mi.RayFlags.All, coherent=True)  # the loop's first hit too
         on_catcher = active & si0.is_valid() & (si0.shape == mi.ShapePtr(catcher[0]))
@@ -248,6 +252,9 @@ def _sample(self, scene, sampler, ray, medium=None, active=True):
             U, S = _catcher_light(scene, sampler, si0, si0.bsdf(ray), on_catcher, counts, boxes, self.object_reach)
         valid = mi.Bool(on_catcher)  # the camera saw something there (alpha); the catcher is not shaded
         active &= ~on_catcher
+        if dr.hint(self.split_indirect, mode="scalar"):  # the denoiser's guides see the ground, as the aux pass did
+            albedo = dr.select(on_catcher, si0.bsdf(ray).eval_diffuse_reflectance(si0, on_catcher), albedo)
+            normal = dr.select(on_catcher, si0.sh_frame.n, normal)
 
     while dr.hint(active, max_iterations=self.max_depth, label="shakehead lights"):
         if dr.hint(len(catcher) > 0, mode="scalar"):  # the camera ray's hit is known (si0): traced once
@@ -280,6 +287,10 @@ def _sample(self, scene, sampler, ray, medium=None, active=True):
 
         active_next = (depth + 1 < self.max_depth) & si.is_valid()
         bsdf = si.bsdf(ray)
+        if dr.hint(self.split_indirect, mode="scalar"):
+            seen = (depth == 0) & si.is_valid() & ~on_box
+            albedo = dr.select(seen, bsdf.eval_diffuse_reflectance(si, seen), albedo)
+            normal = dr.select(seen, si.sh_frame.n, normal)
 
         # next-event estimation: one sample from every emitter (unrolled: the list is fixed at load)
         smooth = active_next & mi.has_flag(bsdf.flags(), mi.BSDFFlags.Smooth)
@@ -326,7 +337,7 @@ def _sample(self, scene, sampler, ray, medium=None, active=True):
         active = active_next
     aovs = [dr.select(on_catcher, 1.0, 0.0), S[0], S[1], S[2], U[0], U[1], U[2]] if catcher else []
     if dr.hint(self.split_indirect, mode="scalar"):
-        aovs += [Lind[0], Lind[1], Lind[2]]
+        aovs += [Lind[0], Lind[1], Lind[2], albedo[0], albedo[1], albedo[2], normal[0], normal[1], normal[2]]
     return L, valid, aovs
 
 

@@ -82,9 +82,11 @@ class FramePipeline:
         parts = r.layout.split(stack)
         raw = None
         if self._denoiser is not None and seed is not None:
-            rgb = self._denoiser(r.mi_scene, parts.rgb, int(seed), parts.indirect)  # indirect: None for "oidn"
-            if parts.alpha is not None:  # what no camera ray met stays empty (the denoiser leaves a trace there)
-                rgb = np.where(parts.alpha[..., None] > 0.0, rgb, 0.0).astype(np.float32)
+            rgb = self._denoiser(r.mi_scene, parts.rgb, int(seed), parts.indirect, parts.guides)  # None: "oidn"
+            if parts.alpha is not None:  # what no camera ray met of the object stays as rendered (empty: the
+                # denoiser leaves a trace there, and the shadow catcher is not shaded, its shadow laid in after)
+                seen = parts.alpha if parts.catcher is None else parts.alpha - parts.catcher[..., 0]
+                rgb = np.where(seen[..., None] > 0.0, rgb, parts.rgb).astype(np.float32)
             raw, parts = parts, replace(parts, rgb=rgb)
         rgb, alpha = parts.rgb, parts.alpha
         if r.compositor is not None:

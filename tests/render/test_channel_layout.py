@@ -40,8 +40,10 @@ def test_split_finds_the_indirect_light_after_the_catchers_channels_in_either_fi
         parts = layout.split(stack)
         assert parts.catcher[0, 0].tolist() == list(range(10, 17))
         assert parts.indirect[0, 0].tolist() == [17, 18, 19]
+        assert [g[0, 0].tolist() for g in parts.guides] == [[20, 21, 22], [23, 24, 25]]  # albedo, normal
         assert {c: float(v[0, 0]) for c, v in parts.aovs.items()} == {"uv.U": 100, "uv.V": 101}
-    assert ChannelLayout(alpha=False, catcher=False).split(np.zeros((h, w, 3), np.float32)).indirect is None
+    plain = ChannelLayout(alpha=False, catcher=False).split(np.zeros((h, w, 3), np.float32))
+    assert plain.indirect is None and plain.guides is None
 
 
 def _object_passes(tmp_path, ground, **extra):

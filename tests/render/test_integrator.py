@@ -203,3 +203,11 @@ def test_the_indirect_split_is_all_but_the_camera_rays_light_samples_and_keeps_t
     assert split.indirect[hit].mean() > 1.1 * shallow.indirect[hit].mean()
     # without a bounce, the indirect part is what the BSDF sample met of the boxes and the map (MIS-weighted)
     assert shallow.indirect[hit].mean() > 0.02 * shallow.rgb[hit].mean()
+    # the denoiser's guides, from the picture's own samples: the object's albedo and unit normals where the
+    # camera saw it whole (and the ground's under the catcher), nothing where it saw no surface
+    albedo, normal = split.guides
+    whole = hit & (split.catcher[..., 0] == 0.0)
+    assert whole.mean() > 0.1 and np.all(albedo[whole] > 0.0) and np.all(albedo <= 1.0)
+    length = np.linalg.norm(normal[whole], axis=-1)  # of the mean of a pixel's unit normals (a curved surface)
+    assert np.all(length <= 1.0 + 1e-5) and np.all(length > 0.8) and length.mean() > 0.97
+    assert np.all(albedo[split.alpha == 0.0] == 0.0) and np.all(normal[split.alpha == 0.0] == 0.0)
