@@ -38,8 +38,9 @@ KEY_SCHEMA = 2
 #: the camera ray's vertex); scenes with an environment or a shadow catcher key on it, the rig's alone do not
 LOOK_LIGHTING = 5
 #: the denoiser as built (2: its picture laid over the raw render by the aux pass's coverage, so that what no
-#: camera ray met stays exact); denoised scenes key on it
-DENOISER = 2
+#: camera ray met stays exact; 3: and what no camera ray met of the object, the shadow catcher's unshaded
+#: ground too); denoised scenes key on it
+DENOISER = 3
 #: the key's entries that record how shakehead builds a picture, not a setting: frames on disk whose record
 #: differs in one are rendered again, once, never refused as "other settings" (see job.plan.disk_conflict)
 BUILD_ENTRIES = ("key_schema", "look_lighting", "denoiser", "sky_split")

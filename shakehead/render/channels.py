@@ -12,7 +12,8 @@ The order, as Mitsuba 3.9 gives it (measured, ``tests/render/test_channels.py``)
   whose background is laid in afterwards);
 - the ``lights`` integrator's own AOVs, right after colour and alpha: the
   shadow catcher's :data:`CATCHER_CHANNELS`, then (``render.denoise =
-  "indirect"``) the light that came by a bounce, :data:`INDIRECT_CHANNELS`.
+  "indirect"``) :data:`INDIRECT_CHANNELS`: what the camera ray's surface
+  gathered by its BSDF sample, and the denoiser's guides there.
   With AOV passes as well, the beauty integrator sits inside Mitsuba's
   ``aov`` integrator, whose film lists the inner integrator's AOVs twice (the
   ``beauty.``-prefixed copy is the same numbers): the layout takes the first
@@ -71,7 +72,7 @@ class ChannelLayout:
     aovs : tuple of str
         The AOV passes (keys of :data:`AOV_PASSES`), in the order the aov integrator renders them.
     indirect : bool
-        The light that came by a bounce follows the catcher's channels (``render.denoise = "indirect"``).
+        :data:`INDIRECT_CHANNELS` follow the catcher's channels (``render.denoise = "indirect"``).
     """
 
     alpha: bool
@@ -101,7 +102,7 @@ class ChannelLayout:
 
     @property
     def inner_width(self) -> int:
-        """The ``lights`` integrator's own AOVs: the catcher's channels and the indirect light's."""
+        """The ``lights`` integrator's own AOVs: the catcher's channels and the indirect split's."""
         return self.catcher_width + (len(INDIRECT_CHANNELS) if self.indirect else 0)
 
     @property

@@ -1,9 +1,10 @@
 """``render.denoise``: Intel Open Image Denoise on the CPU (PyPI ``pyoidn``).
 
-``oidn`` denoises the whole picture. ``indirect`` denoises only the light
-that reached the camera ray's surface by a bounce (the ``lights``
-integrator renders it as AOVs of its own, :data:`~.integrator.INDIRECT_CHANNELS`)
-and adds it to the direct light as rendered: the direct light holds the
+``oidn`` denoises the whole picture. ``indirect`` denoises only what the
+camera ray's surface gathered by its BSDF sample: the bounce light, and
+what that sample met of a light or the map (the ``lights`` integrator
+renders it as AOVs of its own, :data:`~.integrator.INDIRECT_CHANNELS`), and
+adds it to the surface's light samples as rendered: the direct light holds the
 picture's detail (texture, highlights, shadow edges), which OIDN at a few
 samples per pixel smooths away, and the bounce light is smooth by nature but
 noisy (it is one path per sample). What the BSDF sample met of a light or
@@ -26,7 +27,7 @@ error on the duck and the milk truck under the looks (256x192, against
 1024 spp), less time.
 
 The denoised picture is laid over the raw render by the guides' coverage
-(the length of its mean shading normal: 1 where every aux sample met a
+(the length of its mean shading normal: 1 where every sample met a
 surface, 0 where none did). What the camera rays saw of no surface (a
 constant backdrop) is exact in the raw render and stays so, where OIDN left
 low ripples over it (docs/pages/quality.md has the figures).

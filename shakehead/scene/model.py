@@ -45,8 +45,8 @@ LIGHT_TYPES = ("area", "point", "constant", "directional")
 PASSES = ("depth", "normal", "mask", "flow", "albedo", "uv", "spp")
 SAMPLERS = ("ldsampler", "independent", "stratified", "multijitter", "orthogonal")
 INTEGRATORS = ("lights", "path")  # lights: every emitter sampled at each vertex; path: Mitsuba's, one picked
-#: oidn: the whole picture through Intel Open Image Denoise; indirect: only the light that reached the camera
-#: ray's surface by a bounce (the ``lights`` integrator splits it off), direct light stays as rendered
+#: oidn: the whole picture through Intel Open Image Denoise; indirect: only what the camera ray's surface gathered
+#: by its BSDF sample (the ``lights`` integrator splits it off), its light samples stay as rendered
 DENOISERS = ("none", "oidn", "indirect")
 DENOISE_QUALITIES = ("fast", "balanced", "high")
 #: x264's speed presets, fastest first (veryfast, the default: a third of medium's CPU, 0.1 dB PSNR less)
