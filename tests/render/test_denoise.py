@@ -89,7 +89,7 @@ def test_denoising_what_the_bsdf_sample_gathered_keeps_the_detail_that_oidn_smoo
     look (the default head under product, whose sweep and bright floor send much light by a bounce): the split
     lowers relRMSE below both and keeps the raw render's FLIP, where OIDN on the whole picture raises FLIP (its
     smoothing of the direct light's detail costs more than its lower noise gains). Measured here (96x72, 3
-    seeds): relRMSE 0.0217 against 0.0350 raw and 0.0258 oidn, FLIP67 0.0117 against 0.0116 and 0.0141."""
+    seeds): relRMSE 0.0215 against 0.0350 raw and 0.0258 oidn, FLIP67 0.0118 against 0.0116 and 0.0141."""
     look = "product"
     from conftest import pipeline_of
     from shakehead import api
