@@ -22,8 +22,12 @@ from __future__ import annotations
 NAME = "lights"
 #: light samples per emitter at a camera ray's hit on the shadow catcher (the shadow is a ratio of their means);
 #: measured on the studio look at 160x160, 16 spp: 1 sample leaves the ground's relRMSE at 0.015, 4 at 0.008 for
-#: 40% more time a frame; 2 is the middle
+#: 40% more time a frame; 2 is the middle. They lie in strips of the sample square (a stratified set): on the
+#: product look's duck (256x192, frame 5, 4 seeds) the shadow S/U's RMS error against 1024 spp went from 0.0119
+#: to 0.0103, the frame's relRMSE from 0.0184 to 0.0177 and FLIP67 from 0.0120 to 0.0117, in the same time
 CATCHER_SAMPLES = 2
+#: whether the catcher's samples of an emitter lie in strips (False: each over the whole square, as before)
+CATCHER_STRIPS = True
 #: light samples of a photographic map at every vertex (see the NEE loop): measured against 1 and 4 (256 px,
 #: 16 and 32 spp, interleaved), 2 gave the least error x sqrt(time): relRMSE^2 x seconds 5.03 against 6.17 at 4 on
 #: the head lit by the city map alone (bench --quality --scenes hdri), 7.44 against 8.21 on the duck under city
@@ -140,13 +144,18 @@ def _catcher_light(scene, sampler, si, bsdf, on_catcher, counts, boxes, reach: f
     ctx = mi.BSDFContext()
     S = mi.Spectrum(0.0)
     U = mi.Spectrum(0.0)
-    # plain light sampling (the ratio needs no MIS), several samples: its noise is a fraction's
-    for _ in range(CATCHER_SAMPLES):
+    # plain light sampling (the ratio needs no MIS), several samples: its noise is a fraction's. Sample j of an
+    # emitter draws from strip j of its sample square, so that the CATCHER_SAMPLES are a stratified set (as the
+    # vertices' light samples are, see _light_samples_at)
+    for j in range(CATCHER_SAMPLES):
         for emitter, (n, _) in zip(scene.emitters(), counts, strict=True):
+            sq = sampler.next_2d(on_catcher)
+            if dr.hint(CATCHER_STRIPS and CATCHER_SAMPLES > 1, mode="scalar"):
+                sq = mi.Point2f(dr.minimum((sq.x + j) / CATCHER_SAMPLES, 0.99999994), sq.y)  # below 1: the warps'
             if n == 0:
                 # an environment found by BSDF samples in the loop: cosine samples here (they beat its
                 # own, and cost a lookup, not a warp); the ground is diffuse, so these weigh its albedo
-                wo = mi.warp.square_to_cosine_hemisphere(sampler.next_2d(on_catcher))
+                wo = mi.warp.square_to_cosine_hemisphere(sq)
                 d = si.to_world(wo)
                 seen = dr.zeros(mi.SurfaceInteraction3f)
                 seen.wi = -d
@@ -154,7 +163,7 @@ def _catcher_light(scene, sampler, si, bsdf, on_catcher, counts, boxes, reach: f
                 u = bsdf.eval(ctx, si, wo, on_catcher) * emitter.eval(seen, on_catcher) / pdf
                 lit = on_catcher & (pdf > 0.0) & (dr.max(u) > 0.0)
             else:
-                d_s, em_w = emitter.sample_direction(si, sampler.next_2d(on_catcher), on_catcher)
+                d_s, em_w = emitter.sample_direction(si, sq, on_catcher)
                 d = d_s.d
                 u = bsdf.eval(ctx, si, si.to_local(d), on_catcher) * em_w
                 lit = on_catcher & (d_s.pdf != 0.0) & (dr.max(u) > 0.0)
@@ -248,12 +257,13 @@ def _sample(self, scene, sampler, ray, medium=None, active=True):
     if dr.hint(len(catcher) > 0, mode="scalar"):  # before the loop: in it, every vertex would pay for it
         si0 = scene.ray_intersect(ray, ray_flags=mi.RayFlags.All, coherent=True)  # the loop's first hit too
         on_catcher = active & si0.is_valid() & (si0.shape == mi.ShapePtr(catcher[0]))
+        bsdf0 = si0.bsdf(ray)
         if on_catcher:  # a symbolic branch: a packet of lanes none of which sees the catcher skips its work
-            U, S = _catcher_light(scene, sampler, si0, si0.bsdf(ray), on_catcher, counts, boxes, self.object_reach)
+            U, S = _catcher_light(scene, sampler, si0, bsdf0, on_catcher, counts, boxes, self.object_reach)
         valid = mi.Bool(on_catcher)  # the camera saw something there (alpha); the catcher is not shaded
         active &= ~on_catcher
         if dr.hint(self.split_indirect, mode="scalar"):  # the denoiser's guides see the ground, as the aux pass did
-            albedo = dr.select(on_catcher, si0.bsdf(ray).eval_diffuse_reflectance(si0, on_catcher), albedo)
+            albedo = dr.select(on_catcher, bsdf0.eval_diffuse_reflectance(si0, on_catcher), albedo)
             normal = dr.select(on_catcher, si0.sh_frame.n, normal)
 
     while dr.hint(active, max_iterations=self.max_depth, label="shakehead lights"):

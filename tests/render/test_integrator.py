@@ -211,3 +211,42 @@ def test_the_indirect_split_is_all_but_the_camera_rays_light_samples_and_keeps_t
     length = np.linalg.norm(normal[whole], axis=-1)  # of the mean of a pixel's unit normals (a curved surface)
     assert np.all(length <= 1.0 + 1e-5) and np.all(length > 0.8) and length.mean() > 0.97
     assert np.all(albedo[split.alpha == 0.0] == 0.0) and np.all(normal[split.alpha == 0.0] == 0.0)
+
+
+def _shadow_ratios(scene, seeds, spp=None):
+    """(len(seeds), H, W) the shadow catcher's S / U (the mean of R, G, B) of frame 0 per seed (at ``spp``, or the
+    scene's), and its coverage (H, W) of the first."""
+    job = job_of(scene)
+    r = pipeline_of(scene, job.mesh, job.choice).renderer
+    out, cov = [], None
+    for s in seeds:
+        c = r.layout.split(r.render(job.track.matrix[0], int(s), spp=spp)).catcher
+        cov = c[..., 0] if cov is None else cov
+        with np.errstate(divide="ignore", invalid="ignore"):
+            out.append(np.where(c[..., 4:7] > 0, c[..., 1:4] / c[..., 4:7], 1.0).mean(axis=2))
+    return np.array(out), cov
+
+
+def test_the_catchers_light_samples_are_a_stratified_set_keeping_the_shadow(monkeypatch):
+    """The shadow catcher's CATCHER_SAMPLES light samples of an emitter lie in strips of their sample square:
+    against a 1024-spp shadow, each 16-spp frame's error is lower than with samples that each cover the whole
+    square (the build before), and their mean is that shadow within the noise."""
+    from shakehead.render import integrator
+    from shakehead.scene.parse import load_scene, under_look
+
+    scene = under_look(load_scene(ROOT / "scenes" / "shakehead.toml", {"render.size": [64, 48]}), "product")
+    assert scene.ground.mode == "shadow" and scene.render.spp == 16
+    assert integrator.CATCHER_STRIPS and integrator.CATCHER_SAMPLES > 1
+    ref, cov = _shadow_ratios(scene, [999], spp=1024)
+    ref = ref[0]
+    seeds = range(12)
+    strips, _ = _shadow_ratios(scene, seeds)
+    monkeypatch.setattr(integrator, "CATCHER_STRIPS", False)
+    whole, _ = _shadow_ratios(scene, [100 + s for s in seeds])
+    shade = (cov > 0.999) & (ref < 0.95)  # the ground in the head's shadow
+    assert shade.sum() > 50, shade.sum()
+    err = [np.mean((x[:, shade] - ref[shade]) ** 2) for x in (strips, whole)]
+    assert err[0] < 0.9 * err[1], err  # 0.82 measured
+    diff = strips[:, shade].mean(axis=0) - ref[shade]
+    sigma = np.sqrt(strips[:, shade].var(axis=0, ddof=1) / len(seeds))
+    assert abs(diff.sum()) < 4.0 * np.sqrt(np.sum(sigma ** 2)), (diff.sum(), np.sqrt(np.sum(sigma ** 2)))
