@@ -40,8 +40,8 @@ KEY_SCHEMA = 2
 LOOK_LIGHTING = 6
 #: the denoiser as built (2: its picture laid over the raw render by the aux pass's coverage, so that what no
 #: camera ray met stays exact; 3: and what no camera ray met of the object, the shadow catcher's unshaded
-#: ground too); denoised scenes key on it
-DENOISER = 3
+#: ground too; 4: OIDN on the object's box, not the frame); denoised scenes key on it
+DENOISER = 4
 #: the key's entries that record how shakehead builds a picture, not a setting: frames on disk whose record
 #: differs in one are rendered again, once, never refused as "other settings" (see job.plan.disk_conflict)
 BUILD_ENTRIES = ("key_schema", "look_lighting", "denoiser", "sky_split")

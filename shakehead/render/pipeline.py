@@ -21,7 +21,7 @@ import numpy as np
 from ..motion.track import frame_seeds
 from . import kernel_cache, passes as exact, shutter as blur
 from .channels import PASS_CHANNELS
-from .denoise import Denoiser  # imports pyoidn only when one is made (an optional extra)
+from .denoise import Denoiser, region  # imports pyoidn only when a Denoiser is made
 from .frame import FrameResult, spp_stats
 from .renderer import Renderer
 
@@ -82,10 +82,14 @@ class FramePipeline:
         parts = r.layout.split(stack)
         raw = None
         if self._denoiser is not None and seed is not None:
-            rgb = self._denoiser(r.mi_scene, parts.rgb, int(seed), parts.indirect, parts.guides)  # None: "oidn"
-            if parts.alpha is not None:  # what no camera ray met of the object stays as rendered (empty: the
-                # denoiser leaves a trace there, and the shadow catcher is not shaded, its shadow laid in after)
+            if parts.alpha is None:  # no coverage to go by: the whole frame
+                rgb = self._denoiser(r.mi_scene, parts.rgb, int(seed), parts.indirect, parts.guides)  # None: "oidn"
+            else:  # what no camera ray met of the object stays as rendered (empty: the denoiser leaves a trace
+                # there, and the shadow catcher is not shaded, its shadow laid in after): OIDN sees the object's box
                 seen = parts.alpha if parts.catcher is None else parts.alpha - parts.catcher[..., 0]
+                box = region(seen)
+                rgb = parts.rgb if box is None else \
+                    self._denoiser(r.mi_scene, parts.rgb, int(seed), parts.indirect, parts.guides, box)
                 rgb = np.where(seen[..., None] > 0.0, rgb, parts.rgb).astype(np.float32)
             raw, parts = parts, replace(parts, rgb=rgb)
         rgb, alpha = parts.rgb, parts.alpha

@@ -110,3 +110,55 @@ def test_denoising_what_the_bsdf_sample_gathered_keeps_the_detail_that_oidn_smoo
     (e_raw, f_raw), (e_oidn, f_oidn), (e_ind, f_ind) = scores["none"], scores["oidn"], scores["indirect"]
     assert e_ind < 0.7 * e_raw and e_ind < 0.9 * e_oidn, scores
     assert f_ind < 1.03 * f_raw and f_ind < 0.9 * f_oidn, scores
+
+
+def test_the_denoisers_region_is_the_objects_box_widened_to_the_grid():
+    """denoise.region: the box of the pixels seen, MARGIN wider on each side and out to the ALIGN grid, within
+    the frame; None where nothing is seen."""
+    from shakehead.render.denoise import ALIGN, MARGIN, region
+
+    seen = np.zeros((192, 256), np.float32)
+    assert region(seen) is None
+    seen[50:60, 100:141] = 0.25
+    ys, xs = region(seen)
+    assert ys.start <= 50 - MARGIN and ys.stop >= 60 + MARGIN and xs.start <= 100 - MARGIN and xs.stop >= 141 + MARGIN
+    assert ys.start % ALIGN == xs.start % ALIGN == ys.stop % ALIGN == xs.stop % ALIGN == 0
+    assert ys.start > 50 - MARGIN - ALIGN and xs.stop < 141 + MARGIN + ALIGN
+    seen[0, 0] = seen[-1, -1] = 1.0  # the frame's corners: the whole frame, no further
+    assert region(seen) == (slice(0, 192), slice(0, 256))
+
+
+@pytest.mark.parametrize("mode", ["indirect", "oidn"])
+def test_oidn_sees_the_objects_box_and_the_rest_stays_as_rendered(monkeypatch, mode):
+    """Under a look (the head small in a wide frame) OIDN runs on the object's box alone (denoise.region), not
+    the frame; outside the box the picture is the raw render's, bit for bit, and inside it is denoised."""
+    import pyoidn
+
+    from conftest import pipeline_of
+    from shakehead import api
+    from shakehead.render.denoise import region
+
+    shapes = []
+    denoise = pyoidn.denoise
+
+    def seen_by_oidn(color, **kw):
+        shapes.append(color.shape)
+        return denoise(color, **kw)
+
+    monkeypatch.setattr(pyoidn, "denoise", seen_by_oidn)
+    scene = api.load_scene(size=[160, 60], spp=4, frames=1, look="studio", denoise=mode)
+    p = pipeline_of(scene)
+    r = p.renderer
+    m, seed = p.job.track.matrix[0], int(p.job.track.seed[0])
+    parts = r.layout.split(r.render(m, seed))
+    seen = parts.alpha - parts.catcher[..., 0]
+    box = region(seen)
+    frame = next(p.frames([0]))
+    h, w = box[0].stop - box[0].start, box[1].stop - box[1].start
+    assert shapes == [(h, w, 3)] and h * w < 0.75 * 160 * 60, (shapes, box)
+    outside = np.ones(seen.shape, bool)
+    outside[box] = False
+    assert outside.mean() > 0.25
+    np.testing.assert_array_equal(frame.rgb[outside], frame.raw[outside])
+    inside = seen > 0.999
+    assert inside.mean() > 0.05 and np.mean(np.any(frame.rgb[inside] != frame.raw[inside], axis=-1)) > 0.9
