@@ -44,8 +44,9 @@ from ..errors import RenderError
 AUX_SPP = 4
 #: the margin (pixels) of the frame around the object's box that the denoiser sees, and the grid the box's edges
 #: snap out to: outside the object the picture stays as rendered (see pipeline.composite), so OIDN need not run
-#: there. On trimesh's milk truck and duck under studio (256x192) this halved OIDN's time (48 -> 19 ms and 50 ->
-#: 24 ms a frame) for the same relRMSE and FLIP67 to four digits as on the whole frame (4 seeds, frame 5)
+#: there. At 256x192 this took OIDN's time from 48 to 20 ms a frame on trimesh's milk truck under studio and from
+#: 50 to 25 ms on its duck under product; on the truck and the duck under studio (frame 5, 4 seeds) relRMSE was the
+#: same to four digits, FLIP67 within 0.0001 (the truck 0.0070 -> 0.0071)
 MARGIN, ALIGN = 16, 16
 _AUX_SEED_SALT = 0x9E3779B9  # the aux pass's seed: the frame's, xor this (never the main pass's stream)
 
