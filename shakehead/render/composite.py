@@ -103,17 +103,21 @@ class Compositor:
                        self.scene.render.alpha)
 
 
+def shadow_of(catcher: np.ndarray) -> np.ndarray:
+    """(H, W, 3) the shadow catcher's shadow S / U from its channels (H, W, 7): 1 where its unshadowed light U is
+    0 (nothing to occlude), within [0, 1]."""
+    s, u = catcher[..., 1:4], catcher[..., 4:7]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(u > 0, np.clip(s / u, 0.0, 1.0), 1.0)
+
+
 def compose(rgb: np.ndarray, alpha: np.ndarray, catcher: np.ndarray | None, background: np.ndarray | None,
             keep_alpha: bool) -> tuple[np.ndarray, np.ndarray | None]:
     """(rgb, alpha or None) of a frame from the render's premultiplied ``rgb`` (H, W, 3), its coverage
     ``alpha`` (H, W), the catcher's channels (H, W, 7) or None, over ``background`` (None: transparent).
     ``keep_alpha`` (render.alpha): RGBA frames even over a background colour."""
     cov = np.zeros_like(alpha) if catcher is None else catcher[..., 0]
-    shadow = np.ones_like(rgb)
-    if catcher is not None:
-        s, u = catcher[..., 1:4], catcher[..., 4:7]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            shadow = np.where(u > 0, np.clip(s / u, 0.0, 1.0), 1.0)
+    shadow = np.ones_like(rgb) if catcher is None else shadow_of(catcher)
     obj = np.clip(alpha - cov, 0.0, 1.0)
     if background is None or keep_alpha:
         a = np.clip(obj + cov * (1.0 - shadow.mean(axis=2)), 0.0, 1.0)

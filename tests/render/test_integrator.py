@@ -216,14 +216,15 @@ def test_the_indirect_split_is_all_but_the_camera_rays_light_samples_and_keeps_t
 def _shadow_ratios(scene, seeds, spp=None):
     """(len(seeds), H, W) the shadow catcher's S / U (the mean of R, G, B) of frame 0 per seed (at ``spp``, or the
     scene's), and its coverage (H, W) of the first."""
+    from shakehead.render.composite import shadow_of
+
     job = job_of(scene)
     r = pipeline_of(scene, job.mesh, job.choice).renderer
     out, cov = [], None
     for s in seeds:
         c = r.layout.split(r.render(job.track.matrix[0], int(s), spp=spp)).catcher
         cov = c[..., 0] if cov is None else cov
-        with np.errstate(divide="ignore", invalid="ignore"):
-            out.append(np.where(c[..., 4:7] > 0, c[..., 1:4] / c[..., 4:7], 1.0).mean(axis=2))
+        out.append(shadow_of(c).mean(axis=2))
     return np.array(out), cov
 
 
