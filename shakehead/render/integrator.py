@@ -11,6 +11,8 @@ emitter is sampled. Otherwise it follows ``path`` exactly: the same
 ``max_depth`` (a vertex at depth d samples lights only if d + 1 <
 ``max_depth``), the same Russian roulette from ``rr_depth``, delta BSDF
 lobes take no light samples. Unbiased: it converges to ``path``'s picture.
+A look's soft boxes (large rectangles) add, at the camera ray's vertex, their diffuse light unshadowed in
+closed form, a control variate whose samples are taken away again (:func:`_box_control`).
 
 The loop is a Dr.Jit symbolic loop over the path's vertices, with the
 emitters unrolled inside it (the emitter list is fixed when the scene
@@ -18,6 +20,10 @@ loads): one kernel per render, the same for every frame of a job.
 """
 
 from __future__ import annotations
+
+import math
+
+import numpy as np
 
 NAME = "lights"
 #: light samples per emitter at a camera ray's hit on the shadow catcher (the shadow is a ratio of their means);
@@ -48,6 +54,11 @@ PHOTO_SKY_SAMPLES = 3
 #: 0.0206 in the same time, the duck's from 0.0374 to 0.0341 in 15% more. A sun (LOOK_SUN) takes one: its
 #: samples differ only in its penumbra (on the head under the city map, 2 cost 7% more time for no less error)
 BOX_SAMPLES = 2
+#: whether the soft boxes' light samples at the camera ray's vertex carry a control variate (False: plain, as
+#: before): the diffuse part of their light unshadowed, rho / pi cos theta L over the box, is known in closed form
+#: (Lambert's formula for a polygon, clipped to the surface's horizon); the vertex adds it and its samples
+#: estimate only what differs from it (the shadows, the BSDF's departure from rho / pi), see _box_control
+BOX_CONTROL = True
 LOOK_LIGHT = "look_"
 LOOK_BOX = "look_box"
 #: extra BSDF samples at the camera ray's vertex that look only for a constant environment (found by BSDF samples
@@ -118,6 +129,14 @@ def _plan(scene, env_samples: int):
     return boxes, soft, counts, sampled
 
 
+def _controls(sampled, soft) -> list:
+    """Per sampled emitter (:func:`_plan`), its :func:`_rectangle` where it is a soft box whose samples at the
+    camera ray's vertex carry a control variate (:data:`BOX_CONTROL`), None elsewhere."""
+    ids = {b.id() for b in soft} if BOX_CONTROL else set()
+    shapes = [emitter.get_shape() for emitter, _, _ in sampled]
+    return [_rectangle(x) if x is not None and x.id() in ids else None for x in shapes]
+
+
 def _hits_any(si, shapes):
     """Whether the interaction ``si`` (or a preliminary one) is on one of ``shapes``."""
     on = mi.Bool(False)
@@ -183,12 +202,55 @@ def _catcher_light(scene, sampler, si, bsdf, on_catcher, counts, boxes, reach: f
     return U, S
 
 
-def _light_samples_at(scene, sampler, si, bsdf, beta, emitter, m, on, L, ks):
+def _rectangle(shape) -> tuple[list[list[float]], list[float], list[float]]:
+    """A look's soft box (a rectangle area light): its four corners in world space, in order around it, the
+    side it lights (its to_world's +z: its columns are orthogonal) and its emitter's radiance (RGB), as Python
+    floats (the kernel's constants)."""
+    m = np.asarray(mi.traverse(shape)["to_world"].matrix, np.float64).reshape(4, 4)
+    corners = [(m[:3, :3] @ np.array([x, y, 0.0]) + m[:3, 3]).tolist() for x, y in ((-1, -1), (1, -1), (1, 1), (-1, 1))]
+    radiance = np.asarray(mi.traverse(shape.emitter())["radiance.value"], np.float64).ravel().tolist()
+    return corners, m[:3, 2].tolist(), radiance
+
+
+def _edge(a, b, n):
+    """An edge's share of a polygon's projected solid angle (Lambert's formula): the angle between ``a`` and ``b``
+    (vectors from the surface point to the edge's ends) times n . (a x b) / |a x b|; 0 for a degenerate edge."""
+    a, b = dr.normalize(a), dr.normalize(b)
+    c = dr.cross(a, b)
+    s = dr.norm(c)
+    return dr.select(s > 1e-12, dr.atan2(s, dr.dot(a, b)) * dr.dot(n, c) / s, 0.0)
+
+
+def projected_solid_angle(p, n, corners):
+    """The integral of max(0, n . w) over the directions w from the points ``p`` to the convex polygon of
+    ``corners`` (world-space points, in order around it): the polygon clipped to each point's horizon (the
+    plane through p normal to ``n``), then Lambert's formula, half the sum of its edges' :func:`_edge`."""
+    v = [mi.Vector3f(*c) - p for c in corners]
+    h = [dr.dot(n, x) for x in v]
+    total = mi.Float(0.0)
+    leave, enter = mi.Vector3f(0.0), mi.Vector3f(0.0)  # where the polygon's boundary crosses the horizon
+    clipped = mi.Bool(False)
+    for i in range(len(v)):
+        a, b, ha, hb = v[i], v[(i + 1) % len(v)], h[i], h[(i + 1) % len(v)]
+        up_a, up_b = ha > 0.0, hb > 0.0
+        q = a + (b - a) * (ha / (ha - hb))  # the crossing, where the two ends are on either side
+        total += dr.select(up_a | up_b, _edge(dr.select(up_a, a, q), dr.select(up_b, b, q), n), 0.0)
+        leave = dr.select(up_a & ~up_b, q, leave)
+        enter = dr.select(~up_a & up_b, q, enter)
+        clipped |= up_a != up_b
+    total += dr.select(clipped, _edge(leave, enter, n), 0.0)  # the clipped polygon's edge along the horizon
+    return 0.5 * dr.abs(total)
+
+
+def _light_samples_at(scene, sampler, si, bsdf, beta, emitter, m, on, L, ks, control=None):
     """L with light samples ``ks`` (their indices among the vertex's m) of ``emitter`` at the vertex ``si``
     added where ``on`` (each weighing 1/m, MIS against BSDF sampling as m times its pdf); a shadow ray only
     where a sample carries light. Sample j of m draws from strip j of the light's sample square, so that the m
     are a stratified set (each is still uniform over the square): on the head under the city map's sky (3
-    samples) relRMSE 0.0483 -> 0.0449 in the same time."""
+    samples) relRMSE 0.0483 -> 0.0449 in the same time.
+
+    ``control``: (c, where) for a soft box's control variate (:func:`_box_control`): each sample also takes away
+    c max(0, cos theta) L / (m pdf), the control's own estimate, where ``where`` (the camera ray's vertex)."""
     ctx = mi.BSDFContext()
     for j in ks:
         u = sampler.next_2d(on)
@@ -197,10 +259,27 @@ def _light_samples_at(scene, sampler, si, bsdf, beta, emitter, m, on, L, ks):
         d_s, em_w = emitter.sample_direction(si, u, on)
         bsdf_val, bsdf_pdf = bsdf.eval_pdf(ctx, si, si.to_local(d_s.d), on)
         contrib = beta * dr.select(d_s.delta, 1.0, _mis(m * d_s.pdf, bsdf_pdf)) * bsdf_val * em_w / m
+        if control is not None:  # em_w is L / pdf: the control's sample, g / pdf, whatever the sample's light
+            c, where = control
+            g = c * dr.maximum(mi.Frame3f.cos_theta(si.to_local(d_s.d)), 0.0) * em_w / m
+            L = dr.select(on & where & (d_s.pdf != 0.0), L - g, L)
         vis = on & (d_s.pdf != 0.0) & (dr.max(contrib) > 0.0)  # not behind the surface, not off the light
         vis &= ~scene.ray_test(si.spawn_ray_to(d_s.p), vis)
         L = dr.select(vis, L + contrib, L)
     return L
+
+
+def _box_control(si, c, box):
+    """A soft box's control variate's integral at ``si``: c L times the box's projected solid angle (see
+    :func:`projected_solid_angle`), where ``si`` is in front of the box (it sends no light behind itself), 0
+    elsewhere. With c the surface's diffuse albedo / pi, the control is the box's diffuse light unshadowed;
+    the light samples estimate only the rest (their MIS-weighted light less the control, see
+    :func:`_light_samples_at`), and where nothing shadows the surface and the BSDF is near Lambert's that
+    rest is small: the estimate stays unbiased whatever the BSDF is, as E[g / pdf] is the integral."""
+    corners, normal, radiance = box
+    front = dr.dot(si.p - mi.Vector3f(*corners[0]), mi.Vector3f(*normal)) > 0.0
+    area = projected_solid_angle(si.p, si.sh_frame.n, corners)
+    return dr.select(front, c * mi.Color3f(*radiance) * area, 0.0)
 
 
 def _split_envs(scene, counts, k: int):
@@ -231,6 +310,7 @@ def _sample(self, scene, sampler, ray, medium=None, active=True):
     """One path per lane: (radiance, valid, no AOVs). Wrapped in ``dr.syntax`` by :func:`register`."""
     ctx = mi.BSDFContext()
     boxes, soft, counts, sampled = _plan(scene, self.env_samples)  # soft: the boxes (BOX_SAMPLES), not a sun
+    controls = _controls(sampled, soft)  # per sampled emitter: a soft box's rectangle, or None
     env_by_bsdf_only = any(c[0] == 0 for c in counts)
     split = _split_envs(scene, counts, self.sky_split)  # the constant sky split at the camera ray's vertex
     split_taken = mi.Bool(False)
@@ -306,15 +386,25 @@ def _sample(self, scene, sampler, ray, medium=None, active=True):
         smooth = active_next & mi.has_flag(bsdf.flags(), mi.BSDFFlags.Smooth)
         L_before = L
         if smooth:  # a symbolic branch: a packet of lanes that all missed (the backdrop) skips the samples' work
-            for emitter, n, first in sampled:
+            if dr.hint(any(box is not None for box in controls), mode="scalar"):  # the soft boxes' control
+                if dr.hint(self.split_indirect, mode="scalar"):  # the guide's albedo, the camera ray's vertex's
+                    c = albedo / math.pi
+                else:
+                    c = bsdf.eval_diffuse_reflectance(si, smooth & (depth == 0)) / math.pi
+            for (emitter, n, first), box in zip(sampled, controls, strict=True):
                 # n samples (first at the camera ray's vertex): each weighs 1/n, and competes with BSDF
                 # sampling as n times its pdf
                 m = dr.select(depth == 0, mi.Float(first), mi.Float(n)) if first > n else n
-                L = _light_samples_at(scene, sampler, si, bsdf, beta, emitter, m, smooth, L, range(n))
+                control = None if box is None else (c, depth == 0)
+                L = _light_samples_at(scene, sampler, si, bsdf, beta, emitter, m, smooth, L, range(n), control)
                 if dr.hint(first > n, mode="scalar"):
                     if depth == 0:  # a symbolic branch: the later vertices skip these samples' work
                         L = _light_samples_at(scene, sampler, si, bsdf, beta, emitter, m, smooth, L,
-                                              range(n, first))
+                                              range(n, first), control)
+                        if dr.hint(box is not None, mode="scalar"):
+                            L = dr.select(smooth, L + _box_control(si, c, box), L)
+                elif dr.hint(box is not None, mode="scalar"):
+                    L = dr.select(smooth & (depth == 0), L + _box_control(si, c, box), L)
             if dr.hint(len(split) > 0, mode="scalar"):
                 if depth == 0:  # a symbolic branch, as above
                     if dr.hint(self.split_indirect, mode="scalar"):  # BSDF samples: the indirect part's

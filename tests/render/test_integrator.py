@@ -251,3 +251,75 @@ def test_the_catchers_light_samples_are_a_stratified_set_keeping_the_shadow(monk
     diff = strips[:, shade].mean(axis=0) - ref[shade]
     sigma = np.sqrt(strips[:, shade].var(axis=0, ddof=1) / len(seeds))
     assert abs(diff.sum()) < 4.0 * np.sqrt(np.sum(sigma ** 2)), (diff.sum(), np.sqrt(np.sum(sigma ** 2)))
+
+
+def test_a_polygons_projected_solid_angle_is_lamberts_formula_clipped_to_the_horizon(setup):
+    """The soft boxes' control variate's integral (integrator.projected_solid_angle) against a numpy Monte
+    Carlo one, for a rectangle seen whole, seen cut by the horizon, and below the horizon."""
+    from shakehead.render import integrator
+
+    _renderer(setup)  # registers the integrator: integrator.mi is the variant's
+    mi = integrator.mi
+    rng = np.random.default_rng(3)
+    corners = np.array([[-1.0, -0.5, 4.0], [1.5, -0.5, 4.0], [1.5, 1.0, 3.0], [-1.0, 1.0, 3.0]])  # a tilted rectangle
+    p = rng.normal(size=(12, 3)) * 0.3
+    n = rng.normal(size=(12, 3))
+    n[:4] = [0.0, 0.0, 1.0]  # facing it: whole
+    n[4:8] = [[1.0, 0.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 1.0, 0.2], [0.0, -1.0, 0.2]]  # edge on: cut by the horizon
+    n[8] = [0.0, 0.0, -1.0]  # facing away: nothing
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    got = np.array(integrator.projected_solid_angle(mi.Point3f(*p.T), mi.Vector3f(*n.T), corners.tolist()))
+    # points uniform on the rectangle: the integral of max(0, n . w) dw is area x mean(cos * cos_l / r^2)
+    u, v = rng.random((2, 400_000, 1))
+    q = corners[0] + u * (corners[1] - corners[0]) + v * (corners[3] - corners[0])
+    normal = np.cross(corners[1] - corners[0], corners[3] - corners[0])
+    area = np.linalg.norm(normal)
+    normal /= area
+    want = []
+    for k in range(len(p)):
+        d = q - p[k]
+        r = np.linalg.norm(d, axis=1)
+        d /= r[:, None]
+        want.append(area * np.mean(np.maximum(d @ n[k], 0.0) * np.abs(d @ normal) / r ** 2))
+    want = np.array(want)
+    assert np.all(want[4:8] > 0.01) and np.all(want[4:8] < 0.9 * want[:4].min())  # the cut ones are cut
+    assert want[8] == 0.0 and got[8] == 0.0
+    np.testing.assert_allclose(got, want, rtol=0.01, atol=1e-4)
+
+
+def _direct_parts(scene, seeds, spp):
+    """(len(seeds), H, W) the camera ray's vertex's light samples (the picture less its indirect part, the mean
+    of R, G, B) of frame 0 per seed, and where the camera saw the object (H, W)."""
+    job = job_of(scene)
+    r = pipeline_of(scene, job.mesh, job.choice).renderer
+    out, seen = [], None
+    for s in seeds:
+        parts = r.layout.split(r.render(job.track.matrix[0], int(s), spp=spp))
+        out.append((parts.rgb - parts.indirect).mean(axis=2))
+        seen = (parts.alpha - parts.catcher[..., 0]) > 0.999 if seen is None else seen
+    return np.array(out), seen
+
+
+def test_the_soft_boxes_control_variate_keeps_the_picture_and_lowers_its_noise(monkeypatch):
+    """BOX_CONTROL: the soft boxes' light samples at the camera ray's vertex estimate only what their light
+    differs from its unshadowed diffuse part, which is added in closed form. On the head under the studio
+    look, the light samples' part of the picture has less variance from seed to seed than the plain
+    estimate's, and its mean is the plain estimate's converged picture within the noise."""
+    from shakehead.render import integrator
+    from shakehead.scene.parse import load_scene, under_look
+
+    scene = under_look(load_scene(ROOT / "scenes" / "shakehead.toml", {"render.size": [64, 48]}), "studio",
+                       render={"denoise": "indirect"})  # the file names none: the look's own, for its split
+    assert integrator.BOX_CONTROL
+    seeds = range(12)
+    cv, seen = _direct_parts(scene, seeds, spp=4)
+    monkeypatch.setattr(integrator, "BOX_CONTROL", False)
+    plain, _ = _direct_parts(scene, [100 + s for s in seeds], spp=4)
+    ref = _direct_parts(scene, [999], spp=1024)[0][0]
+    assert seen.sum() > 300, seen.sum()
+    var = [x[:, seen].var(axis=0, ddof=1).mean() for x in (cv, plain)]
+    assert var[0] < 0.8 * var[1], var  # 0.59 measured (1.00 without the control)
+    for x in (cv, plain):
+        diff = x[:, seen].mean(axis=0) - ref[seen]
+        sigma = np.sqrt(x[:, seen].var(axis=0, ddof=1) / len(seeds))
+        assert abs(diff.sum()) < 4.0 * np.sqrt(np.sum(sigma ** 2)), (diff.sum(), np.sqrt(np.sum(sigma ** 2)))
