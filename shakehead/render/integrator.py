@@ -129,12 +129,17 @@ def _plan(scene, env_samples: int):
     return boxes, soft, counts, sampled
 
 
-def _controls(sampled, soft) -> list:
+def _controls(sampled, soft, known: dict) -> list:
     """Per sampled emitter (:func:`_plan`), its :func:`_rectangle` where it is a soft box whose samples at the
-    camera ray's vertex carry a control variate (:data:`BOX_CONTROL`), None elsewhere."""
+    camera ray's vertex carry a control variate (:data:`BOX_CONTROL`), None elsewhere. ``known`` holds each
+    box's rectangle once read (by shape id): reading it evaluates the scene's arrays, six small kernels a
+    render otherwise; a look's boxes never move (they are built only where the map is fixed to the camera)."""
     ids = {b.id() for b in soft} if BOX_CONTROL else set()
     shapes = [emitter.get_shape() for emitter, _, _ in sampled]
-    return [_rectangle(x) if x is not None and x.id() in ids else None for x in shapes]
+    for x in shapes:
+        if x is not None and x.id() in ids and x.id() not in known:
+            known[x.id()] = _rectangle(x)
+    return [known[x.id()] if x is not None and x.id() in ids else None for x in shapes]
 
 
 def _hits_any(si, shapes):
@@ -310,7 +315,7 @@ def _sample(self, scene, sampler, ray, medium=None, active=True):
     """One path per lane: (radiance, valid, no AOVs). Wrapped in ``dr.syntax`` by :func:`register`."""
     ctx = mi.BSDFContext()
     boxes, soft, counts, sampled = _plan(scene, self.env_samples)  # soft: the boxes (BOX_SAMPLES), not a sun
-    controls = _controls(sampled, soft)  # per sampled emitter: a soft box's rectangle, or None
+    controls = _controls(sampled, soft, self.rectangles)  # per sampled emitter: a soft box's rectangle, or None
     env_by_bsdf_only = any(c[0] == 0 for c in counts)
     split = _split_envs(scene, counts, self.sky_split)  # the constant sky split at the camera ray's vertex
     split_taken = mi.Bool(False)
@@ -464,6 +469,7 @@ def register(mitsuba) -> None:
             # the radius about the origin that the object never leaves (0: not known): what can shadow the catcher
             self.object_reach = float(props.get("object_reach", 0.0))
             self.split_indirect = bool(props.get("split_indirect", False))
+            self.rectangles = {}  # the soft boxes' rectangles, by shape id, once read (see _controls)
 
         def aov_names(self):
             return (list(CATCHER_CHANNELS) if self.shadow_catcher else []) + \
