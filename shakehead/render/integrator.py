@@ -262,11 +262,12 @@ def _light_samples_at(scene, sampler, si, bsdf, beta, emitter, m, on, L, ks, con
         if dr.hint(not (isinstance(m, int) and m == 1), mode="scalar"):
             u = mi.Point2f(dr.minimum((u.x + j) / m, 0.99999994), u.y)  # below 1: the warps' domain
         d_s, em_w = emitter.sample_direction(si, u, on)
-        bsdf_val, bsdf_pdf = bsdf.eval_pdf(ctx, si, si.to_local(d_s.d), on)
+        wo = si.to_local(d_s.d)
+        bsdf_val, bsdf_pdf = bsdf.eval_pdf(ctx, si, wo, on)
         contrib = beta * dr.select(d_s.delta, 1.0, _mis(m * d_s.pdf, bsdf_pdf)) * bsdf_val * em_w / m
         if control is not None:  # em_w is L / pdf: the control's sample, g / pdf, whatever the sample's light
             c, where = control
-            g = c * dr.maximum(mi.Frame3f.cos_theta(si.to_local(d_s.d)), 0.0) * em_w / m
+            g = c * dr.maximum(mi.Frame3f.cos_theta(wo), 0.0) * em_w / m
             L = dr.select(on & where & (d_s.pdf != 0.0), L - g, L)
         vis = on & (d_s.pdf != 0.0) & (dr.max(contrib) > 0.0)  # not behind the surface, not off the light
         vis &= ~scene.ray_test(si.spawn_ray_to(d_s.p), vis)
