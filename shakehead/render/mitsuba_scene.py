@@ -142,6 +142,7 @@ LOOK_LIGHT_DISTANCE = 50.0
 #: head under the city map's sun disc: relRMSE 0.0137 against the head under the whole map at 50 units, a
 #: smooth shift of its light; 0.0085 at 1000, the two 4096-spp renders' own noise)
 SUN_DISTANCE = 1000.0
+CLIP_BOXES = True
 
 
 #: the procedural maps with soft boxes
@@ -193,29 +194,55 @@ def mis_compensation(scene: Scene) -> bool:
 
 
 def _far_light(mi, shape: str, c, t, b, half: tuple[float, float], radiance, turn,
-               r: float = LOOK_LIGHT_DISTANCE) -> dict[str, Any]:
+               r: float = LOOK_LIGHT_DISTANCE, shift: float = 0.0) -> dict[str, Any]:
     """A black ``shape`` (rectangle or disk) at distance ``r`` in direction ``c``, facing the origin, of
-    half-extents ``half`` (tan of the half angles along ``t`` and ``b``), emitting ``radiance``."""
+    half-extents ``half`` (tan of the half angles along ``t`` and ``b``), its centre moved ``shift`` (the
+    same units) along ``b``, emitting ``radiance``."""
     m = np.eye(4)  # columns: the shape's x along t, y along b, its normal (+z) towards the origin
-    m[:3, 0], m[:3, 1], m[:3, 2], m[:3, 3] = t * (r * half[0]), b * (r * half[1]), -np.asarray(c), np.asarray(c) * r
+    m[:3, 0], m[:3, 1], m[:3, 2] = t * (r * half[0]), b * (r * half[1]), -np.asarray(c)
+    m[:3, 3] = (np.asarray(c) + shift * np.asarray(b)) * r
     return {"type": shape, "to_world": turn @ mi.ScalarTransform4f(m.tolist()),
             "bsdf": {"type": "diffuse", "reflectance": _rgb([0.0] * 3)},
             "emitter": {"type": "area", "radiance": _rgb(np.asarray(radiance, float).tolist())}}
 
 
-def look_light_dicts(mi, scene: Scene) -> dict[str, Any]:
+def above_floor(c, b, half: tuple[float, float], floor: float,
+                r: float = LOOK_LIGHT_DISTANCE) -> tuple[float, tuple[float, float]] | None:
+    """The part of a box (:func:`_far_light`'s ``c``, ``b``, ``half``, ``r``; its ``t`` level) above the plane
+    y = ``floor``: (its centre's shift along ``b``, its half-extents), the whole box where all of it is above,
+    None where none of it is. A box's edges along ``t`` are level, so that part is a rectangle too."""
+    c, b = np.asarray(c, np.float64), np.asarray(b, np.float64)
+    lo, hi = sorted((r * (c[1] - half[1] * b[1]), r * (c[1] + half[1] * b[1])))
+    if lo >= floor:
+        return 0.0, half
+    if hi <= floor or b[1] == 0.0:
+        return None
+    v = (floor / r - c[1]) / (half[1] * b[1])  # where the plane cuts the box, in [-1, 1] along b
+    v_lo, v_hi = (v, 1.0) if b[1] > 0.0 else (-1.0, v)
+    return half[1] * (v_lo + v_hi) / 2, (half[0], half[1] * (v_hi - v_lo) / 2)
+
+
+def look_light_dicts(mi, scene: Scene, floor: float | None = None) -> dict[str, Any]:
     """The environment's own lights, turned with the map: its soft boxes as rectangle area lights
     (``look_box_0``, ...), each of its box's extent as seen from the origin and of even radiance
     (:func:`~shakehead.render.environment.soft_boxes`), and its sun as a disc light (``look_sun``,
     :func:`~shakehead.render.environment.sun_split`); black, so that a path that meets one ends there.
-    Empty where they stay in the map (:func:`analytic_boxes`, :func:`analytic_sun`)."""
+    Empty where they stay in the map (:func:`analytic_boxes`, :func:`analytic_sun`).
+
+    With a ground at y = ``floor`` a box is cut to its part above it (:func:`above_floor`), and left out where
+    none is: the floor hides the rest from every point above it, so that part sends no light the picture shows,
+    and each light sample lands where it can (the fill box of ``studio`` reaches 32 degrees below the horizon:
+    a light sample from the milk truck's rear door met the floor one time in three)."""
     e = scene.environment
     out: dict[str, Any] = {}
     if analytic_boxes(scene) or analytic_sun(scene):
         turn = environment_to_world(mi, e.rotation)
     if analytic_boxes(scene):
         for i, (c, t, b, half, radiance) in enumerate(soft_boxes(e.preset)):
-            out[f"look_box_{i}"] = _far_light(mi, "rectangle", c, t, b, half, radiance * e.strength, turn)
+            part = (0.0, half) if floor is None or not CLIP_BOXES else above_floor(c, b, half, floor)
+            if part is not None:
+                out[f"look_box_{i}"] = _far_light(mi, "rectangle", c, t, b, part[1], radiance * e.strength, turn,
+                                                  shift=part[0])
     if analytic_sun(scene):
         _, c, radius, radiance = sun_split(e.preset, _map_file(e))
         t = np.cross([0.0, 1.0, 0.0], c)
@@ -336,7 +363,7 @@ def scene_dict(mi, scene: Scene, mesh_shape, emitting: dict[str, Any] | None = N
         d[f"light_{i}"] = _light(mi, light)
     if scene.environment is not None:  # after the lights: their order stays the rig's
         d["environment"] = environment_dict(mi, scene)
-        d.update(look_light_dicts(mi, scene))
+        d.update(look_light_dicts(mi, scene, None if scene.ground.mode == "none" else ground_height))
     return d
 
 

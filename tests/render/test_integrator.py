@@ -323,3 +323,60 @@ def test_the_soft_boxes_control_variate_keeps_the_picture_and_lowers_its_noise(m
         diff = x[:, seen].mean(axis=0) - ref[seen]
         sigma = np.sqrt(x[:, seen].var(axis=0, ddof=1) / len(seeds))
         assert abs(diff.sum()) < 4.0 * np.sqrt(np.sum(sigma ** 2)), (diff.sum(), np.sqrt(np.sum(sigma ** 2)))
+
+
+def test_the_soft_boxes_stop_at_the_floor_and_keep_the_picture_with_less_noise(monkeypatch):
+    """mitsuba_scene.CLIP_BOXES: with a ground, each soft box is cut to its part above the floor's plane (the
+    floor hides the rest from every point above it). On the head under the studio look, the boxes' corners are
+    all at or above the floor, the fill box is cut at it, the picture (the object's light and the shadow
+    catcher's) has less variance from seed to seed than with whole boxes, and its mean is the whole boxes'
+    converged picture within the noise."""
+    from shakehead.render import integrator, mitsuba_scene
+    from shakehead.scene.parse import load_scene, under_look
+
+    # the part of a box above a plane, in numpy: cut, whole, none
+    c = np.array([0.8, 0.2, 0.6]) / np.linalg.norm([0.8, 0.2, 0.6])
+    t = np.cross([0.0, 1.0, 0.0], c)
+    t /= np.linalg.norm(t)
+    b = np.cross(c, t)
+    shift, half = mitsuba_scene.above_floor(c, b, (0.5, 0.9), -0.9, r=50.0)
+    low, high = (50.0 * (c + (shift + s * half[1]) * b)[1] for s in (-1.0, 1.0))
+    assert abs(low - -0.9) < 1e-9 and abs(high - 50.0 * (c + 0.9 * b)[1]) < 1e-9 and half[0] == 0.5
+    assert mitsuba_scene.above_floor(c, b, (0.5, 0.1), -0.9, r=50.0) == (0.0, (0.5, 0.1))
+    assert mitsuba_scene.above_floor(c, b, (0.5, 0.9), 60.0, r=50.0) is None
+
+    scene = under_look(load_scene(ROOT / "scenes" / "shakehead.toml", {"render.size": [64, 48]}), "studio")
+    assert mitsuba_scene.CLIP_BOXES and scene.ground.mode == "shadow"
+
+    def frames(seeds, spp):
+        job = job_of(scene)
+        r = pipeline_of(scene, job.mesh, job.choice).renderer
+        out = np.array([r.render(job.track.matrix[0], int(s), spp=spp) for s in seeds])
+        return out, r
+
+    seeds = range(12)
+    cut, r = frames(seeds, 4)
+    lows = [min(y for _, y, _ in integrator._rectangle(x)[0]) for x in r.mi_scene.shapes()
+            if x.id().startswith(integrator.LOOK_BOX)]
+    assert len(lows) == 3 and min(lows) > r.ground_height - 1e-4, (lows, r.ground_height)
+    assert abs(min(lows) - r.ground_height) < 1e-4  # the fill box reaches below the horizon: it is cut there
+    monkeypatch.setattr(mitsuba_scene, "CLIP_BOXES", False)
+    whole, r = frames([100 + s for s in seeds], 4)
+    assert min(min(y for _, y, _ in integrator._rectangle(x)[0]) for x in r.mi_scene.shapes()
+               if x.id().startswith(integrator.LOOK_BOX)) < r.ground_height - 1.0
+    ref = frames([999], 1024)[0][0]
+    parts = r.layout.split(ref)
+    seen = (parts.alpha - parts.catcher[..., 0]) > 0.999
+    ground = parts.catcher[..., 0] > 0.999
+    assert seen.sum() > 300 and ground.sum() > 300, (seen.sum(), ground.sum())
+    shadowed, unshadowed = r.layout.shadow_light  # the catcher's S and U, R, G, B each
+    for where, channels, most in ((seen, [0, 1, 2], 0.8), (ground, list(shadowed), 0.9),
+                                  (ground, list(unshadowed), 0.9)):
+        x, y = (z[:, where][..., channels].mean(axis=-1) for z in (cut, whole))  # a pixel's R, G, B move together
+        want = ref[where][..., channels].mean(axis=-1)
+        var = [z.var(axis=0, ddof=1).mean() for z in (x, y)]
+        assert var[0] < most * var[1], var  # measured: 0.30 (the object), 0.82 (S and U)
+        for z in (x, y):
+            diff = z.mean(axis=0) - want
+            sigma = np.sqrt(z.var(axis=0, ddof=1) / len(seeds))
+            assert abs(diff.sum()) < 4.0 * np.sqrt(np.sum(sigma ** 2)), (diff.sum(), np.sqrt(np.sum(sigma ** 2)))
