@@ -37,8 +37,8 @@ KEY_SCHEMA = 2
 #: photograph's sun a disc light of its own, a sun's disc sending the sky behind it too, one sample of it at
 #: the camera ray's vertex; 6: the shadow catcher's light samples in strips of their sample square; 7: the soft
 #: boxes' light samples at the camera ray's vertex with a control variate, their diffuse light in closed
-#: form; 8: the soft boxes cut to their part above the ground); scenes with an environment or a shadow
-#: catcher key on it, the rig's alone do not
+#: form; 8: the soft boxes cut to their part above the ground, the map black where the ground hides it);
+#: scenes with an environment or a shadow catcher key on it, the rig's alone do not
 LOOK_LIGHTING = 8
 #: the denoiser as built (2: its picture laid over the raw render by the aux pass's coverage, so that what no
 #: camera ray met stays exact; 3: and what no camera ray met of the object, the shadow catcher's unshaded

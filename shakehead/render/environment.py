@@ -152,6 +152,18 @@ def soft_boxes(name: str) -> tuple[tuple[np.ndarray, np.ndarray, np.ndarray, tup
     return tuple(out)
 
 
+def above_horizon(image: np.ndarray, drop: float) -> np.ndarray:
+    """A copy of the lat-long map ``image`` black in every row that no lookup at ``drop`` radians below the
+    horizon or above reads (Mitsuba's bilinear lookup reads the two rows about a direction): what a ground
+    hides from everything above it, so that the map's light samples land where they can."""
+    h = image.shape[0]
+    v = math.acos(-math.sin(drop)) / math.pi  # the lowest direction kept, as the map's v
+    first = int(math.floor(v * h - 0.5)) + 2  # the first row no kept direction reads
+    out = np.array(image, dtype=np.float32)
+    out[max(first, 0):] = 0.0
+    return out
+
+
 #: the bundled maps' suns, as :func:`bake_outdoor` made them: (elevation, azimuth, disc radius), degrees
 SUNS = {"outdoor": (35.0, -40.0, 1.0)}
 

@@ -19,7 +19,7 @@ from ..motion.track import Track
 from ..scene.camera import clip_range, eye_position, look_at_up
 from ..scene.model import Light, Scene
 from .channels import aov_spec
-from .environment import SUNS, floor_light, gradient_map, load, soft_boxes, sun_split
+from .environment import SUNS, above_horizon, floor_light, gradient_map, load, soft_boxes, sun_split
 from .materials import asset_bsdf, emitter_dict, mitsuba_uv
 
 
@@ -143,6 +143,7 @@ LOOK_LIGHT_DISTANCE = 50.0
 #: smooth shift of its light; 0.0085 at 1000, the two 4096-spp renders' own noise)
 SUN_DISTANCE = 1000.0
 CLIP_BOXES = True
+CUT_MAP = True
 
 
 #: the procedural maps with soft boxes
@@ -170,9 +171,12 @@ def analytic_sun(scene: Scene) -> bool:
             and sun_split(e.preset, _map_file(e)) is not None)
 
 
-def environment_dict(mi, scene: Scene, yaw: float = 0.0) -> dict[str, Any]:
+def environment_dict(mi, scene: Scene, yaw: float = 0.0, floor: float | None = None,
+                     object_reach: float = 0.0) -> dict[str, Any]:
     """The ``envmap`` emitter of ``scene.environment``, turned by its rotation plus ``yaw`` radians about +Y
-    (without its soft boxes or its sun where they are lights of their own)."""
+    (without its soft boxes or its sun where they are lights of their own). With a ground at y = ``floor``
+    under an object that never leaves ``object_reach`` of the origin, the map is black where the ground hides
+    it from every point of the object (:func:`hidden_below`)."""
     e = scene.environment
     if e.preset == "flat":  # even light: Mitsuba's constant emitter, found by BSDF sampling (a uniform map's
         return {"type": "constant", "radiance": _rgb([e.strength] * 3)}  # warp has nothing to importance-sample)
@@ -182,8 +186,21 @@ def environment_dict(mi, scene: Scene, yaw: float = 0.0) -> dict[str, Any]:
         img = sun_split(e.preset, _map_file(e))[0]
     else:
         img = load(e.preset, _map_file(e))
+    drop = hidden_below(floor, object_reach) if CUT_MAP else None
+    if drop is not None:
+        img = above_horizon(img, drop)
     return {"type": "envmap", "bitmap": mi.Bitmap(np.array(img, dtype=np.float32)), "scale": e.strength,
             "to_world": environment_to_world(mi, e.rotation, yaw), "mis_compensation": mis_compensation(scene)}
+
+
+def hidden_below(floor: float | None, object_reach: float) -> float | None:
+    """How far below the horizon (radians) the ground at y = ``floor`` (a square of GROUND_HALF_SIZE) hides the
+    map from every point within ``object_reach`` of the origin above it: a ray from height h at angle a below
+    the horizon meets the floor h / tan a away, inside the square where that is at most its half side less the
+    reach. None without a floor or a known reach."""
+    if floor is None or object_reach <= 0.0 or object_reach >= GROUND_HALF_SIZE:
+        return None
+    return math.atan((object_reach - floor) / (GROUND_HALF_SIZE - object_reach))
 
 
 def mis_compensation(scene: Scene) -> bool:
@@ -362,7 +379,8 @@ def scene_dict(mi, scene: Scene, mesh_shape, emitting: dict[str, Any] | None = N
     for i, light in enumerate(scene.lights):
         d[f"light_{i}"] = _light(mi, light)
     if scene.environment is not None:  # after the lights: their order stays the rig's
-        d["environment"] = environment_dict(mi, scene)
+        d["environment"] = environment_dict(mi, scene, floor=None if scene.ground.mode == "none" else ground_height,
+                                            object_reach=object_reach)
         d.update(look_light_dicts(mi, scene, None if scene.ground.mode == "none" else ground_height))
     return d
 

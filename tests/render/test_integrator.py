@@ -380,3 +380,48 @@ def test_the_soft_boxes_stop_at_the_floor_and_keep_the_picture_with_less_noise(m
             diff = z.mean(axis=0) - want
             sigma = np.sqrt(z.var(axis=0, ddof=1) / len(seeds))
             assert abs(diff.sum()) < 4.0 * np.sqrt(np.sum(sigma ** 2)), (diff.sum(), np.sqrt(np.sum(sigma ** 2)))
+
+
+def test_the_map_below_the_floor_is_black_and_the_picture_stays_with_less_noise(monkeypatch):
+    """mitsuba_scene.CUT_MAP: with a ground, the map is black below the directions the ground hides from every
+    point of the object (environment.above_horizon, mitsuba_scene.hidden_below). Every direction kept reads
+    the map as before; on the head under the outdoor look (its sky sends 40% of its light from below the
+    horizon) the picture has less variance from seed to seed and its mean is the whole map's converged picture
+    within the noise."""
+    from shakehead.render import environment, mitsuba_scene
+    from shakehead.scene.parse import load_scene, under_look
+
+    sky = environment.sun_split("outdoor", None)[0]
+    drop = mitsuba_scene.hidden_below(-0.95, 1.01)
+    assert 0.005 < drop < 0.02, drop  # about 0.6 degrees: a ray from 2 units up meets the floor inside its square
+    cut = environment.above_horizon(sky, drop)
+    e = np.linspace(-drop, np.pi / 2, 200)
+    d = np.stack([np.cos(e) * 0.6, np.sin(e), np.cos(e) * 0.8], axis=-1)
+    np.testing.assert_array_equal(environment.lookup(cut, d), environment.lookup(sky, d))
+    below = environment.directions(*sky.shape[:2])[..., 1] < -np.sin(drop + 2 * np.pi / sky.shape[0])
+    assert np.all(cut[below] == 0.0) and sky[below].mean() > 0.01
+
+    scene = under_look(load_scene(ROOT / "scenes" / "shakehead.toml", {"render.size": [64, 48]}), "outdoor",
+                       render={"denoise": "none"})
+    assert mitsuba_scene.CUT_MAP and scene.ground.mode == "shadow"
+
+    def frames(seeds, spp):
+        job = job_of(scene)
+        r = pipeline_of(scene, job.mesh, job.choice).renderer
+        return np.array([r.render(job.track.matrix[0], int(s), spp=spp) for s in seeds]), r
+
+    seeds = range(12)
+    kept, _ = frames(seeds, 4)
+    monkeypatch.setattr(mitsuba_scene, "CUT_MAP", False)
+    whole, r = frames([100 + s for s in seeds], 4)
+    ref = frames([999], 1024)[0][0]
+    parts = r.layout.split(ref)
+    seen = (parts.alpha - parts.catcher[..., 0]) > 0.999
+    assert seen.sum() > 300, seen.sum()
+    x, y = (z[:, seen][..., :3].mean(axis=-1) for z in (kept, whole))
+    var = [z.var(axis=0, ddof=1).mean() for z in (x, y)]
+    assert var[0] < 0.9 * var[1], var  # 0.58 measured (0.99 with the whole map)
+    for z in (x, y):
+        diff = z.mean(axis=0) - ref[seen][..., :3].mean(axis=-1)
+        sigma = np.sqrt(z.var(axis=0, ddof=1) / len(seeds))
+        assert abs(diff.sum()) < 4.0 * np.sqrt(np.sum(sigma ** 2)), (diff.sum(), np.sqrt(np.sum(sigma ** 2)))
