@@ -142,6 +142,9 @@ LOOK_LIGHT_DISTANCE = 50.0
 #: head under the city map's sun disc: relRMSE 0.0137 against the head under the whole map at 50 units, a
 #: smooth shift of its light; 0.0085 at 1000, the two 4096-spp renders' own noise)
 SUN_DISTANCE = 1000.0
+#: with a ground, each soft box cut to its part above the floor's plane (:func:`above_floor`) and the map black
+#: below what the floor hides from the object (:func:`hidden_below`): the same picture, less noise (the figures
+#: are in docs/pages/looks.md); False: whole, as before (tests/render/test_integrator.py compares the two)
 CLIP_BOXES = True
 CUT_MAP = True
 
@@ -379,9 +382,9 @@ def scene_dict(mi, scene: Scene, mesh_shape, emitting: dict[str, Any] | None = N
     for i, light in enumerate(scene.lights):
         d[f"light_{i}"] = _light(mi, light)
     if scene.environment is not None:  # after the lights: their order stays the rig's
-        d["environment"] = environment_dict(mi, scene, floor=None if scene.ground.mode == "none" else ground_height,
-                                            object_reach=object_reach)
-        d.update(look_light_dicts(mi, scene, None if scene.ground.mode == "none" else ground_height))
+        floor = None if scene.ground.mode == "none" else ground_height
+        d["environment"] = environment_dict(mi, scene, floor=floor, object_reach=object_reach)
+        d.update(look_light_dicts(mi, scene, floor))
     return d
 
 
