@@ -325,6 +325,24 @@ def test_the_soft_boxes_control_variate_keeps_the_picture_and_lowers_its_noise(m
         assert abs(diff.sum()) < 4.0 * np.sqrt(np.sum(sigma ** 2)), (diff.sum(), np.sqrt(np.sum(sigma ** 2)))
 
 
+def _stacks(scene, seeds, spp):
+    """(len(seeds), H, W, C) raw renders of frame 0 of ``scene``, one per seed, and their renderer."""
+    job = job_of(scene)
+    r = pipeline_of(scene, job.mesh, job.choice).renderer
+    return np.array([r.render(job.track.matrix[0], int(s), spp=spp) for s in seeds]), r
+
+
+def _less_noise_same_picture(x, y, want, most: float):
+    """x, y: (seeds, N) per-pixel values of two builds' renders, seed by seed: x has under ``most`` of y's
+    variance from seed to seed, and each mean is ``want`` (N,) within 4 sigma over the N pixels."""
+    var = [z.var(axis=0, ddof=1).mean() for z in (x, y)]
+    assert var[0] < most * var[1], var
+    for z in (x, y):
+        diff = z.mean(axis=0) - want
+        sigma = np.sqrt(z.var(axis=0, ddof=1) / len(z))
+        assert abs(diff.sum()) < 4.0 * np.sqrt(np.sum(sigma ** 2)), (diff.sum(), np.sqrt(np.sum(sigma ** 2)))
+
+
 def test_the_soft_boxes_stop_at_the_floor_and_keep_the_picture_with_less_noise(monkeypatch):
     """mitsuba_scene.CLIP_BOXES: with a ground, each soft box is cut to its part above the floor's plane (the
     floor hides the rest from every point above it). On the head under the studio look, the boxes' corners are
@@ -348,23 +366,17 @@ def test_the_soft_boxes_stop_at_the_floor_and_keep_the_picture_with_less_noise(m
     scene = under_look(load_scene(ROOT / "scenes" / "shakehead.toml", {"render.size": [64, 48]}), "studio")
     assert mitsuba_scene.CLIP_BOXES and scene.ground.mode == "shadow"
 
-    def frames(seeds, spp):
-        job = job_of(scene)
-        r = pipeline_of(scene, job.mesh, job.choice).renderer
-        out = np.array([r.render(job.track.matrix[0], int(s), spp=spp) for s in seeds])
-        return out, r
-
     seeds = range(12)
-    cut, r = frames(seeds, 4)
+    cut, r = _stacks(scene, seeds, 4)
     lows = [min(y for _, y, _ in integrator._rectangle(x)[0]) for x in r.mi_scene.shapes()
             if x.id().startswith(integrator.LOOK_BOX)]
     assert len(lows) == 3 and min(lows) > r.ground_height - 1e-4, (lows, r.ground_height)
     assert abs(min(lows) - r.ground_height) < 1e-4  # the fill box reaches below the horizon: it is cut there
     monkeypatch.setattr(mitsuba_scene, "CLIP_BOXES", False)
-    whole, r = frames([100 + s for s in seeds], 4)
+    whole, r = _stacks(scene, [100 + s for s in seeds], 4)
     assert min(min(y for _, y, _ in integrator._rectangle(x)[0]) for x in r.mi_scene.shapes()
                if x.id().startswith(integrator.LOOK_BOX)) < r.ground_height - 1.0
-    ref = frames([999], 1024)[0][0]
+    ref = _stacks(scene, [999], 1024)[0][0]
     parts = r.layout.split(ref)
     seen = (parts.alpha - parts.catcher[..., 0]) > 0.999
     ground = parts.catcher[..., 0] > 0.999
@@ -373,13 +385,7 @@ def test_the_soft_boxes_stop_at_the_floor_and_keep_the_picture_with_less_noise(m
     for where, channels, most in ((seen, [0, 1, 2], 0.8), (ground, list(shadowed), 0.9),
                                   (ground, list(unshadowed), 0.9)):
         x, y = (z[:, where][..., channels].mean(axis=-1) for z in (cut, whole))  # a pixel's R, G, B move together
-        want = ref[where][..., channels].mean(axis=-1)
-        var = [z.var(axis=0, ddof=1).mean() for z in (x, y)]
-        assert var[0] < most * var[1], var  # measured: 0.30 (the object), 0.82 (S and U)
-        for z in (x, y):
-            diff = z.mean(axis=0) - want
-            sigma = np.sqrt(z.var(axis=0, ddof=1) / len(seeds))
-            assert abs(diff.sum()) < 4.0 * np.sqrt(np.sum(sigma ** 2)), (diff.sum(), np.sqrt(np.sum(sigma ** 2)))
+        _less_noise_same_picture(x, y, ref[where][..., channels].mean(axis=-1), most)  # 0.30 (object), 0.82 (S, U)
 
 
 def test_the_map_below_the_floor_is_black_and_the_picture_stays_with_less_noise(monkeypatch):
@@ -405,23 +411,13 @@ def test_the_map_below_the_floor_is_black_and_the_picture_stays_with_less_noise(
                        render={"denoise": "none"})
     assert mitsuba_scene.CUT_MAP and scene.ground.mode == "shadow"
 
-    def frames(seeds, spp):
-        job = job_of(scene)
-        r = pipeline_of(scene, job.mesh, job.choice).renderer
-        return np.array([r.render(job.track.matrix[0], int(s), spp=spp) for s in seeds]), r
-
     seeds = range(12)
-    kept, _ = frames(seeds, 4)
+    kept, _ = _stacks(scene, seeds, 4)
     monkeypatch.setattr(mitsuba_scene, "CUT_MAP", False)
-    whole, r = frames([100 + s for s in seeds], 4)
-    ref = frames([999], 1024)[0][0]
+    whole, r = _stacks(scene, [100 + s for s in seeds], 4)
+    ref = _stacks(scene, [999], 1024)[0][0]
     parts = r.layout.split(ref)
     seen = (parts.alpha - parts.catcher[..., 0]) > 0.999
     assert seen.sum() > 300, seen.sum()
     x, y = (z[:, seen][..., :3].mean(axis=-1) for z in (kept, whole))
-    var = [z.var(axis=0, ddof=1).mean() for z in (x, y)]
-    assert var[0] < 0.9 * var[1], var  # 0.58 measured (0.99 with the whole map)
-    for z in (x, y):
-        diff = z.mean(axis=0) - ref[seen][..., :3].mean(axis=-1)
-        sigma = np.sqrt(z.var(axis=0, ddof=1) / len(seeds))
-        assert abs(diff.sum()) < 4.0 * np.sqrt(np.sum(sigma ** 2)), (diff.sum(), np.sqrt(np.sum(sigma ** 2)))
+    _less_noise_same_picture(x, y, ref[seen][..., :3].mean(axis=-1), 0.9)  # 0.58 measured (0.99 with the whole map)
