@@ -366,16 +366,18 @@ def test_the_soft_boxes_stop_at_the_floor_and_keep_the_picture_with_less_noise(m
     scene = under_look(load_scene(ROOT / "scenes" / "shakehead.toml", {"render.size": [64, 48]}), "studio")
     assert mitsuba_scene.CLIP_BOXES and scene.ground.mode == "shadow"
 
+    def lowest_corners(r):  # each soft box's lowest corner's y, in the renderer's Mitsuba scene
+        return [min(y for _, y, _ in integrator._rectangle(x)[0]) for x in r.mi_scene.shapes()
+                if x.id().startswith(integrator.LOOK_BOX)]
+
     seeds = range(12)
     cut, r = _stacks(scene, seeds, 4)
-    lows = [min(y for _, y, _ in integrator._rectangle(x)[0]) for x in r.mi_scene.shapes()
-            if x.id().startswith(integrator.LOOK_BOX)]
+    lows = lowest_corners(r)
     assert len(lows) == 3 and min(lows) > r.ground_height - 1e-4, (lows, r.ground_height)
     assert abs(min(lows) - r.ground_height) < 1e-4  # the fill box reaches below the horizon: it is cut there
     monkeypatch.setattr(mitsuba_scene, "CLIP_BOXES", False)
     whole, r = _stacks(scene, [100 + s for s in seeds], 4)
-    assert min(min(y for _, y, _ in integrator._rectangle(x)[0]) for x in r.mi_scene.shapes()
-               if x.id().startswith(integrator.LOOK_BOX)) < r.ground_height - 1.0
+    assert min(lowest_corners(r)) < r.ground_height - 1.0
     ref = _stacks(scene, [999], 1024)[0][0]
     parts = r.layout.split(ref)
     seen = (parts.alpha - parts.catcher[..., 0]) > 0.999
