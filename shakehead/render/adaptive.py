@@ -125,9 +125,13 @@ class AdaptiveSampler:
     layout : ChannelLayout
         The job's (:mod:`.channels`): the stack is colour, [alpha], the catcher's channels and the AOVs',
         as the film gives them, and its noisy channels are those whose noise is estimated.
+    freeze : bool
+        Record each pass size's samples once and replay them (Dr.Jit's frozen functions, as
+        :mod:`.frozen` does for a whole frame): a pass is then not traced again. The sums are the same, bit
+        for bit; a scene that Dr.Jit cannot record is traced.
     """
 
-    def __init__(self, mi, mi_scene, settings, layout: ChannelLayout):
+    def __init__(self, mi, mi_scene, settings, layout: ChannelLayout, freeze: bool = False):
         import drjit as dr
 
         self.mi, self.dr, self.scene = mi, dr, mi_scene
@@ -143,6 +147,8 @@ class AdaptiveSampler:
         self.keep = [i for i, name in enumerate(aovs) if name not in ("beauty.R", "beauty.G", "beauty.B", "beauty.A")]
         self.noisy = [0, 1, 2]  # R, G, B: the object's picture
         self.shadow = layout.shadow_light  # the catcher's S and U: the shadow's ratio (shadow_variance)
+        #: per pass size, the pass's samples recorded once and replayed (dr.freeze); None: traced every pass
+        self._frozen: dict[int, object] | None = {} if freeze else None
         # each pass size is a kernel of its own (the sampler's count is a constant in it): compile them all now,
         # on one pixel, so that no frame but the first compiles
         for k in self.sizes():
@@ -152,38 +158,57 @@ class AdaptiveSampler:
         """The samples per pixel of each pass: the first (every pixel), then :data:`PASS_SIZES`."""
         return [self.first] + [taken_spp(self.settings.sampler, self.first * m) for m in PASS_SIZES]
 
-    def _pass(self, pixels: np.ndarray, k: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
-        """``k`` samples in each of ``pixels`` (flat indices): (C, P) float64 sums of every channel
-        (R, G, B, [A], AOVs) and (len(noisy), P) sums of the :attr:`noisy` channels squared, over each
-        pixel's samples."""
+    def _samples(self, scene, idx, seed, k: int) -> list:
+        """The channels (R, G, B, [A], AOVs) of a pass's samples, a lane each (``idx``: its pixel's flat index,
+        ``k`` consecutive lanes a pixel), then the :attr:`noisy` channels squared and, on a catcher, the
+        products of its light that :func:`shadow_variance` takes."""
         mi, dr = self.mi, self.dr
         w, h = self.width, self.height
-        n = len(pixels) * k
         s = self.sampler
-        s.set_sample_count(k)
-        s.set_samples_per_wavefront(k)  # consecutive lanes are one pixel's k stratified samples
-        s.seed(int(seed), n)
-        lane = dr.arange(mi.UInt32, n) // dr.opaque(mi.UInt32, k)
-        idx = dr.gather(mi.UInt32, mi.UInt32(pixels.astype(np.uint32)), lane)
+        s.seed(seed, dr.width(idx))
         y = idx // w
         x = idx - y * w
         pos = (mi.Vector2f(mi.Float(x), mi.Float(y)) + s.next_2d()) * mi.ScalarVector2f(1.0 / w, 1.0 / h)
         ray, weight = self.sensor.sample_ray_differential(self.sensor.shutter_open(), 0.0, pos, mi.Point2f(0.5))
         ray.scale_differential(dr.opaque(mi.Float, 1.0 / np.sqrt(k)))
-        L, valid, aovs = self.integrator.sample(self.scene, s, ray, None, True)
+        L, valid, aovs = self.integrator.sample(scene, s, ray, None, True)
         L = weight * L
         channels = [L[0], L[1], L[2]] + ([dr.select(valid, 1.0, 0.0)] if self.alpha else [])
         channels += [aovs[i] for i in self.keep]
         squares = [channels[c] * channels[c] for c in self.noisy]
         if self.shadow is not None:  # each sample's shadowed and unshadowed light (the mean of R, G, B)
-            s_light, u_light = (sum(channels[c] for c in idx) / 3.0 for idx in self.shadow)
+            s_light, u_light = (sum(channels[c] for c in at) / 3.0 for at in self.shadow)
             squares += [s_light * s_light, u_light * u_light, s_light * u_light]
-        channels += squares
+        return channels + squares
+
+    def _pass(self, pixels: np.ndarray, k: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+        """``k`` samples in each of ``pixels`` (flat indices): (C, P) float64 sums of every channel
+        (R, G, B, [A], AOVs) and (len(noisy), P) sums of the :attr:`noisy` channels squared, over each
+        pixel's samples."""
+        mi, dr = self.mi, self.dr
+        s = self.sampler
+        s.set_sample_count(k)
+        s.set_samples_per_wavefront(k)  # consecutive lanes are one pixel's k stratified samples
+        channels = None
+        if self._frozen is not None:
+            if k not in self._frozen:
+                self._frozen[k] = dr.freeze(lambda scene, idx, sd: self._samples(scene, idx, sd, k))
+            idx = mi.UInt32(np.repeat(pixels.astype(np.uint32), k))
+            s.schedule_state()  # the sampler's state evaluated, and the pixels: a recording cannot start their
+            dr.eval(idx)  # kernels (Dr.Jit aborts the process on it)
+            try:
+                channels = self._frozen[k](self.scene, idx, dr.opaque(mi.UInt32, int(seed)))
+            except RuntimeError:  # a scene Dr.Jit cannot record (seen: a glTF's textured material): traced
+                self._frozen = None  # from now on, as before
+        if channels is None:
+            lane = dr.arange(mi.UInt32, len(pixels) * k) // dr.opaque(mi.UInt32, k)
+            idx = dr.gather(mi.UInt32, mi.UInt32(pixels.astype(np.uint32)), lane)
+            channels = self._samples(self.scene, idx, int(seed), k)
         dr.eval(*channels)  # one kernel for all channels, then each pixel's k samples summed in order
         sums = [dr.block_sum(c, k, mode="evaluated") for c in channels]
         dr.eval(*sums)
         out = np.stack([np.asarray(c) for c in sums]).astype(np.float64)
-        m = len(squares)
+        m = len(self.noisy) + (3 if self.shadow is not None else 0)
         return out[:-m], out[-m:]
 
     def variance(self, total: np.ndarray, squares: np.ndarray, n: np.ndarray, level) -> np.ndarray:

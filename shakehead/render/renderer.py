@@ -106,7 +106,8 @@ class Renderer:
             if scene.composited else None
         self.spp_map = None  # the last adaptive render's (H, W) samples per pixel
         #: render.adaptive: samples where the noise is (not on scalar variants: no lanes to pick pixels with)
-        self.adaptive = AdaptiveSampler(mi, self.mi_scene, r, self.layout) \
+        self.adaptive = AdaptiveSampler(mi, self.mi_scene, r, self.layout,
+                                        freeze=frozen.enabled(self.variant, len(job.track)) and not stills) \
             if r.adaptive and not self.variant.startswith("scalar") else None
         self._frozen = frozen.render_call(mi, self.mi_scene, self.spp) if freeze else None
 

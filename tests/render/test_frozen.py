@@ -39,3 +39,32 @@ def test_a_frozen_job_is_the_traced_job_bit_for_bit(tmp_path, tiny_scene, integr
         assert sorted(a) == sorted(b) and all(np.array_equal(a[c], b[c]) for c in a), i
     first, second = (frames.read_exr(out["1"] / "frames" / f"{i:04d}.exr")[0] for i in (0, 1))
     assert not np.array_equal(first, second)  # each frame its own pose and seed, not a replay of frame 0
+
+
+@pytest.mark.parametrize("look", ["rig", "studio"])
+def test_a_frozen_adaptive_job_is_the_traced_one_bit_for_bit(monkeypatch, look):
+    """Adaptive sampling's passes recorded once per pass size and replayed (the pixels and counts change
+    from frame to frame, the kernels do not) give the traced passes' frames and samples, bit for bit, on the
+    rig and under a look's shadow catcher (its S and U summed with the colour)."""
+    from conftest import ROOT, job_of
+    from shakehead.render.renderer import Renderer
+    from shakehead.scene.parse import load_scene
+
+    scene = load_scene(ROOT / "scenes" / "shakehead.toml", {"render.size": [48, 36], "look": look,
+                                                           "render.adaptive": True, "render.min_spp": 4,
+                                                           "render.noise_threshold": 0.03})
+    renderers = {}
+    for mode in ("1", "0"):
+        monkeypatch.setenv(frozen.ENV, mode)
+        renderers[mode] = Renderer(job_of(scene))
+    recorded = renderers["1"].adaptive._frozen
+    assert renderers["0"].adaptive._frozen is None and recorded is not None
+    track = renderers["1"].job.track
+    spp = set()
+    for i in (0, 3, 9, 3):
+        a, b = (r.render(track.matrix[i], int(track.seed[i])) for r in renderers.values())
+        assert np.array_equal(a, b), i
+        assert np.array_equal(renderers["1"].spp_map, renderers["0"].spp_map), i
+        spp.add(float(renderers["1"].spp_map.mean()))
+    assert renderers["1"].adaptive._frozen is recorded  # it did not fall back to tracing
+    assert sorted(recorded) == renderers["1"].adaptive.sizes() and len(spp) > 1  # every pass recorded
