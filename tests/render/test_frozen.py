@@ -1,6 +1,7 @@
 """The frozen render call: recorded once, replayed with the moved object and each frame's seed."""
 
 import json
+import os
 
 import numpy as np
 import pytest
@@ -41,30 +42,50 @@ def test_a_frozen_job_is_the_traced_job_bit_for_bit(tmp_path, tiny_scene, integr
     assert not np.array_equal(first, second)  # each frame its own pose and seed, not a replay of frame 0
 
 
+#: run in a process of its own: Dr.Jit records a virtual call only where every instance of its kind that is alive
+#: in the process is in the recording's inputs, so another test's scenes still alive would make it fall back
+ADAPTIVE_CHECK = """
+import json, os, sys
+import numpy as np
+from shakehead.render import frozen
+from shakehead.render.renderer import Renderer
+from shakehead.job.plan import plan
+from shakehead.scene.parse import load_scene
+
+scene = load_scene(sys.argv[1], {"render.size": [48, 36], "look": sys.argv[2], "render.adaptive": True,
+                                 "render.min_spp": 4, "render.noise_threshold": 0.03})
+renderers = {}
+for mode in ("1", "0"):
+    os.environ[frozen.ENV] = mode
+    renderers[mode] = Renderer(plan(scene, ".", make_output=False))
+recorded = renderers["1"].adaptive._frozen
+out = {"traced": renderers["0"].adaptive._frozen is None, "recorded": recorded is not None, "same": [], "spp": []}
+track = renderers["1"].job.track
+for i in (0, 3, 9, 3):
+    a, b = (r.render(track.matrix[i], int(track.seed[i])) for r in renderers.values())
+    out["same"].append(bool(np.array_equal(a, b)) and bool(np.array_equal(renderers["1"].spp_map, renderers["0"].spp_map)))
+    out["spp"].append(float(renderers["1"].spp_map.mean()))
+ad = renderers["1"].adaptive
+out["kept"] = ad._frozen is recorded and recorded is not None and sorted(recorded) == ad.sizes()
+print(json.dumps(out))
+"""
+
+
 @pytest.mark.parametrize("look", ["rig", "studio"])
-def test_a_frozen_adaptive_job_is_the_traced_one_bit_for_bit(monkeypatch, look):
+def test_a_frozen_adaptive_job_is_the_traced_one_bit_for_bit(look):
     """Adaptive sampling's passes recorded once per pass size and replayed (the pixels and counts change
     from frame to frame, the kernels do not) give the traced passes' frames and samples, bit for bit, on the
     rig and under a look's shadow catcher (its S and U summed with the colour)."""
-    from conftest import ROOT, job_of
-    from shakehead.render.renderer import Renderer
-    from shakehead.scene.parse import load_scene
+    import subprocess
+    import sys
 
-    scene = load_scene(ROOT / "scenes" / "shakehead.toml", {"render.size": [48, 36], "look": look,
-                                                           "render.adaptive": True, "render.min_spp": 4,
-                                                           "render.noise_threshold": 0.03})
-    renderers = {}
-    for mode in ("1", "0"):
-        monkeypatch.setenv(frozen.ENV, mode)
-        renderers[mode] = Renderer(job_of(scene))
-    recorded = renderers["1"].adaptive._frozen
-    assert renderers["0"].adaptive._frozen is None and recorded is not None
-    track = renderers["1"].job.track
-    spp = set()
-    for i in (0, 3, 9, 3):
-        a, b = (r.render(track.matrix[i], int(track.seed[i])) for r in renderers.values())
-        assert np.array_equal(a, b), i
-        assert np.array_equal(renderers["1"].spp_map, renderers["0"].spp_map), i
-        spp.add(float(renderers["1"].spp_map.mean()))
-    assert renderers["1"].adaptive._frozen is recorded  # it did not fall back to tracing
-    assert sorted(recorded) == renderers["1"].adaptive.sizes() and len(spp) > 1  # every pass recorded
+    from conftest import ROOT
+
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    r = subprocess.run([sys.executable, "-c", ADAPTIVE_CHECK, str(ROOT / "scenes" / "shakehead.toml"), look],
+                       capture_output=True, text=True, timeout=600, env=env, cwd=ROOT)
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout.strip().splitlines()[-1])
+    assert out["traced"] and out["recorded"], out
+    assert all(out["same"]), out
+    assert out["kept"] and len(set(out["spp"])) > 1, out  # every pass recorded, none fell back to tracing
