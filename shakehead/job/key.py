@@ -37,9 +37,10 @@ KEY_SCHEMA = 2
 #: photograph's sun a disc light of its own, a sun's disc sending the sky behind it too, one sample of it at
 #: the camera ray's vertex; 6: the shadow catcher's light samples in strips of their sample square; 7: the soft
 #: boxes' light samples at the camera ray's vertex with a control variate, their diffuse light in closed
-#: form; 8: the soft boxes cut to their part above the ground, the map black where the ground hides it);
-#: scenes with an environment or a shadow catcher key on it, the rig's alone do not
-LOOK_LIGHTING = 8
+#: form; 8: the soft boxes cut to their part above the ground, the map black where the ground hides it; 9: the
+#: ground seen down to the frame's lower edge and out to its far side, the camera's clip range no longer the
+#: object's); scenes with an environment or a ground key on it, the rig's alone do not
+LOOK_LIGHTING = 9
 #: the denoiser as built (2: its picture laid over the raw render by the aux pass's coverage, so that what no
 #: camera ray met stays exact; 3: and what no camera ray met of the object, the shadow catcher's unshaded
 #: ground too; 4: OIDN on the object's box, not the frame); denoised scenes key on it
@@ -99,7 +100,8 @@ def render_settings(scene: Scene, mesh_digest: str, variant_name: str, golden_ba
              "golden_batches": golden_batches,
              "environment_file": None if env is None or env.file is None else file_digest(env.file),
              "version": __version__}
-    if scene.composited:  # frames lit by an earlier build of the looks' lighting are not this one's
+    if scene.composited or scene.ground.mode != "none":  # frames of an earlier build of the looks' lighting
+        # or of its ground are not this one's
         extra["look_lighting"] = LOOK_LIGHTING
     if scene.render.denoise != "none":  # frames denoised by an earlier build of the denoiser are not this one's
         extra["denoiser"] = DENOISER

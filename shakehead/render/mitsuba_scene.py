@@ -16,7 +16,7 @@ import numpy as np
 
 from ..mesh.load import NormalizedMesh
 from ..motion.track import Track
-from ..scene.camera import clip_range, eye_position, look_at_up
+from ..scene.camera import GROUND_HALF_SIZE, clip_range, eye_position, look_at_up
 from ..scene.model import Light, Scene
 from .channels import aov_spec
 from .environment import SUNS, above_horizon, floor_light, gradient_map, load, soft_boxes, sun_split
@@ -132,7 +132,6 @@ def object_shapes(mi, mesh: NormalizedMesh, scene: Scene) -> tuple[dict[str, Any
     return group, emitting
 
 
-GROUND_HALF_SIZE = 200.0  # the ground plane's half side, in normalized units (the object is in the unit sphere)
 
 
 #: how far a look's own lights (its soft boxes, its sun) stand from the object (normalized units: the object

@@ -40,10 +40,22 @@ def look_at_up(origin, target) -> list[float]:
     return [0.0, 1.0, 0.0] if abs(d[1]) < 0.999 * np.linalg.norm(d) else [0.0, 0.0, 1.0]
 
 
+#: the ground's half side (a horizontal square about the origin, in normalized units: the object is in the unit
+#: sphere), where the scene has one (``ground.mode`` other than ``none``)
+GROUND_HALF_SIZE = 200.0
+#: the near clip distance with a ground: the camera sees it down to the frame's lower edge
+GROUND_NEAR = 1e-2
+
+
 def clip_range(scene: Scene) -> tuple[float, float]:
-    """(near, far) clip distances: the normalized mesh's sphere, with room, in front of the camera."""
+    """(near, far) clip distances: the normalized mesh's sphere, with room, in front of the camera; with a
+    ground, from just in front of the camera to past the ground's farthest corner (the sphere's range cut
+    the ground off in a straight line across the frame's lower part, and the contact shadow's penumbra with
+    it)."""
     c = scene.camera
     dist = camera_distance(c.fov, c.margin)
+    if scene.ground.mode != "none":
+        return GROUND_NEAR, dist + math.sqrt(2.0) * GROUND_HALF_SIZE + 1.0
     return max(dist - 1.5 * c.margin, 1e-3), dist + 100.0
 
 

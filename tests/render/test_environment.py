@@ -136,6 +136,38 @@ def test_lowest_point_puts_the_ground_under_every_pose():
     assert r.renderer.ground_height == pytest.approx(min(ys))
 
 
+@pytest.mark.parametrize("mode", ["shadow", "visible"])
+def test_the_camera_sees_the_ground_down_to_the_frames_lower_edge(tmp_path, mode):
+    """A flat slab's ground lies close under the camera's height: the camera's clip range, once the object's
+    sphere's, cut it off in a straight line across the frame's lower part (the contact shadow's penumbra
+    ended there, on the milk truck as on this slab). Every pixel of the lower rows now sees the ground, and
+    with no ground the clip range is the object's, as before."""
+    import trimesh
+
+    from shakehead.scene.camera import camera_distance, clip_range
+
+    slab = tmp_path / "slab.ply"
+    trimesh.creation.box(extents=(2.0, 0.6, 1.2)).export(slab)
+    scene = shakehead.load_scene(None, mesh=str(slab), size=[64, 48], spp=4, turntable=True, frames=4,
+                                 overrides={"look": "studio", "ground.mode": mode})
+    p, r = renderer_for(scene)
+    ground = r.renderer.ground_height
+    assert -0.4 < ground < -0.1, ground  # the slab's lowest point, close under the camera (at y = 0)
+    hit, points, _ = GeometryPasses(r.renderer.mi, r.renderer.mi_scene, r.renderer.camera).surface()
+    lower = np.zeros(hit.shape, bool)
+    lower[36:] = True  # the frame's lowest quarter: the ground in front of the slab
+    with np.errstate(invalid="ignore"):
+        on_ground = ~hit & (np.abs(points[..., 1] - ground) < 1e-3)  # a miss's point is not on the plane
+    assert on_ground[lower].all(), f"{(~on_ground[lower]).sum()} of the lowest rows' pixels see no ground"
+    if mode == "shadow":
+        cov = r.renderer.layout.split(r.renderer.render(p.track.matrix[0], 1)).catcher[..., 0]
+        assert (cov[lower] == 1.0).all(), cov[lower].mean()
+    bare = shakehead.load_scene(None, mesh=str(slab), size=[64, 48], overrides={"ground.mode": "none"})
+    c = bare.camera
+    dist = camera_distance(c.fov, c.margin)
+    assert clip_range(bare) == (max(dist - 1.5 * c.margin, 1e-3), dist + 100.0)
+
+
 def test_a_look_job_writes_its_look_and_the_look_sheet(tmp_path):
     """--look studio through the command line: the look's settings in report.json and review.html, the look
     sheet (frame 0 under every look), the frames through the look's view."""
