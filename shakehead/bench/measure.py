@@ -43,7 +43,7 @@ from ..job.plan import plan
 from ..output.video import VideoWriter
 from ..render.export import export_mitsuba
 from ..render.fastpath import MODE_ENV
-from ..render.mitsuba_scene import bsdf_dict, scene_dict
+from ..render.mitsuba_scene import mesh_bsdf, scene_dict
 from ..render.pipeline import FramePipeline
 from ..render.renderer import Renderer
 from ..scene.parse import derive
@@ -164,7 +164,8 @@ def bench_mesh(label: str, mesh_path: Path, scene, frames: int, rounds: int, wor
 
     write_ms = write_cost(renderer, workdir / f"{label}-write")
     ply = export_mitsuba(scene, mesh, track.matrix[0], int(track.seed[0]), workdir / f"{label}.xml", mi)
-    shape = {"type": "ply", "filename": str(ply), "face_normals": mesh.normals is None, "bsdf": bsdf_dict(scene)}
+    shape = {"type": "ply", "filename": str(ply), "face_normals": mesh.normals is None,
+             "bsdf": mesh_bsdf(scene, mesh.faces)}
 
     def run_naive() -> list[float]:  # mi.load_dict every frame, the mesh read from a PLY file
         out = []

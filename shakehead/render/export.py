@@ -24,7 +24,7 @@ import numpy as np
 from ..files import atomic_path, write_text
 from ..mesh.load import NormalizedMesh
 from ..scene.model import Scene
-from .mitsuba_scene import bsdf_dict, scene_dict
+from .mitsuba_scene import mesh_bsdf, scene_dict
 
 # plugin type -> XML tag
 _TAGS = {
@@ -32,7 +32,7 @@ _TAGS = {
     "ldsampler": "sampler", "independent": "sampler", "stratified": "sampler",
     "multijitter": "sampler", "orthogonal": "sampler",
     "shapegroup": "shape", "instance": "shape", "ply": "shape", "rectangle": "shape",
-    "diffuse": "bsdf", "plastic": "bsdf", "roughplastic": "bsdf", "principled": "bsdf",
+    "diffuse": "bsdf", "plastic": "bsdf", "roughplastic": "bsdf", "principled": "bsdf", "twosided": "bsdf",
     "area": "emitter", "point": "emitter", "constant": "emitter", "directional": "emitter",
 }
 _POINTS = {"position": "point", "direction": "vector"}
@@ -110,7 +110,8 @@ def export_mitsuba(scene: Scene, mesh: NormalizedMesh, matrix: np.ndarray, seed:
     with atomic_path(ply) as tmp:
         tmp.write_bytes(trimesh.exchange.ply.export_ply(tm, encoding="binary",
                                                         vertex_normal=mesh.normals is not None))
-    shape = {"type": "ply", "filename": ply.name, "face_normals": mesh.normals is None, "bsdf": bsdf_dict(scene)}
+    shape = {"type": "ply", "filename": ply.name, "face_normals": mesh.normals is None,
+             "bsdf": mesh_bsdf(scene, mesh.faces)}
     d = scene_dict(mi, scene, shape)
     d["object"]["to_world"] = mi.ScalarTransform4f(np.asarray(matrix, dtype=np.float64).tolist())
     note = (f"shakehead scene '{scene.name}', frame 0. mi.render(mi.load_file(PATH, parallel=False, "

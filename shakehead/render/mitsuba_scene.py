@@ -34,6 +34,7 @@ def _look_at(mi, origin, target):
 
 
 def bsdf_dict(scene: Scene) -> dict[str, Any]:
+    """The scene's material (``[material]``), one-sided, as Mitsuba's BSDFs are: see :func:`mesh_bsdf`."""
     m = scene.material
     if m.type == "diffuse":
         return {"type": "diffuse", "reflectance": _rgb(m.color)}
@@ -43,6 +44,27 @@ def bsdf_dict(scene: Scene) -> dict[str, Any]:
         return {"type": "roughplastic", "distribution": "ggx", "alpha": m.roughness,
                 "diffuse_reflectance": _rgb(m.color)}
     return {"type": "principled", "base_color": _rgb(m.color), "roughness": m.roughness}
+
+
+def closed(faces: np.ndarray) -> bool:
+    """Whether every edge of the triangles ``faces`` (F, 3) is shared by exactly two of them (by vertex index):
+    a closed surface, never seen from behind."""
+    f = np.asarray(faces, np.int64).reshape(-1, 3)
+    if len(f) == 0:
+        return False
+    e = np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1)
+    _, counts = np.unique(e[:, 0] * (int(f.max()) + 1) + e[:, 1], return_counts=True)
+    return bool((counts == 2).all())
+
+
+def mesh_bsdf(scene: Scene, faces: np.ndarray) -> dict[str, Any]:
+    """The scene's material on a mesh (or a part without a material of its own) of ``faces``: on an open one
+    the same on both sides of its surface (Mitsuba's ``twosided``). Mitsuba's BSDFs are black from behind, and
+    an open shell (a scan with holes, a CAD sheet, a ShapeNet chair whose seat lies doubled with opposite
+    windings) showed black patches wherever the camera or a bounce met a face's back. A closed mesh keeps the
+    one-sided material: its pictures stay as they were, bit for bit (the default head)."""
+    bsdf = bsdf_dict(scene)
+    return bsdf if closed(faces) else {"type": "twosided", "bsdf": bsdf}
 
 
 def _light(mi, light: Light) -> dict[str, Any]:
@@ -118,8 +140,7 @@ def object_shapes(mi, mesh: NormalizedMesh, scene: Scene) -> tuple[dict[str, Any
     vertices each frame.
     """
     if not mesh.parts:
-        return {"mesh": mitsuba_mesh(mi, mesh, bsdf_dict(scene))}, {}
-    scene_bsdf = bsdf_dict(scene)
+        return {"mesh": mitsuba_mesh(mi, mesh, mesh_bsdf(scene, mesh.faces))}, {}
     group, emitting = {}, {}
     for i, p in enumerate(mesh.parts):
         m = p.material
@@ -127,8 +148,8 @@ def object_shapes(mi, mesh: NormalizedMesh, scene: Scene) -> tuple[dict[str, Any
             emitting[f"emissive_{i}"] = mitsuba_mesh(mi, p, asset_bsdf(mi, m), name=f"emissive_{i}", uv=p.uv,
                                                      emitter=emitter_dict(mi, m))
         else:
-            group[f"part_{i}"] = mitsuba_mesh(mi, p, scene_bsdf if m is None else asset_bsdf(mi, m),
-                                              name=f"part_{i}", uv=p.uv if m is not None else None)
+            bsdf = mesh_bsdf(scene, p.faces) if m is None else asset_bsdf(mi, m)
+            group[f"part_{i}"] = mitsuba_mesh(mi, p, bsdf, name=f"part_{i}", uv=p.uv if m is not None else None)
     return group, emitting
 
 

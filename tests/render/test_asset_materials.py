@@ -206,3 +206,34 @@ def test_an_emissive_part_glows_and_moves_with_the_object(tmp_path):
         return np.flatnonzero(orange.any(axis=0)).mean()
 
     assert glow_column(still) < 20 and glow_column(rolled) > 44
+
+
+@pytest.mark.parametrize("material", ["diffuse", "roughplastic"])
+def test_the_scene_material_is_the_same_seen_from_behind(tmp_path, material):
+    """An open sheet seen from its back (its faces wound away from the camera) shades as from its front, in
+    the scene's material: Mitsuba's BSDFs are black from behind, and a scan or a ShapeNet chair (surfaces
+    doubled with opposite windings) showed black patches. A closed mesh is never seen from behind and keeps
+    the one-sided material, so the default head's frames are unchanged (the golden test)."""
+    import trimesh
+
+    from conftest import job_of
+    from shakehead.render.renderer import Renderer
+    from shakehead.scene import parse_scene
+
+    v = np.array([[-1.0, -1.0, 0.0], [1.0, -1.0, 0.0], [1.0, 1.0, 0.0], [-1.0, 1.0, 0.0]])
+    seen = {}
+    for side, faces in (("front", [[0, 1, 2], [0, 2, 3]]), ("back", [[0, 2, 1], [0, 3, 2]])):
+        path = tmp_path / f"{side}.ply"
+        trimesh.Trimesh(v, faces, process=False).export(path)
+        scene = parse_scene({"mesh": {"path": str(path), "orientation": [0.0, 0.0, 0.0]},
+                             "material": {"type": material, "color": [0.6, 0.6, 0.6]},
+                             "render": {"size": [32, 32], "spp": 16}})
+        img = Renderer(job_of(scene, out_dir=ROOT)).render(np.eye(4), 3)
+        seen[side] = float(img[12:20, 12:20, :3].mean())
+    assert seen["front"] > 0.1, seen  # the sheet faces the camera (+z) and the key light
+    assert seen["back"] == pytest.approx(seen["front"], rel=0.05), seen
+    from shakehead.render.mitsuba_scene import closed, mesh_bsdf
+
+    head = load_mesh(ROOT / "scenes" / "head.ply")
+    assert closed(head.faces) and not closed(np.array([[0, 1, 2], [0, 2, 3]]))
+    assert mesh_bsdf(scene, head.faces)["type"] == material  # a closed mesh keeps the one-sided material
