@@ -47,7 +47,10 @@ LOOK_LIGHTING = 9
 DENOISER = 4
 #: the key's entries that record how shakehead builds a picture, not a setting: frames on disk whose record
 #: differs in one are rendered again, once, never refused as "other settings" (see job.plan.disk_conflict)
-BUILD_ENTRIES = ("key_schema", "look_lighting", "denoiser", "sky_split")
+BUILD_ENTRIES = ("key_schema", "look_lighting", "denoiser", "sky_split", "two_sided")
+#: the scene's material on an open mesh as built (1: two-sided, render.mitsuba_scene.mesh_bsdf); jobs of such
+#: a mesh key on it, those of a closed one do not (their frames are the one-sided material's, as before)
+TWO_SIDED = 1
 #: What of the scene (dotted paths into :meth:`Scene.to_dict`, a table and all under it) the key leaves out.
 KEY_EXCLUDED = {
     "name": "names the output folder and the video, never a pixel",
@@ -83,9 +86,11 @@ def file_digest(path: str | Path) -> str:
     return h.hexdigest()
 
 
-def render_settings(scene: Scene, mesh_digest: str, variant_name: str, golden_batches: int = 0) -> dict[str, Any]:
+def render_settings(scene: Scene, mesh_digest: str, variant_name: str, golden_batches: int = 0,
+                    open_mesh: bool = False) -> dict[str, Any]:
     """What the render key digests: the scene's dict but :data:`KEY_EXCLUDED`, and the mesh's and the
-    environment file's digests, the variant chosen, the golden batch count and the version.
+    environment file's digests, the variant chosen, the golden batch count and the version; ``open_mesh``:
+    the scene's material goes two-sided on the mesh (``NormalizedMesh.open_in_scene_material``).
 
     Raises
     ------
@@ -105,6 +110,8 @@ def render_settings(scene: Scene, mesh_digest: str, variant_name: str, golden_ba
         extra["look_lighting"] = LOOK_LIGHTING
     if scene.render.denoise != "none":  # frames denoised by an earlier build of the denoiser are not this one's
         extra["denoiser"] = DENOISER
+    if open_mesh:  # the scene's material two-sided on an open mesh: frames of a one-sided build are not these
+        extra["two_sided"] = TWO_SIDED
     split = sky_split(scene)
     if split:  # a sky split at the camera ray's vertex (render.integrator.sky_split): other noise
         extra["sky_split"] = split

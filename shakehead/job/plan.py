@@ -57,7 +57,8 @@ class Plan:
         poses = blur.sub_frames(self.scene, self.track) if self.scene.render.shutter > 0 else None
         object.__setattr__(self, "poses", poses)
         try:
-            settings = render_settings(self.scene, self.mesh.digest, self.choice.variant, self.golden_batches)
+            settings = render_settings(self.scene, self.mesh.digest, self.choice.variant, self.golden_batches,
+                                       self.mesh.open_in_scene_material)
         except OSError as err:  # the environment file, found when the scene was parsed, is gone or unreadable
             raise SceneError(f"{self.scene.environment.file}: cannot read the environment map "
                              f"({err.strerror or err})") from err

@@ -100,6 +100,14 @@ class NormalizedMesh:
         return tuple(out)
 
     @property
+    def open_in_scene_material(self) -> bool:
+        """Whether a geometry that wears the scene's material (the whole mesh, or a part without a material of
+        its own) is open (not :func:`closed`): the renderer makes that material two-sided there."""
+        if not self.parts:
+            return not closed(self.faces)
+        return any(p.material is None and not closed(p.faces) for p in self.parts)
+
+    @property
     def digest(self) -> str:
         """sha256 (hex) of what is rendered: vertices, faces and normals, and the parts' UVs and materials."""
         h = hashlib.sha256()
@@ -110,6 +118,17 @@ class NormalizedMesh:
                 h.update(b"-" if a is None else np.ascontiguousarray(a).tobytes())
             mats.digest(h, [p.material])
         return h.hexdigest()
+
+
+def closed(faces: np.ndarray) -> bool:
+    """Whether every edge of the triangles ``faces`` (F, 3) is shared by exactly two of them (by vertex index):
+    a closed surface, never seen from behind."""
+    f = np.asarray(faces, np.int64).reshape(-1, 3)
+    if len(f) == 0:
+        return False
+    e = np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1)
+    _, counts = np.unique(e[:, 0] * (int(f.max()) + 1) + e[:, 1], return_counts=True)
+    return bool((counts == 2).all())
 
 
 def _read(path: Path) -> list:

@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from ..mesh.load import NormalizedMesh
+from ..mesh.load import NormalizedMesh, closed
 from ..motion.track import Track
 from ..scene.camera import GROUND_HALF_SIZE, clip_range, eye_position, look_at_up
 from ..scene.model import Light, Scene
@@ -44,17 +44,6 @@ def bsdf_dict(scene: Scene) -> dict[str, Any]:
         return {"type": "roughplastic", "distribution": "ggx", "alpha": m.roughness,
                 "diffuse_reflectance": _rgb(m.color)}
     return {"type": "principled", "base_color": _rgb(m.color), "roughness": m.roughness}
-
-
-def closed(faces: np.ndarray) -> bool:
-    """Whether every edge of the triangles ``faces`` (F, 3) is shared by exactly two of them (by vertex index):
-    a closed surface, never seen from behind."""
-    f = np.asarray(faces, np.int64).reshape(-1, 3)
-    if len(f) == 0:
-        return False
-    e = np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1)
-    _, counts = np.unique(e[:, 0] * (int(f.max()) + 1) + e[:, 1], return_counts=True)
-    return bool((counts == 2).all())
 
 
 def mesh_bsdf(scene: Scene, faces: np.ndarray) -> dict[str, Any]:

@@ -237,3 +237,5 @@ def test_the_scene_material_is_the_same_seen_from_behind(tmp_path, material):
     head = load_mesh(ROOT / "scenes" / "head.ply")
     assert closed(head.faces) and not closed(np.array([[0, 1, 2], [0, 2, 3]]))
     assert mesh_bsdf(scene, head.faces)["type"] == material  # a closed mesh keeps the one-sided material
+    sheet = job_of(scene, out_dir=ROOT)  # the back-facing sheet's job keys on the two-sided build, the head's not
+    assert sheet.settings["two_sided"] == 1 and not job_of(parse_scene({})).settings.get("two_sided")

@@ -63,7 +63,8 @@ out = {"traced": renderers["0"].adaptive._frozen is None, "recorded": recorded i
 track = renderers["1"].job.track
 for i in (0, 3, 9, 3):
     a, b = (r.render(track.matrix[i], int(track.seed[i])) for r in renderers.values())
-    out["same"].append(bool(np.array_equal(a, b)) and bool(np.array_equal(renderers["1"].spp_map, renderers["0"].spp_map)))
+    maps = [r.spp_map for r in renderers.values()]
+    out["same"].append(bool(np.array_equal(a, b)) and bool(np.array_equal(*maps)))
     out["spp"].append(float(renderers["1"].spp_map.mean()))
 ad = renderers["1"].adaptive
 out["kept"] = ad._frozen is recorded and recorded is not None and sorted(recorded) == ad.sizes()
