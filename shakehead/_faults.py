@@ -9,7 +9,10 @@ machine never takes:
 - ``worker_exit=FRAME:MARKER``: the Dask worker about to finish frame FRAME
   exits hard, once (the file MARKER records that it did);
 - ``renew_seconds=S``: a job renews its record in a shared folder every S
-  seconds (a heartbeat a test can watch), not every 15.
+  seconds (a heartbeat a test can watch), not every 15;
+- ``kill_after=NAME``: the process kills itself (SIGKILL) the moment a file
+  named NAME is renamed into place: a kill between two files of one frame, at
+  a moment no outside watcher can hit reliably on a loaded machine.
 
 A malformed item (an unknown name, a bad value) is ignored with one warning
 line on stderr: a stray variable must never break a render.
@@ -24,7 +27,8 @@ from functools import lru_cache
 
 ENV = "SHAKEHEAD_TEST_FAULTS"
 #: fault name -> the pattern its value must match in full ("" = no value)
-KNOWN = {"fastpath_mismatch": "", "worker_exit": r"\d+:.+", "renew_seconds": r"\d+(\.\d+)?"}
+KNOWN = {"fastpath_mismatch": "", "worker_exit": r"\d+:.+", "renew_seconds": r"\d+(\.\d+)?",
+         "kill_after": r"[^/\\]+"}
 
 
 @lru_cache(maxsize=8)

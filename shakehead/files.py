@@ -14,11 +14,13 @@ import hashlib
 import json
 import os
 import secrets
+import signal
 import socket
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
+from ._faults import fault
 from .errors import RenderError, UsageError
 
 _OWNER = [secrets.token_hex(6)]  # this process's token (a list: set_owner_token changes it in place)
@@ -54,6 +56,8 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
     try:
         yield tmp
         os.replace(tmp, path)
+        if fault("kill_after") == path.name:  # the test suite's kill between a frame's two files
+            os.kill(os.getpid(), signal.SIGKILL)
     except BaseException:
         with contextlib.suppress(OSError):
             tmp.unlink()

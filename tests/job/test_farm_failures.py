@@ -1,6 +1,7 @@
 """A render farm's failure modes: a kill between a frame's files, lost signals, waits, huge ranges."""
 
 import errno
+import fcntl
 import json
 import os
 import signal
@@ -34,17 +35,16 @@ def _pictures(out):
 
 
 def test_a_kill_between_a_frames_exr_and_png_never_leaves_a_stale_png(tiny_scene, tmp_path):
-    """--frames 2 into a folder, then --frames 3 killed the moment frames/0003.exr is renamed in: the
-    PNG beside it is still the first run's. The rerun must render frame 3 again, not take it as done."""
+    """--frames 2 into a folder, then --frames 3 killed (SIGKILL) the moment frames/0003.exr is renamed in:
+    the PNG beside it is still the first run's. The rerun must render frame 3 again, not take it as done.
+    The job kills itself there (the ``kill_after`` fault): a watcher in this process, woken by inotify,
+    can come after the PNG on a loaded machine (the PNG of a 48x48 frame follows in milliseconds)."""
     scene = tiny_scene(w=48, h=48)
     out = tmp_path / "o"
     _render(scene, out, "--frames", "2")
-    with KillOnRename(out / "frames", "0003.exr", signal.SIGKILL) as kill:
-        proc = subprocess.Popen(_cmd(scene, out, "--frames", "3"), env=ENV, stdout=subprocess.DEVNULL,
-                                stderr=subprocess.DEVNULL)
-        kill.start(proc.pid)
-        proc.wait(timeout=300)
-    assert kill.fired.is_set() and proc.returncode == -signal.SIGKILL
+    proc = subprocess.run(_cmd(scene, out, "--frames", "3"), env=dict(ENV, SHAKEHEAD_TEST_FAULTS="kill_after=0003.exr"),
+                          stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, timeout=300)
+    assert proc.returncode == -signal.SIGKILL
     stale = frames.read_attrs(out / "frames" / "0003.png")
     assert stale.get("frame_hash") != frames.read_attrs(out / "frames" / "0003.exr")["frame_hash"]
     rep = _render(scene, out, "--frames", "3")
@@ -248,7 +248,9 @@ def test_a_job_whose_record_vanished_writes_it_again(tiny_scene, tmp_path):
     jobs = out / ".shakehead" / "jobs"
     _wait_for(out / "frames" / "0003.png")
     (record,) = list(jobs.glob("*.json"))
-    record.unlink()
+    with open(out / ".shakehead" / "lock", "a+b") as lock:  # as a job removes it: under the folder's lock,
+        fcntl.flock(lock, fcntl.LOCK_EX)  # never between the heartbeat's look for it and its rewrite
+        record.unlink()
     _wait_for(record, timeout=30)  # written again within a heartbeat
     b = subprocess.Popen(_cmd(scene, out, "--spp", "16"), env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                          text=True)
