@@ -165,7 +165,7 @@ def bench_mesh(label: str, mesh_path: Path, scene, frames: int, rounds: int, wor
     write_ms = write_cost(renderer, workdir / f"{label}-write")
     ply = export_mitsuba(scene, mesh, track.matrix[0], int(track.seed[0]), workdir / f"{label}.xml", mi)
     shape = {"type": "ply", "filename": str(ply), "face_normals": mesh.normals is None,
-             "bsdf": mesh_bsdf(scene, mesh.faces)}
+             "bsdf": mesh_bsdf(scene, mesh.is_closed)}
 
     def run_naive() -> list[float]:  # mi.load_dict every frame, the mesh read from a PLY file
         out = []

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import hashlib
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -47,6 +48,11 @@ class MeshPart:
     normals: np.ndarray | None
     uv: np.ndarray | None
     material: AssetMaterial | None
+
+    @cached_property
+    def is_closed(self) -> bool:
+        """:func:`closed` of the part's faces, found once (the render key and the scene builder both ask)."""
+        return closed(self.faces)
 
 
 @dataclass(frozen=True, eq=False)
@@ -99,13 +105,18 @@ class NormalizedMesh:
                 out.append(p.material)
         return tuple(out)
 
+    @cached_property
+    def is_closed(self) -> bool:
+        """:func:`closed` of the whole mesh's faces, found once (the render key and the scene builder both ask)."""
+        return closed(self.faces)
+
     @property
     def open_in_scene_material(self) -> bool:
         """Whether a geometry that wears the scene's material (the whole mesh, or a part without a material of
         its own) is open (not :func:`closed`): the renderer makes that material two-sided there."""
         if not self.parts:
-            return not closed(self.faces)
-        return any(p.material is None and not closed(p.faces) for p in self.parts)
+            return not self.is_closed
+        return any(p.material is None and not p.is_closed for p in self.parts)
 
     @property
     def digest(self) -> str:

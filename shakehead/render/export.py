@@ -111,7 +111,7 @@ def export_mitsuba(scene: Scene, mesh: NormalizedMesh, matrix: np.ndarray, seed:
         tmp.write_bytes(trimesh.exchange.ply.export_ply(tm, encoding="binary",
                                                         vertex_normal=mesh.normals is not None))
     shape = {"type": "ply", "filename": ply.name, "face_normals": mesh.normals is None,
-             "bsdf": mesh_bsdf(scene, mesh.faces)}
+             "bsdf": mesh_bsdf(scene, mesh.is_closed)}
     d = scene_dict(mi, scene, shape)
     d["object"]["to_world"] = mi.ScalarTransform4f(np.asarray(matrix, dtype=np.float64).tolist())
     note = (f"shakehead scene '{scene.name}', frame 0. mi.render(mi.load_file(PATH, parallel=False, "

@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from ..mesh.load import NormalizedMesh, closed
+from ..mesh.load import NormalizedMesh
 from ..motion.track import Track
 from ..scene.camera import GROUND_HALF_SIZE, clip_range, eye_position, look_at_up
 from ..scene.model import Light, Scene
@@ -46,14 +46,15 @@ def bsdf_dict(scene: Scene) -> dict[str, Any]:
     return {"type": "principled", "base_color": _rgb(m.color), "roughness": m.roughness}
 
 
-def mesh_bsdf(scene: Scene, faces: np.ndarray) -> dict[str, Any]:
-    """The scene's material on a mesh (or a part without a material of its own) of ``faces``: on an open one
+def mesh_bsdf(scene: Scene, is_closed: bool) -> dict[str, Any]:
+    """The scene's material on a mesh (or a part without a material of its own), closed or not
+    (``NormalizedMesh.is_closed``, :func:`shakehead.mesh.load.closed`): on an open one
     the same on both sides of its surface (Mitsuba's ``twosided``). Mitsuba's BSDFs are black from behind, and
     an open shell (a scan with holes, a CAD sheet, a ShapeNet chair whose seat lies doubled with opposite
     windings) showed black patches wherever the camera or a bounce met a face's back. A closed mesh keeps the
     one-sided material: its pictures stay as they were, bit for bit (the default head)."""
     bsdf = bsdf_dict(scene)
-    return bsdf if closed(faces) else {"type": "twosided", "bsdf": bsdf}
+    return bsdf if is_closed else {"type": "twosided", "bsdf": bsdf}
 
 
 def _light(mi, light: Light) -> dict[str, Any]:
@@ -129,7 +130,7 @@ def object_shapes(mi, mesh: NormalizedMesh, scene: Scene) -> tuple[dict[str, Any
     vertices each frame.
     """
     if not mesh.parts:
-        return {"mesh": mitsuba_mesh(mi, mesh, mesh_bsdf(scene, mesh.faces))}, {}
+        return {"mesh": mitsuba_mesh(mi, mesh, mesh_bsdf(scene, mesh.is_closed))}, {}
     group, emitting = {}, {}
     for i, p in enumerate(mesh.parts):
         m = p.material
@@ -137,7 +138,7 @@ def object_shapes(mi, mesh: NormalizedMesh, scene: Scene) -> tuple[dict[str, Any
             emitting[f"emissive_{i}"] = mitsuba_mesh(mi, p, asset_bsdf(mi, m), name=f"emissive_{i}", uv=p.uv,
                                                      emitter=emitter_dict(mi, m))
         else:
-            bsdf = mesh_bsdf(scene, p.faces) if m is None else asset_bsdf(mi, m)
+            bsdf = mesh_bsdf(scene, p.is_closed) if m is None else asset_bsdf(mi, m)
             group[f"part_{i}"] = mitsuba_mesh(mi, p, bsdf, name=f"part_{i}", uv=p.uv if m is not None else None)
     return group, emitting
 

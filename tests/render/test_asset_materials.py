@@ -232,10 +232,11 @@ def test_the_scene_material_is_the_same_seen_from_behind(tmp_path, material):
         seen[side] = float(img[12:20, 12:20, :3].mean())
     assert seen["front"] > 0.1, seen  # the sheet faces the camera (+z) and the key light
     assert seen["back"] == pytest.approx(seen["front"], rel=0.05), seen
-    from shakehead.render.mitsuba_scene import closed, mesh_bsdf
+    from shakehead.mesh.load import closed
+    from shakehead.render.mitsuba_scene import mesh_bsdf
 
     head = load_mesh(ROOT / "scenes" / "head.ply")
-    assert closed(head.faces) and not closed(np.array([[0, 1, 2], [0, 2, 3]]))
-    assert mesh_bsdf(scene, head.faces)["type"] == material  # a closed mesh keeps the one-sided material
+    assert head.is_closed and closed(head.faces) and not closed(np.array([[0, 1, 2], [0, 2, 3]]))
+    assert mesh_bsdf(scene, head.is_closed)["type"] == material  # a closed mesh keeps the one-sided material
     sheet = job_of(scene, out_dir=ROOT)  # the back-facing sheet's job keys on the two-sided build, the head's not
     assert sheet.settings["two_sided"] == 1 and not job_of(parse_scene({})).settings.get("two_sided")
