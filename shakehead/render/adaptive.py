@@ -158,10 +158,10 @@ class AdaptiveSampler:
         """The samples per pixel of each pass: the first (every pixel), then :data:`PASS_SIZES`."""
         return [self.first] + [taken_spp(self.settings.sampler, self.first * m) for m in PASS_SIZES]
 
-    def _samples(self, scene, idx, seed, k: int) -> list:
-        """The channels (R, G, B, [A], AOVs) of a pass's samples, a lane each (``idx``: its pixel's flat index,
-        ``k`` consecutive lanes a pixel), then the :attr:`noisy` channels squared and, on a catcher, the
-        products of its light that :func:`shadow_variance` takes."""
+    def _samples(self, scene, idx, seed, k: int) -> tuple[list, list]:
+        """(the channels (R, G, B, [A], AOVs) of a pass's samples, a lane each (``idx``: its pixel's flat index,
+        ``k`` consecutive lanes a pixel); the :attr:`noisy` channels squared and, on a catcher, the products of
+        its light that :func:`shadow_variance` takes)."""
         mi, dr = self.mi, self.dr
         w, h = self.width, self.height
         s = self.sampler
@@ -179,7 +179,7 @@ class AdaptiveSampler:
         if self.shadow is not None:  # each sample's shadowed and unshadowed light (the mean of R, G, B)
             s_light, u_light = (sum(channels[c] for c in at) / 3.0 for at in self.shadow)
             squares += [s_light * s_light, u_light * u_light, s_light * u_light]
-        return channels + squares
+        return channels, squares
 
     def _pass(self, pixels: np.ndarray, k: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
         """``k`` samples in each of ``pixels`` (flat indices): (C, P) float64 sums of every channel
@@ -189,7 +189,7 @@ class AdaptiveSampler:
         s = self.sampler
         s.set_sample_count(k)
         s.set_samples_per_wavefront(k)  # consecutive lanes are one pixel's k stratified samples
-        channels = None
+        samples = None
         if self._frozen is not None:
             if k not in self._frozen:
                 self._frozen[k] = dr.freeze(lambda scene, idx, sd: self._samples(scene, idx, sd, k))
@@ -197,19 +197,18 @@ class AdaptiveSampler:
             s.schedule_state()  # the sampler's state evaluated, and the pixels: a recording cannot start their
             dr.eval(idx)  # kernels (Dr.Jit aborts the process on it)
             try:
-                channels = self._frozen[k](self.scene, idx, dr.opaque(mi.UInt32, int(seed)))
+                samples = self._frozen[k](self.scene, idx, dr.opaque(mi.UInt32, int(seed)))
             except RuntimeError:  # a scene Dr.Jit cannot record (seen: a glTF's textured material): traced
                 self._frozen = None  # from now on, as before
-        if channels is None:
+        if samples is None:
             lane = dr.arange(mi.UInt32, len(pixels) * k) // dr.opaque(mi.UInt32, k)
             idx = dr.gather(mi.UInt32, mi.UInt32(pixels.astype(np.uint32)), lane)
-            channels = self._samples(self.scene, idx, int(seed), k)
-        dr.eval(*channels)  # one kernel for all channels, then each pixel's k samples summed in order
-        sums = [dr.block_sum(c, k, mode="evaluated") for c in channels]
-        dr.eval(*sums)
-        out = np.stack([np.asarray(c) for c in sums]).astype(np.float64)
-        m = len(self.noisy) + (3 if self.shadow is not None else 0)
-        return out[:-m], out[-m:]
+            samples = self._samples(self.scene, idx, int(seed), k)
+        channels, squares = samples
+        dr.eval(*channels, *squares)  # one kernel for all of them, then each pixel's k samples summed in order
+        sums = [[dr.block_sum(c, k, mode="evaluated") for c in part] for part in (channels, squares)]
+        dr.eval(*sums[0], *sums[1])
+        return tuple(np.stack([np.asarray(c) for c in part]).astype(np.float64) for part in sums)
 
     def variance(self, total: np.ndarray, squares: np.ndarray, n: np.ndarray, level) -> np.ndarray:
         """(P,) each pixel's per-sample relative variance: its colour's, plus its shadow's on a catcher."""
