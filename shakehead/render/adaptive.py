@@ -38,6 +38,7 @@ import numpy as np
 
 from ..motion.track import frame_seeds
 from .channels import ChannelLayout
+from .frozen import collector_paused
 from .samples import taken_spp
 
 #: the passes after the first: their samples per pixel as multiples of the first's (measured on the bench's
@@ -197,7 +198,8 @@ class AdaptiveSampler:
             s.schedule_state()  # the sampler's state evaluated, and the pixels: a recording cannot start their
             dr.eval(idx)  # kernels (Dr.Jit aborts the process on it)
             try:
-                samples = self._frozen[k](self.scene, idx, dr.opaque(mi.UInt32, int(seed)))
+                with collector_paused():  # a Mitsuba object freed in a recording aborts the process
+                    samples = self._frozen[k](self.scene, idx, dr.opaque(mi.UInt32, int(seed)))
             except RuntimeError:  # a scene Dr.Jit cannot record (seen: a glTF's textured material): traced
                 self._frozen = None  # from now on, as before
         if samples is None:

@@ -12,12 +12,17 @@ recording serves every frame; the scene is rendered once before (its first
 render sets state up that would otherwise make the second call record
 again). The pictures are the unfrozen call's, bit for bit (tests compare
 them). ``SHAKEHEAD_FREEZE=0`` renders unfrozen (the bench compares both).
+Every frozen call runs with Python's cyclic garbage collector paused
+(:func:`collector_paused`): a call may record, and a recording cannot
+survive a Mitsuba object being freed in it.
 """
 
 from __future__ import annotations
 
+import contextlib
+import gc
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 
 import numpy as np
 
@@ -36,6 +41,22 @@ def enabled(variant: str, frames: int) -> bool:
     return mode == "1" or (mode != "0" and frames >= MIN_FRAMES)
 
 
+@contextlib.contextmanager
+def collector_paused() -> Iterator[None]:
+    """Python's cyclic garbage collector off for the block (as it was after it), around every call of a frozen
+    function: any call may record, and a Mitsuba object that the collector frees during a recording (another
+    renderer's scene, left in a reference cycle: a test suite's, a library job's) frees its memory by a host
+    function, which a recording cannot take. Dr.Jit then aborts the process (``RecordThreadState::
+    enqueue_host_func(): this function cannot be recorded!``), no exception. The garbage is collected after."""
+    was = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was:
+            gc.enable()
+
+
 def render_call(mi, mi_scene, spp: int) -> Callable[[int], np.ndarray]:
     """``seed -> (H, W, C) float32``: ``mi.render(mi_scene, seed=seed, spp=spp)``, frozen."""
     import drjit as dr
@@ -49,7 +70,9 @@ def render_call(mi, mi_scene, spp: int) -> Callable[[int], np.ndarray]:
     def call(seed: int) -> np.ndarray:
         if not failed:
             try:
-                return np.array(recorded(mi_scene, dr.opaque(mi.UInt32, int(seed))), dtype=np.float32)
+                with collector_paused():
+                    out = recorded(mi_scene, dr.opaque(mi.UInt32, int(seed)))
+                return np.array(out, dtype=np.float32)
             except RuntimeError as err:  # a scene Dr.Jit cannot record (seen: a glTF's alpha-masked material)
                 failed.append(str(err))
         return np.array(mi.render(mi_scene, seed=int(seed), spp=spp), dtype=np.float32)

@@ -90,3 +90,63 @@ def test_a_frozen_adaptive_job_is_the_traced_one_bit_for_bit(look):
     assert out["traced"] and out["recorded"], out
     assert all(out["same"]), out
     assert out["kept"] and len(set(out["spp"])) > 1, out  # every pass recorded, none fell back to tracing
+
+
+GARBAGE_CHECK = """
+import gc, json, sys
+import drjit as dr
+from shakehead.job.plan import plan
+from shakehead.render import integrator
+from shakehead.render.renderer import Renderer
+from shakehead.scene.parse import load_scene
+
+base = load_scene(sys.argv[1], {"render.size": [32, 24]})
+old = Renderer(plan(load_scene(sys.argv[1], {"render.size": [32, 24], "render.seed": 3}), ".", make_output=False))
+old.render(old.job.track.matrix[0], 0)
+held = [[old]]
+held[0].append(held[0])  # another renderer's scene, left in a reference cycle: the collector's to free
+del old
+seen = {"recording": 0, "collector_on": 0}
+plan_lights = integrator._plan
+
+
+def traced(scene, env_samples):  # the integrator's trace, where Python allocates and the collector may run
+    if dr.flag(dr.JitFlag.FreezingScope):
+        seen["recording"] += 1
+        if gc.isenabled():  # an automatic collection could come here: make it come
+            seen["collector_on"] += 1
+            if held:
+                held.clear()
+                gc.collect()
+    return plan_lights(scene, env_samples)
+
+
+integrator._plan = traced
+r = Renderer(plan(load_scene(sys.argv[1], {"render.size": [32, 24], **json.loads(sys.argv[2])}), ".",
+                  make_output=False))
+for i in (1, 2):
+    r.render(r.job.track.matrix[i], i)
+print(json.dumps(seen))
+"""
+
+
+@pytest.mark.parametrize("settings", [{}, {"render.adaptive": True, "render.noise_threshold": 0.05}],
+                         ids=["fixed", "adaptive"])
+def test_a_recording_survives_the_garbage_collector(settings):
+    """A frozen call records with Python's collector paused: another renderer's Mitsuba scene, left in a
+    reference cycle (a test suite's, a library job's) and collected during a recording, aborted the process
+    (Dr.Jit's ``RecordThreadState::enqueue_host_func(): this function cannot be recorded!``, exit 134). Here a
+    collection is forced wherever the collector is on inside a recording: there must be none, and the frames
+    render (a 200-frame job: frozen)."""
+    import subprocess
+    import sys
+
+    from conftest import ROOT
+
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    env.pop(frozen.ENV, None)
+    r = subprocess.run([sys.executable, "-c", GARBAGE_CHECK, str(ROOT / "scenes" / "shakehead.toml"),
+                        json.dumps(settings)], capture_output=True, text=True, timeout=600, env=env, cwd=ROOT)
+    assert r.returncode == 0, r.stderr[-2000:]
+    out = json.loads(r.stdout.strip().splitlines()[-1])
+    assert out["recording"] > 0 and out["collector_on"] == 0, out
