@@ -133,13 +133,12 @@ class NormalizedMesh:
 
 def closed(faces: np.ndarray) -> bool:
     """Whether every edge of the triangles ``faces`` (F, 3) is shared by exactly two of them (by vertex index):
-    a closed surface, never seen from behind."""
+    a closed surface, never seen from behind (trimesh's watertightness test; no faces: not closed)."""
+    from trimesh.geometry import faces_to_edges
+    from trimesh.graph import is_watertight
+
     f = np.asarray(faces, np.int64).reshape(-1, 3)
-    if len(f) == 0:
-        return False
-    e = np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1)
-    _, counts = np.unique(e[:, 0] * (int(f.max()) + 1) + e[:, 1], return_counts=True)
-    return bool((counts == 2).all())
+    return len(f) > 0 and is_watertight(faces_to_edges(f))[0]
 
 
 def _read(path: Path) -> list:

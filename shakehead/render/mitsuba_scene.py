@@ -143,8 +143,6 @@ def object_shapes(mi, mesh: NormalizedMesh, scene: Scene) -> tuple[dict[str, Any
     return group, emitting
 
 
-
-
 #: how far a look's own lights (its soft boxes, its sun) stand from the object (normalized units: the object
 #: is in the unit sphere, so that they subtend the map's boxes and sun to within a few percent from anywhere on it)
 LOOK_LIGHT_DISTANCE = 50.0
