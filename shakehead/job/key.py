@@ -24,6 +24,7 @@ from typing import Any
 from ..files import json_digest
 from ..motion.track import Track
 from ..render import shutter as blur
+from ..render.adaptive import progressive
 from ..render.integrator import sky_split
 from ..scene.model import Scene
 from ..version import __version__
@@ -47,7 +48,10 @@ LOOK_LIGHTING = 9
 DENOISER = 4
 #: the key's entries that record how shakehead builds a picture, not a setting: frames on disk whose record
 #: differs in one are rendered again, once, never refused as "other settings" (see job.plan.disk_conflict)
-BUILD_ENTRIES = ("key_schema", "look_lighting", "denoiser", "sky_split", "two_sided")
+BUILD_ENTRIES = ("key_schema", "look_lighting", "denoiser", "sky_split", "two_sided", "adaptive_sequence")
+#: adaptive sampling's samples as built (1: each pixel's passes one progressive sequence, render.sobol);
+#: adaptive jobs under the ``lights`` integrator key on it, those of Mitsuba's samplers do not
+ADAPTIVE_SEQUENCE = 1
 #: the scene's material on an open mesh as built (1: two-sided, render.mitsuba_scene.mesh_bsdf); jobs of such
 #: a mesh key on it, those of a closed one do not (their frames are the one-sided material's, as before)
 TWO_SIDED = 1
@@ -112,6 +116,8 @@ def render_settings(scene: Scene, mesh_digest: str, variant_name: str, golden_ba
         extra["denoiser"] = DENOISER
     if open_mesh:  # the scene's material two-sided on an open mesh: frames of a one-sided build are not these
         extra["two_sided"] = TWO_SIDED
+    if scene.render.adaptive and progressive(scene.render):  # frames of per-pass sample sets are not these
+        extra["adaptive_sequence"] = ADAPTIVE_SEQUENCE
     split = sky_split(scene)
     if split:  # a sky split at the camera ray's vertex (render.integrator.sky_split): other noise
         extra["sky_split"] = split

@@ -25,11 +25,17 @@ from Python, and the samples summed per pixel deterministically:
    from all of a pixel's samples.
 
 The picture of a pixel is the mean of all its samples, as the film's box
-filter makes it; alpha and every AOV are averaged the same way. The pass
-seeds come from the frame's seed, the pixel sets and counts from numpy, and
-the sums are taken in fixed order: the same seed gives the same frame, bit
-for bit. The variance estimate ignores the stratification's gain, so the
-measured error is at or under the threshold.
+filter makes it; alpha and every AOV are averaged the same way. Under the
+``lights`` integrator a pixel's passes take the next points of one
+progressive sequence (:mod:`.sobol`: Owen-scrambled Sobol', keyed by the
+pixel and the frame's seed), so that all its samples together are one
+stratified set, whatever ``render.sampler`` (the fixed-spp renders') is;
+elsewhere (Mitsuba's ``path``, or ``lights`` inside Mitsuba's ``aov``
+integrator, which takes only Mitsuba's samplers) each pass is a stratified
+set of the scene's sampler, seeded from the frame's seed. The pixel sets
+and counts come from numpy and the sums are taken in fixed order: the same
+seed gives the same frame, bit for bit. The variance estimate ignores the
+stratification's gain, so the measured error is at or under the threshold.
 """
 
 from __future__ import annotations
@@ -37,6 +43,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..motion.track import frame_seeds
+from . import sobol
 from .channels import ChannelLayout
 from .frozen import collector_paused
 from .samples import taken_spp
@@ -44,10 +51,26 @@ from .samples import taken_spp
 #: the passes after the first: their samples per pixel as multiples of the first's (measured on the bench's
 #: point-light scene: fewer, larger passes beat doubling, whose per-pass cost outweighs its finer shares)
 PASS_SIZES = (8, 16, 32)
+#: the same for the progressive sequence (:mod:`.sobol`): they bring a pixel to 8, 32 and 64 times the first
+#: pass's samples (4: to 32, 128, 256), where the sequence's prefix is a whole (0, m, 2)-net; at other counts
+#: its prefix has more error than a multijitter set of that count (the milk truck under the rig, 36 samples:
+#: 1.25x the variance, 64 samples: 1.03x). Measured against PASS_SIZES' schedule for the sequence and for
+#: multijitter's passes: see docs/pages/quality.md
+PROGRESSIVE_PASS_SIZES = (7, 24, 32)
 #: the radius of the neighbourhood whose mean relative variance decides a pixel's share (see neighbourhood)
 NEIGHBOURHOOD = 2
 #: the relative variance's floor under mean^2 (the bench's relRMSE uses 0.01: dark pixels' error counts as absolute)
 FLOOR = 1e-2
+
+
+def progressive(settings) -> bool:
+    """Whether adaptive passes under ``settings`` (a scene's RenderSettings) take their samples from the
+    progressive sequence: under the ``lights`` integrator itself, not inside Mitsuba's ``aov`` integrator
+    (AOV passes), which takes only Mitsuba's samplers."""
+    from .channels import aov_spec
+    from .integrator import NAME
+
+    return settings.integrator == NAME and not aov_spec(settings.passes)
 
 
 def relative_variance(total: np.ndarray, squares: np.ndarray, n: np.ndarray, channels=(0, 1, 2)) -> np.ndarray:
@@ -142,7 +165,13 @@ class AdaptiveSampler:
         self.alpha = layout.alpha
         self.width, self.height = (int(x) for x in self.sensor.film().crop_size())
         self.settings = settings
-        self.first = taken_spp(settings.sampler, settings.min_spp)
+        #: the passes' samples: one progressive sequence per pixel (see the module doc), where the scene's
+        #: integrator is ``lights`` itself (Python: it takes any object with next_1d and next_2d)
+        self.progressive = progressive(settings)
+        if self.progressive and not getattr(self.integrator, "progressive_samples", False):
+            raise RuntimeError(f"adaptive sampling: {self.integrator} cannot take the progressive sequence")
+        #: the first pass's samples a pixel (any count is a prefix of the sequence; Mitsuba's samplers round it)
+        self.first = settings.min_spp if self.progressive else taken_spp(settings.sampler, settings.min_spp)
         aovs = list(self.integrator.aov_names())
         # Mitsuba's aov integrator lists its inner integrator's R, G, B, A among its AOVs; its film does not
         self.keep = [i for i, name in enumerate(aovs) if name not in ("beauty.R", "beauty.G", "beauty.B", "beauty.A")]
@@ -153,20 +182,27 @@ class AdaptiveSampler:
         # each pass size is a kernel of its own (the sampler's count is a constant in it): compile them all now,
         # on one pixel, so that no frame but the first compiles
         for k in self.sizes():
-            self._pass(np.zeros(1, np.int64), k, 0)
+            self._pass(np.zeros(1, np.int64), k, 0, np.zeros(1, np.int64))
 
     def sizes(self) -> list[int]:
-        """The samples per pixel of each pass: the first (every pixel), then :data:`PASS_SIZES`."""
+        """The samples per pixel of each pass: the first (every pixel), then :data:`PASS_SIZES`
+        (:data:`PROGRESSIVE_PASS_SIZES` for the progressive sequence)."""
+        if self.progressive:
+            return [self.first] + [self.first * m for m in PROGRESSIVE_PASS_SIZES]
         return [self.first] + [taken_spp(self.settings.sampler, self.first * m) for m in PASS_SIZES]
 
-    def _samples(self, scene, idx, seed, k: int) -> tuple[list, list]:
+    def _samples(self, scene, idx, index, seed, k: int) -> tuple[list, list]:
         """(the channels (R, G, B, [A], AOVs) of a pass's samples, a lane each (``idx``: its pixel's flat index,
-        ``k`` consecutive lanes a pixel); the :attr:`noisy` channels squared and, on a catcher, the products of
-        its light that :func:`shadow_variance` takes)."""
+        ``k`` consecutive lanes a pixel; ``index``: the sample's number in its pixel, for the progressive
+        sequence); the :attr:`noisy` channels squared and, on a catcher, the products of its light that
+        :func:`shadow_variance` takes)."""
         mi, dr = self.mi, self.dr
         w, h = self.width, self.height
-        s = self.sampler
-        s.seed(seed, dr.width(idx))
+        if self.progressive:
+            s = sobol.sampler_class(mi)(sobol.pixel_keys(mi, idx, seed), index)
+        else:
+            s = self.sampler
+            s.seed(seed, dr.width(idx))
         y = idx // w
         x = idx - y * w
         pos = (mi.Vector2f(mi.Float(x), mi.Float(y)) + s.next_2d()) * mi.ScalarVector2f(1.0 / w, 1.0 / h)
@@ -182,30 +218,34 @@ class AdaptiveSampler:
             squares += [s_light * s_light, u_light * u_light, s_light * u_light]
         return channels, squares
 
-    def _pass(self, pixels: np.ndarray, k: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
-        """``k`` samples in each of ``pixels`` (flat indices): (C, P) float64 sums of every channel
-        (R, G, B, [A], AOVs) and (len(noisy), P) sums of the :attr:`noisy` channels squared, over each
-        pixel's samples."""
+    def _pass(self, pixels: np.ndarray, k: int, seed: int, taken: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``k`` samples in each of ``pixels`` (flat indices), which have ``taken`` samples each before it:
+        (C, P) float64 sums of every channel (R, G, B, [A], AOVs) and (len(noisy), P) sums of the
+        :attr:`noisy` channels squared, over each pixel's samples."""
         mi, dr = self.mi, self.dr
         s = self.sampler
-        s.set_sample_count(k)
-        s.set_samples_per_wavefront(k)  # consecutive lanes are one pixel's k stratified samples
+        if not self.progressive:
+            s.set_sample_count(k)
+            s.set_samples_per_wavefront(k)  # consecutive lanes are one pixel's k stratified samples
+        kk = dr.opaque(mi.UInt32, k)
+        lane = dr.arange(mi.UInt32, len(pixels) * k)
+        pixel = lane // kk
+        idx = dr.gather(mi.UInt32, mi.UInt32(pixels.astype(np.uint32)), pixel)
+        index = dr.gather(mi.UInt32, mi.UInt32(taken.astype(np.uint32)), pixel) + (lane - pixel * kk)
         samples = None
         if self._frozen is not None:
             if k not in self._frozen:
-                self._frozen[k] = dr.freeze(lambda scene, idx, sd: self._samples(scene, idx, sd, k))
-            idx = mi.UInt32(np.repeat(pixels.astype(np.uint32), k))
-            s.schedule_state()  # the sampler's state evaluated, and the pixels: a recording cannot start their
-            dr.eval(idx)  # kernels (Dr.Jit aborts the process on it)
+                self._frozen[k] = dr.freeze(lambda scene, idx, index, sd: self._samples(scene, idx, index, sd, k))
+            if not self.progressive:
+                s.schedule_state()  # the sampler's state evaluated, and the lanes: a recording cannot start
+            dr.eval(idx, index)  # their kernels (Dr.Jit aborts the process on it)
             try:
                 with collector_paused():  # a Mitsuba object freed in a recording aborts the process
-                    samples = self._frozen[k](self.scene, idx, dr.opaque(mi.UInt32, int(seed)))
+                    samples = self._frozen[k](self.scene, idx, index, dr.opaque(mi.UInt32, int(seed)))
             except RuntimeError:  # a scene Dr.Jit cannot record (seen: a glTF's textured material): traced
                 self._frozen = None  # from now on, as before
         if samples is None:
-            lane = dr.arange(mi.UInt32, len(pixels) * k) // dr.opaque(mi.UInt32, k)
-            idx = dr.gather(mi.UInt32, mi.UInt32(pixels.astype(np.uint32)), lane)
-            samples = self._samples(self.scene, idx, int(seed), k)
+            samples = self._samples(self.scene, idx, index, dr.opaque(mi.UInt32, int(seed)), k)
         channels, squares = samples
         dr.eval(*channels, *squares)  # one kernel for all of them, then each pixel's k samples summed in order
         sums = [[dr.block_sum(c, k, mode="evaluated") for c in part] for part in (channels, squares)]
@@ -227,15 +267,18 @@ class AdaptiveSampler:
         level = np.broadcast_to(np.asarray(level, np.float64), (self.height, self.width)).ravel()
         st = self.settings
         w, h = self.width, self.height
-        seeds = frame_seeds(int(seed), np.arange(len(PASS_SIZES) + 1))
-        total, squares = self._pass(np.arange(w * h, dtype=np.int64), self.first, int(seeds[0]))
-        n = np.full(w * h, self.first, np.int64)
+        seeds = frame_seeds(int(seed), np.arange(len(self.sizes())))
+        if self.progressive:  # one sequence a pixel: every pass continues it
+            seeds[:] = seeds[0]
+        n = np.zeros(w * h, np.int64)
+        total, squares = self._pass(np.arange(w * h, dtype=np.int64), self.first, int(seeds[0]), n)
+        n += self.first
         for p, k in enumerate(self.sizes()[1:], start=1):
             sigma2 = neighbourhood(self.variance(total, squares, n, level).reshape(h, w)).ravel()
             short = np.flatnonzero((shares(sigma2, st.noise_threshold, st.max_spp) > n) & (n + k <= st.max_spp))
             if len(short) == 0:
                 break
-            t, q = self._pass(short, k, int(seeds[p]))
+            t, q = self._pass(short, k, int(seeds[p]), n[short])
             total[:, short] += t
             squares[:, short] += q
             n[short] += k

@@ -243,6 +243,28 @@ def test_frames_of_the_build_before_the_sky_split_are_rendered_again_not_refused
     assert "sky_split" not in render_settings(shakehead.load_scene(), "d", "llvm_ad_rgb", 1)
 
 
+def test_adaptive_frames_of_the_build_before_the_progressive_sequence_are_rendered_again_not_refused(tmp_path):
+    """Adaptive sampling's passes under ``lights`` are one progressive sequence a pixel (render.sobol): other
+    samples, the same picture. Frames an older build rendered (no adaptive_sequence entry) are rendered again
+    once; fixed-spp jobs, and adaptive ones inside Mitsuba's aov integrator (AOV passes), keep their keys."""
+    from shakehead.job.key import ADAPTIVE_SEQUENCE
+
+    out = tmp_path / "o"
+    _job(out, look="rig", adaptive=True)
+    exr = out / "frames" / "0001.exr"
+    channels, attrs = frames_io.read_channels(exr)
+    assert attrs["settings"]["adaptive_sequence"] == ADAPTIVE_SEQUENCE
+    del attrs["settings"]["adaptive_sequence"]  # as the build before it recorded the frame
+    attrs["render_key"], attrs["frame_hash"] = "0" * 64, "0" * 64
+    frames_io.write_exr(exr, np.stack([channels[c] for c in "RGBA" if c in channels], axis=2), attrs)
+    again = _job(out, look="rig", adaptive=True)
+    assert again.frames_reused == 3 and [f.index for f in again.frames if not f.reused] == [1]
+    assert frames_io.read_attrs(exr)["settings"]["adaptive_sequence"] == ADAPTIVE_SEQUENCE
+    assert "adaptive_sequence" not in render_settings(shakehead.load_scene(), "d", "llvm_ad_rgb", 1)
+    aov = shakehead.load_scene(overrides={"render.adaptive": True, "render.passes": ["normal"]})
+    assert "adaptive_sequence" not in render_settings(aov, "d", "llvm_ad_rgb", 1)
+
+
 def test_frames_of_the_studio_look_before_it_denoised_are_rendered_again_not_refused(tmp_path):
     """The map-lit looks denoise by default (render.denoise = "indirect"): frames a bare mesh got before
     (raw, no denoiser in their record) are rendered again, once, never refused as other settings."""

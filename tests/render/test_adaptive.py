@@ -210,3 +210,27 @@ def test_a_shadow_catcher_takes_samples_for_its_shadows_noise_not_its_lights():
     assert ground.mean() > 0.2 and obj.mean() > 0.1, (ground.mean(), obj.mean())
     spp = r.spp_map
     assert spp[ground].mean() < 0.4 * spp[obj].mean(), (spp[ground].mean(), spp[obj].mean())
+
+
+def test_a_pixels_passes_are_one_sequence(matched):
+    """Under ``lights`` each pass takes the next samples of its pixel's sequence: a pass of 4 and one of 28
+    after it sum to the one pass of 32, and every frame's passes are keyed by the pixel, not by the pass."""
+    _, _, track, _ = matched
+    r = _renderer(matched, adaptive=True)
+    a = r.adaptive
+    assert a.progressive and a.sizes() == [4, 28, 96, 128]  # a pixel to 32, 128, 256 samples: whole nets
+    r.set_pose(track.matrix[0])
+    pixels = np.arange(64 * 64)
+    one, one_sq = a._pass(pixels, 32, 11, np.zeros(len(pixels), np.int64))
+    t4, q4 = a._pass(pixels, 4, 11, np.zeros(len(pixels), np.int64))
+    t28, q28 = a._pass(pixels, 28, 11, np.full(len(pixels), 4))
+    assert np.allclose(t4 + t28, one, rtol=1e-5, atol=1e-4) and np.allclose(q4 + q28, one_sq, rtol=1e-5, atol=1e-4)
+    other, _ = a._pass(pixels, 28, 11, np.zeros(len(pixels), np.int64))  # the first 28, not samples 4 to 31
+    assert not np.allclose(t4 + other, one, rtol=1e-3)
+    calls, traced = [], a._pass
+    a._pass = lambda px, k, seed, taken: calls.append((k, seed, taken.copy())) or traced(px, k, seed, taken)
+    r.render(track.matrix[0], 5)
+    assert len(calls) >= 3 and len({seed for _, seed, _ in calls}) == 1  # one key a pixel through the frame
+    assert [k for k, _, _ in calls] == a.sizes()[:len(calls)]
+    assert np.all(calls[0][2] == 0) and all(np.all(taken >= 4) for _, _, taken in calls[1:])  # each continues
+
