@@ -223,44 +223,42 @@ def test_frames_of_an_older_denoiser_are_rendered_again_not_refused(tmp_path):
     assert "denoiser" not in plain  # frames without the denoiser keep their keys
 
 
-def test_frames_of_the_build_before_the_sky_split_are_rendered_again_not_refused(tmp_path):
-    """The flat look's constant sky is split at the camera ray's vertex (render.integrator.sky_split): other
-    random numbers, the same picture. Frames an older build rendered (no sky_split entry) are rendered again
-    once; the rig's scenes, whose sky is not split, keep their keys."""
+#: build entries of the key (job.key.BUILD_ENTRIES) that change a frame's random numbers, not its picture, and
+#: a job that records each: the flat look's constant sky split at the camera ray's vertex
+#: (render.integrator.sky_split); adaptive sampling's passes under lights one progressive sequence a pixel
+#: (render.sobol)
+OLDER_BUILDS = [("sky_split", {"look": "flat"}), ("adaptive_sequence", {"look": "rig", "adaptive": True})]
+
+
+@pytest.mark.parametrize("entry,options", OLDER_BUILDS, ids=[e for e, _ in OLDER_BUILDS])
+def test_frames_of_the_build_before_a_new_sampling_are_rendered_again_not_refused(tmp_path, entry, options):
+    """Frames an older build rendered (no such entry in their record) are rendered again once, never refused
+    as other settings; the default scene, which has neither, keeps its key."""
+    out = tmp_path / "o"
+    _job(out, **options)
+    exr = out / "frames" / "0001.exr"
+    channels, attrs = frames_io.read_channels(exr)
+    value = attrs["settings"][entry]
+    assert value > 0
+    del attrs["settings"][entry]  # as the build before it recorded the frame
+    attrs["render_key"], attrs["frame_hash"] = "0" * 64, "0" * 64
+    frames_io.write_exr(exr, np.stack([channels[c] for c in "RGBA" if c in channels], axis=2), attrs)
+    again = _job(out, **options)
+    assert again.frames_reused == 3 and [f.index for f in again.frames if not f.reused] == [1]
+    assert frames_io.read_attrs(exr)["settings"][entry] == value
+    assert entry not in render_settings(shakehead.load_scene(), "d", "llvm_ad_rgb", 1)
+
+
+def test_the_build_entries_name_what_each_frame_was_built_with():
+    """The flat look's sky split is SKY_SPLIT; adaptive jobs under lights record ADAPTIVE_SEQUENCE, those
+    inside Mitsuba's aov integrator (an AOV pass: Mitsuba's samplers) and fixed-spp ones do not."""
+    from shakehead.job.key import ADAPTIVE_SEQUENCE
     from shakehead.render.integrator import SKY_SPLIT
 
-    out = tmp_path / "o"
-    _job(out, look="flat")
-    exr = out / "frames" / "0001.exr"
-    channels, attrs = frames_io.read_channels(exr)
-    assert attrs["settings"]["sky_split"] == SKY_SPLIT
-    del attrs["settings"]["sky_split"]  # as the build before it recorded the frame
-    attrs["render_key"], attrs["frame_hash"] = "0" * 64, "0" * 64
-    frames_io.write_exr(exr, np.stack([channels[c] for c in "RGBA" if c in channels], axis=2), attrs)
-    again = _job(out, look="flat")
-    assert again.frames_reused == 3 and [f.index for f in again.frames if not f.reused] == [1]
-    assert frames_io.read_attrs(exr)["settings"]["sky_split"] == SKY_SPLIT
-    assert "sky_split" not in render_settings(shakehead.load_scene(), "d", "llvm_ad_rgb", 1)
-
-
-def test_adaptive_frames_of_the_build_before_the_progressive_sequence_are_rendered_again_not_refused(tmp_path):
-    """Adaptive sampling's passes under ``lights`` are one progressive sequence a pixel (render.sobol): other
-    samples, the same picture. Frames an older build rendered (no adaptive_sequence entry) are rendered again
-    once; fixed-spp jobs, and adaptive ones inside Mitsuba's aov integrator (AOV passes), keep their keys."""
-    from shakehead.job.key import ADAPTIVE_SEQUENCE
-
-    out = tmp_path / "o"
-    _job(out, look="rig", adaptive=True)
-    exr = out / "frames" / "0001.exr"
-    channels, attrs = frames_io.read_channels(exr)
-    assert attrs["settings"]["adaptive_sequence"] == ADAPTIVE_SEQUENCE
-    del attrs["settings"]["adaptive_sequence"]  # as the build before it recorded the frame
-    attrs["render_key"], attrs["frame_hash"] = "0" * 64, "0" * 64
-    frames_io.write_exr(exr, np.stack([channels[c] for c in "RGBA" if c in channels], axis=2), attrs)
-    again = _job(out, look="rig", adaptive=True)
-    assert again.frames_reused == 3 and [f.index for f in again.frames if not f.reused] == [1]
-    assert frames_io.read_attrs(exr)["settings"]["adaptive_sequence"] == ADAPTIVE_SEQUENCE
-    assert "adaptive_sequence" not in render_settings(shakehead.load_scene(), "d", "llvm_ad_rgb", 1)
+    flat = render_settings(shakehead.load_scene(mesh=ROOT / "scenes" / "head.ply", look="flat"), "d", "llvm_ad_rgb", 1)
+    assert flat["sky_split"] == SKY_SPLIT
+    adaptive = render_settings(shakehead.load_scene(overrides={"render.adaptive": True}), "d", "llvm_ad_rgb", 1)
+    assert adaptive["adaptive_sequence"] == ADAPTIVE_SEQUENCE
     aov = shakehead.load_scene(overrides={"render.adaptive": True, "render.passes": ["normal"]})
     assert "adaptive_sequence" not in render_settings(aov, "d", "llvm_ad_rgb", 1)
 
