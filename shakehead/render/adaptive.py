@@ -168,8 +168,6 @@ class AdaptiveSampler:
         #: the passes' samples: one progressive sequence per pixel (see the module doc), where the scene's
         #: integrator is ``lights`` itself (Python: it takes any object with next_1d and next_2d)
         self.progressive = progressive(settings)
-        if self.progressive and not getattr(self.integrator, "progressive_samples", False):
-            raise RuntimeError(f"adaptive sampling: {self.integrator} cannot take the progressive sequence")
         #: the first pass's samples a pixel (any count is a prefix of the sequence; Mitsuba's samplers round it)
         self.first = settings.min_spp if self.progressive else taken_spp(settings.sampler, settings.min_spp)
         aovs = list(self.integrator.aov_names())
@@ -199,7 +197,7 @@ class AdaptiveSampler:
         mi, dr = self.mi, self.dr
         w, h = self.width, self.height
         if self.progressive:
-            s = sobol.sampler_class(mi)(sobol.pixel_keys(mi, idx, seed), index)
+            s = sobol.sampler_class(mi)(sobol.pixel_keys(idx, seed), index)
         else:
             s = self.sampler
             s.seed(seed, dr.width(idx))

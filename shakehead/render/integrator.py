@@ -458,9 +458,6 @@ def register(mitsuba) -> None:
     traced = dr.syntax(_sample)
 
     class AllLights(mi.SamplingIntegrator):
-        #: its sampler may be any object with next_1d and next_2d (render/adaptive.py's progressive sequence)
-        progressive_samples = True
-
         def __init__(self, props):
             super().__init__(props)
             depth = int(props.get("max_depth", 4))

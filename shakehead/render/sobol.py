@@ -91,8 +91,6 @@ def sampler_class(mi):
 
 @functools.cache
 def _sampler_class(mi, variant: str):
-    import drjit as dr
-
     def unit(x):  # the top 24 bits, as a float in [0, 1)
         return mi.Float(x >> 8) * (1.0 / 16777216.0)
 
@@ -122,12 +120,9 @@ def _sampler_class(mi, variant: str):
             return mi.Point2f(unit(reverse_bits(laine_karras(shuffled, sx))),
                               unit(reverse_bits(laine_karras(pascal(shuffled), sy))))
 
-        def schedule_state(self):
-            dr.schedule(self.key, self.rev, self.dim)
-
     return OwenSobol
 
 
-def pixel_keys(mi, pixels, seed):
+def pixel_keys(pixels, seed):
     """Each lane's key: a hash of its pixel (UInt32 flat index) and the frame's ``seed`` (a UInt32 array)."""
     return mix(pixels * GOLDEN ^ mix(seed))
