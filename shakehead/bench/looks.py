@@ -16,7 +16,10 @@ figure a user compares is the seconds per frame at which a look reaches the
 error of the first look (the rig) at its default, and the spp that
 take it there, both interpolated log-log between the nearest measured spp;
 beside it, each look's default against the rig's: its relRMSE, FLIP and
-flicker over the rig's, and its time a frame over the rig's.
+flicker over the rig's, and its time a frame over the rig's. FLIP is given
+twice: HDR FLIP of the linear frame (``flip67``), and LDR FLIP of the frame as
+its PNG shows it, through the look's view transform (``flip67_shown``, see
+:func:`.quality.flip_shown`).
 """
 
 from __future__ import annotations
@@ -91,18 +94,20 @@ def bench_looks(scene, looks: list[str], rounds: int = 2, ref_spp: int = 1024, l
         rows = {r["label"]: r for r in res["rows"]}
         d = rows[default.label]
         if target is None:  # the first look is the yardstick: the rig at its default
-            target = {"relrmse": d["relrmse"], "flip67": d["flip67"], "flicker": d["flicker"],
+            target = {"relrmse": d["relrmse"], "flip67": d["flip67"], "flip67_shown": d["flip67_shown"],
+                      "flicker": d["flicker"],
                       "seconds": d["seconds"], "look": look, "label": default.label}
         family = [r for r in res["rows"] if r["denoise"] == "none" and r["family"] == f"lights {MJ}"
                   and "mis" not in r["label"] and r["noise_threshold"] is None]
         entry = {"rows": res["rows"], "settings": res["settings"]}
-        for metric in ("relrmse", "flip67"):
+        for metric in ("relrmse", "flip67", "flip67_shown"):
             sec, extra = at_error([(r["seconds"], r[metric]) for r in family], target[metric])
             spp, _ = at_error([(float(r["spp"]), r[metric]) for r in family], target[metric])
             entry[f"at_rig_{metric}"] = {"seconds": round(sec, 4), "spp": round(spp, 1),
                                          "time_ratio": round(sec / target["seconds"], 3), "extrapolated": extra}
         entry["default"] = default.label
-        entry["default_over_rig"] = {m: round(d[m] / target[m], 3) for m in ("relrmse", "flip67", "flicker", "seconds")}
+        entry["default_over_rig"] = {m: round(d[m] / target[m], 3)
+                                    for m in ("relrmse", "flip67", "flip67_shown", "flicker", "seconds")}
         out["looks"][look] = entry
     out["target"] = target
     return out
@@ -112,23 +117,25 @@ def format_looks(res: dict[str, Any]) -> str:
     t = res["target"]
     label = t.get("label", RIG_DEFAULT.label).removeprefix("default: ")
     lines = [f"{res.get('scene', '')} (frame {res.get('frame', 0)}): the yardstick is {t['look']} at its default "
-             f"({label}): relRMSE {t['relrmse']:.4f}, FLIP67 {t['flip67']:.4f}, {t['seconds']:.3f} s a frame", "",
-             f"{'look':<10}{'option':<36}{'spp':>5}{'s/frame':>9}{'relRMSE':>9}{'FLIP67':>8}{'flicker':>9}"]
+             f"({label}): relRMSE {t['relrmse']:.4f}, FLIP67 {t['flip67']:.4f}, shown {t['flip67_shown']:.4f}, "
+             f"{t['seconds']:.3f} s a frame", "",
+             f"{'look':<10}{'option':<36}{'spp':>5}{'s/frame':>9}{'relRMSE':>9}{'FLIP67':>8}{'shown':>8}{'flicker':>9}"]
     for look, e in res["looks"].items():
         for r in e["rows"]:
             lines.append(f"{look:<10}{r['label']:<36}{r['spp']:>5}{r['seconds']:>9.3f}{r['relrmse']:>9.4f}"
-                         f"{r['flip67']:>8.4f}{r['flicker']:>9.4f}")
+                         f"{r['flip67']:>8.4f}{r['flip67_shown']:>8.4f}{r['flicker']:>9.4f}")
     lines += ["", "at the yardstick's error (lights, multijitter; * = extrapolated):"]
     for look, e in res["looks"].items():
         parts = []
-        for m in ("relrmse", "flip67"):
+        for m in ("relrmse", "flip67", "flip67_shown"):
             a = e[f"at_rig_{m}"]
             parts.append(f"{m} {a['spp']:.0f} spp, {a['seconds']:.3f} s ({a['time_ratio']:.2f}x the rig)"
                          f"{'*' if a['extrapolated'] else ''}")
         lines.append(f"  {look:<10}" + "; ".join(parts))
-    lines += ["", f"each look's default over {t['look']}'s default (relRMSE, FLIP67, flicker: lower is better; time):"]
+    lines += ["", f"each look's default over {t['look']}'s default (relRMSE, FLIP67, its shown picture's, flicker: "
+              "lower is better; time):"]
     for look, e in res["looks"].items():
         q = e["default_over_rig"]
         lines.append(f"  {look:<10}relRMSE {q['relrmse']:.2f}x, FLIP67 {q['flip67']:.2f}x, "
-                     f"flicker {q['flicker']:.2f}x, time {q['seconds']:.2f}x")
+                     f"shown {q['flip67_shown']:.2f}x, flicker {q['flicker']:.2f}x, time {q['seconds']:.2f}x")
     return "\n".join(lines)

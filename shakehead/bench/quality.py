@@ -15,6 +15,13 @@ this process:
   reference relRMSE (sqrt of the mean of (x - ref)^2 / (ref^2 + 0.01) over
   pixels and channels) and NVIDIA FLIP (OpenImageIO, HDR, at 30 and 67
   pixels per degree), each averaged over the rounds (each round another seed);
+  beside them the shown picture's FLIP (``flip67_shown``): LDR FLIP at 67
+  pixels per degree of the frame as its PNG shows it, through the scene's view
+  transform and exposure, against the reference shown the same way. HDR FLIP
+  also looks at each picture up to 2.5 stops brighter than it is shown
+  (OpenImageIO's exposures for a peak of 2.0 and a median of 0.18), so that
+  the noise of a dark floor, which the shown frame keeps dark, weighs in it
+  as on a mid-grey one;
 - flicker: a short, slow turn (``FLICKER_FRAMES`` frames, 0.5 degrees a frame,
   each frame its own seed as in a job): the relative RMS of each interior
   frame's second difference in time, x_t - (x_{t-1} + x_{t+1}) / 2, scaled by
@@ -96,6 +103,18 @@ def flip(x: np.ndarray, ref: np.ndarray, ppd: float) -> float:
     return float(oiio.ImageBufAlgo.FLIP_diff(a, b, ppd=float(ppd)).get_pixels(oiio.FLOAT)[..., 0].mean())
 
 
+def flip_shown(x: np.ndarray, ref: np.ndarray, ppd: float, view: str, exposure: float) -> float:
+    """Mean LDR FLIP of ``x`` against ``ref`` at ``ppd`` pixels per degree, each as the 8-bit pictures show
+    it: through ``view`` at ``exposure`` EV (:func:`shakehead.output.view.display`: display-linear, in [0, 1])."""
+    import OpenImageIO as oiio
+
+    from ..output.view import display
+
+    a = oiio.ImageBuf(np.ascontiguousarray(display(ref, view, exposure), dtype=np.float32))
+    b = oiio.ImageBuf(np.ascontiguousarray(display(x, view, exposure), dtype=np.float32))
+    return float(oiio.ImageBufAlgo.FLIP_diff(a, b, hdr=0, ppd=float(ppd)).get_pixels(oiio.FLOAT)[..., 0].mean())
+
+
 def flicker(frames: list[np.ndarray], ref: np.ndarray) -> float:
     """Relative RMS of the interior frames' second differences in time, scaled to per-frame noise."""
     f = np.asarray(frames, np.float64)
@@ -161,8 +180,8 @@ def bench_quality(scene, rounds: int = 3, ref_spp: int = 4096, options: list[Opt
     turn = [_turn(matrix, FLICKER_STEP_DEG * t) for t in range(FLICKER_FRAMES)]
     turn_seeds = frame_seeds(scene.render.seed, np.arange(FLICKER_FRAMES))
     seeds = frame_seeds(scene.render.seed + 7, np.arange(rounds))
-    acc: dict[Option, dict[str, list[float]]] = {o: {"s": [], "cpu": [], "rel": [], "f30": [], "f67": [], "spp": []}
-                                                 for o in options}
+    acc: dict[Option, dict[str, list[float]]] = {
+        o: {"s": [], "cpu": [], "rel": [], "f30": [], "f67": [], "shown": [], "spp": []} for o in options}
     turns: dict[Option, list[np.ndarray]] = {}
     for k in range(rounds):
         for o in options if k % 2 == 0 else options[::-1]:
@@ -180,6 +199,7 @@ def bench_quality(scene, rounds: int = 3, ref_spp: int = 4096, options: list[Opt
             acc[o]["rel"].append(relrmse(img, ref))
             acc[o]["f30"].append(flip(img, ref, 30))
             acc[o]["f67"].append(flip(img, ref, 67))
+            acc[o]["shown"].append(flip_shown(img, ref, 67, scene.render.view, scene.render.exposure))
             if k == 0:
                 turns[o] = [r.picture(m, int(s)) for m, s in zip(turn, turn_seeds, strict=True)]
             del r
@@ -199,6 +219,7 @@ def bench_quality(scene, rounds: int = 3, ref_spp: int = 4096, options: list[Opt
                      "median_ratio": round(ratio, 4), "cpu_seconds": round(float(np.min(a["cpu"])), 4),
                      "relrmse": round(float(np.mean(a["rel"])), 5),
                      "flip30": round(float(np.mean(a["f30"])), 5), "flip67": round(float(np.mean(a["f67"])), 5),
+                     "flip67_shown": round(float(np.mean(a["shown"])), 5),
                      "flicker": round(flicker(frames, ref), 5)})
     base = next(x for x in rows if x["label"] == base_option.label)
     speedups = []

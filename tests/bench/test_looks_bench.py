@@ -28,12 +28,36 @@ def test_looks_bench_on_an_asset_gives_each_looks_default_against_the_rig(tmp_pa
     # studio's map keeps MIS compensation by default ("auto": no sun of its own): the row turns it off, at the
     # look's default otherwise
     assert "lights 16 indirect mis_compensation off" in {x["label"] for x in res["looks"]["studio"]["rows"]}
-    assert res["looks"]["rig"]["default_over_rig"] == {"relrmse": 1.0, "flip67": 1.0, "flicker": 1.0, "seconds": 1.0}
+    assert res["looks"]["rig"]["default_over_rig"] == {"relrmse": 1.0, "flip67": 1.0, "flip67_shown": 1.0,
+                                                       "flicker": 1.0, "seconds": 1.0}
     studio = res["looks"]["studio"]["default_over_rig"]
-    assert studio["seconds"] > 0 and studio["relrmse"] > 0
+    assert studio["seconds"] > 0 and studio["relrmse"] > 0 and studio["flip67_shown"] > 0
+    assert all(0 < x["flip67_shown"] < 1 for e in res["looks"].values() for x in e["rows"])
     assert "figure (frame 5)" in r.stdout and "each look's default over rig's default" in r.stdout
 
 
 def test_a_missing_bench_asset_is_a_one_line_error(tmp_path):
     r = run_module("shakehead.bench", "--quality", "--looks", "rig", "--assets", str(tmp_path / "nope.glb"))
     assert r.returncode == 2 and "nope.glb: no such file" in r.stderr and "Traceback" not in r.stderr, r.stderr
+
+
+def test_the_shown_flip_sees_the_picture_through_its_view():
+    """FLIP of the frame as its PNG shows it: what the view transform clips or keeps dark weighs as shown."""
+    import numpy as np
+
+    from shakehead.bench.quality import flip, flip_shown
+
+    rng = np.random.default_rng(3)
+    ref = np.full((48, 64, 3), 0.03, np.float32)
+    ref[:, 32:] = 3.0  # over white: the standard view clips it
+    noisy = ref * (1.0 + 0.2 * rng.standard_normal(ref.shape)).astype(np.float32)
+    bright, dark = (slice(None), slice(32, None)), (slice(None), slice(None, 32))
+    clipped = ref.copy()
+    clipped[bright] = noisy[bright]
+    assert flip(clipped, ref, 67) > 0.01  # HDR FLIP looks at it darker than it is shown, and sees the noise
+    assert flip_shown(clipped, ref, 67, "standard", 0.0) == 0.0  # shown, both sides are white
+    assert flip_shown(clipped, ref, 67, "standard", -3.0) > 0.01  # three stops down the noise is shown
+    darks = ref.copy()
+    darks[dark] = noisy[dark]
+    assert 0.0 < flip_shown(darks, ref, 67, "standard", 0.0) < flip_shown(darks, ref, 67, "standard", 2.0)
+    assert flip_shown(ref, ref, 67, "agx", 0.0) == 0.0
