@@ -43,9 +43,8 @@ from __future__ import annotations
 import numpy as np
 
 from ..motion.track import frame_seeds
-from . import sobol
+from . import frozen, sobol
 from .channels import ChannelLayout
-from .frozen import collector_paused
 from .samples import taken_spp
 
 #: the passes after the first: their samples per pixel as multiples of the first's (measured on the bench's
@@ -233,12 +232,13 @@ class AdaptiveSampler:
         samples = None
         if self._frozen is not None:
             if k not in self._frozen:
-                self._frozen[k] = dr.freeze(lambda scene, idx, index, sd: self._samples(scene, idx, index, sd, k))
+                self._frozen[k] = frozen.freeze(
+                    mi, lambda scene, idx, index, sd: self._samples(scene, idx, index, sd, k))
             if not self.progressive:
                 s.schedule_state()  # the sampler's state evaluated, and the lanes: a recording cannot start
             dr.eval(idx, index)  # their kernels (Dr.Jit aborts the process on it)
             try:
-                with collector_paused():  # a Mitsuba object freed in a recording aborts the process
+                with frozen.collector_paused():  # a Mitsuba object freed in a recording aborts the process
                     samples = self._frozen[k](self.scene, idx, index, dr.opaque(mi.UInt32, int(seed)))
             except RuntimeError:  # a scene Dr.Jit cannot record (seen: a glTF's textured material): traced
                 self._frozen = None  # from now on, as before

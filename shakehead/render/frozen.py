@@ -57,14 +57,31 @@ def collector_paused() -> Iterator[None]:
             gc.enable()
 
 
+def freeze(mi, fn: Callable) -> Callable:
+    """``dr.freeze(fn)`` whose recording takes every BSDF alive among its inputs.
+
+    A frozen function's inputs are what Dr.Jit finds by traversing its arguments, and the objects of a
+    registry domain (Mitsuba's shapes, emitters, BSDFs) that a virtual call dispatches to are among them only
+    where a pointer array of that domain is. The scene's arrays name its shapes and emitters, none its BSDFs:
+    whether a recording found the BSDFs' textures depended on what else the process held (seen: a glTF
+    asset's textured principled BSDF after the fast path's self-check scene, with its diffuse BSDF, was freed:
+    "validate(): The frozen function included a virtual function call ... no such object instance was found in
+    the function's inputs", and every frame was traced). A null BSDF pointer in the state adds the domain, so
+    that Dr.Jit traverses every registered BSDF (its ``state_fn``)."""
+    import drjit as dr
+
+    return dr.freeze(fn, state_fn=lambda *args, **kwargs: (dr.zeros(mi.BSDFPtr, 1),))
+
+
 def render_call(mi, mi_scene, spp: int) -> Callable[[int], np.ndarray]:
-    """``seed -> (H, W, C) float32``: ``mi.render(mi_scene, seed=seed, spp=spp)``, frozen."""
+    """``seed -> (H, W, C) float32``: ``mi.render(mi_scene, seed=seed, spp=spp)``, frozen. Its ``failed``
+    holds the error of a recording that failed (every call is traced from then on): empty while frozen."""
     import drjit as dr
 
     def render(scene, seed):
         return mi.render(scene, seed=seed, spp=spp)
 
-    recorded = dr.freeze(render)
+    recorded = freeze(mi, render)
     failed: list[str] = []
 
     def call(seed: int) -> np.ndarray:
@@ -77,4 +94,5 @@ def render_call(mi, mi_scene, spp: int) -> Callable[[int], np.ndarray]:
                 failed.append(str(err))
         return np.array(mi.render(mi_scene, seed=int(seed), spp=spp), dtype=np.float32)
 
+    call.failed = failed
     return call

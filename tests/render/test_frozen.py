@@ -150,3 +150,51 @@ def test_a_recording_survives_the_garbage_collector(settings):
     assert r.returncode == 0, r.stderr[-2000:]
     out = json.loads(r.stdout.strip().splitlines()[-1])
     assert out["recording"] > 0 and out["collector_on"] == 0, out
+
+
+#: run in a process of its own, as ADAPTIVE_CHECK: a textured glTF asset (a principled BSDF with a bitmap), whose
+#: fast path's self-check scene (a diffuse BSDF) is freed before its first frame records
+TEXTURED_CHECK = """
+import json, os, sys
+import numpy as np
+from shakehead.render import frozen
+from shakehead.render.renderer import Renderer
+from shakehead.api import load_scene
+from shakehead.job.plan import plan
+from shakehead.scene.parse import under_look
+
+out = {"same": [], "failed": {}}
+for look in ("rig", "studio"):
+    scene = under_look(load_scene(mesh=sys.argv[1], turntable=True, frames=12, size=[32, 24]), look)
+    job = plan(scene, ".", make_output=False).derive({"render.denoise": "none"})
+    renderers = {}
+    for mode in ("1", "0"):
+        os.environ[frozen.ENV] = mode
+        renderers[mode] = Renderer(job)
+    for i in (0, 5, 9):
+        a, b = (r.render(job.track.matrix[i], int(job.track.seed[i])) for r in renderers.values())
+        out["same"].append(bool(np.array_equal(a, b)))
+    call = renderers["1"]._frozen
+    out["failed"][look] = None if call is None else list(call.failed)
+    del renderers
+print(json.dumps(out))
+"""
+
+
+def test_a_textured_asset_records_and_replays_bit_for_bit(tmp_path):
+    """A glTF asset's textured material is among the recording's inputs (its BSDFs by the registry): the frames
+    are recorded, not traced after a failed recording, and equal the traced frames, on the rig and under a look."""
+    import subprocess
+    import sys
+
+    from assets import textured_plane_glb
+    from conftest import ROOT
+
+    asset = textured_plane_glb(tmp_path / "plane.glb")
+    env = dict(os.environ, PYTHONPATH=f"{ROOT}{os.pathsep}{ROOT / 'tests'}")
+    r = subprocess.run([sys.executable, "-c", TEXTURED_CHECK, str(asset)], capture_output=True, text=True,
+                       timeout=600, env=env, cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout.strip().splitlines()[-1])
+    assert out["failed"] == {"rig": [], "studio": []}, out
+    assert all(out["same"]) and len(out["same"]) == 6, out
