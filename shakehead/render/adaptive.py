@@ -240,7 +240,7 @@ class AdaptiveSampler:
             try:
                 with frozen.collector_paused():  # a Mitsuba object freed in a recording aborts the process
                     samples = self._frozen[k](self.scene, idx, index, dr.opaque(mi.UInt32, int(seed)))
-            except RuntimeError:  # a scene Dr.Jit cannot record (seen: a glTF's textured material): traced
+            except RuntimeError:  # a scene Dr.Jit cannot record (seen: another scene's lights alive): traced
                 self._frozen = None  # from now on, as before
         if samples is None:
             samples = self._samples(self.scene, idx, index, dr.opaque(mi.UInt32, int(seed)), k)

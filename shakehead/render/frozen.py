@@ -90,7 +90,7 @@ def render_call(mi, mi_scene, spp: int) -> Callable[[int], np.ndarray]:
                 with collector_paused():
                     out = recorded(mi_scene, dr.opaque(mi.UInt32, int(seed)))
                 return np.array(out, dtype=np.float32)
-            except RuntimeError as err:  # a scene Dr.Jit cannot record (seen: a glTF's alpha-masked material)
+            except RuntimeError as err:  # a scene Dr.Jit cannot record (seen: another scene's lights alive)
                 failed.append(str(err))
         return np.array(mi.render(mi_scene, seed=int(seed), spp=spp), dtype=np.float32)
 
