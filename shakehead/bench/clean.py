@@ -18,7 +18,7 @@ outside, the way a user sees it:
 
 Rounds interleave the runs (every other round in reverse order); each
 side's figure is its fastest round. The job runs frozen
-(:mod:`shakehead.render.frozen`, as a job of 100 frames or more does) and,
+(:mod:`shakehead.render.frozen`, as a job of frozen.MIN_FRAMES frames or more does) and,
 beside it, unfrozen (its render call traced every frame). A second ratio
 leaves the machine's stalls out on both sides: the median of the long job's
 frame-to-frame wall times against the median clean render. Beside the ratio, what the job does on

@@ -28,9 +28,11 @@ import numpy as np
 
 #: 1: always freeze, 0: never; unset: jobs of at least MIN_FRAMES frames
 ENV = "SHAKEHEAD_FREEZE"
-#: the recording is a kernel of its own (compiled once per machine and settings, a second or so cold, 0.2 s
-#: warm) and saves the trace, a few milliseconds a frame: worth it from about this many frames
-MIN_FRAMES = 100
+#: the recording is a kernel of its own (compiled once per machine and settings, a second or so cold, 0.2-1 s
+#: warm) and saves the trace: 6 ms a frame on the default head, 7-13 ms under the rig and 20-37 ms under a look
+#: on trimesh's duck and milk truck (256x192). Whole 50-frame turntables (the default) of those assets under the
+#: rig and under studio took 0.78-1.0x the traced job's time frozen (docs/pages/performance.md): from this many
+MIN_FRAMES = 48
 
 
 def enabled(variant: str, frames: int) -> bool:
