@@ -177,13 +177,27 @@ for look in ("rig", "studio"):
     call = renderers["1"]._frozen
     out["failed"][look] = None if call is None else list(call.failed)
     del renderers
+# adaptive sampling's passes, each pass size recorded, under the look's shadow catcher
+job = plan(under_look(load_scene(mesh=sys.argv[1], turntable=True, frames=12, size=[32, 24]), "studio"), ".",
+           make_output=False).derive({"render.denoise": "none", "render.adaptive": True, "render.min_spp": 4,
+                                      "render.noise_threshold": 0.03})
+renderers = {}
+for mode in ("1", "0"):
+    os.environ[frozen.ENV] = mode
+    renderers[mode] = Renderer(job)
+for i in (0, 5):
+    a, b = (r.render(job.track.matrix[i], int(job.track.seed[i])) for r in renderers.values())
+    out["same"].append(bool(np.array_equal(a, b)) and bool(np.array_equal(*[r.spp_map for r in renderers.values()])))
+passes = renderers["1"].adaptive._frozen
+out["passes_recorded"] = passes is not None and len(passes) > 1
 print(json.dumps(out))
 """
 
 
 def test_a_textured_asset_records_and_replays_bit_for_bit(tmp_path):
     """A glTF asset's textured material is among the recording's inputs (its BSDFs by the registry): the frames
-    are recorded, not traced after a failed recording, and equal the traced frames, on the rig and under a look."""
+    and adaptive sampling's passes are recorded, not traced after a failed recording, and equal the traced ones, on
+    the rig and under a look."""
     import subprocess
     import sys
 
@@ -196,5 +210,5 @@ def test_a_textured_asset_records_and_replays_bit_for_bit(tmp_path):
                        timeout=600, env=env, cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     out = json.loads(r.stdout.strip().splitlines()[-1])
-    assert out["failed"] == {"rig": [], "studio": []}, out
-    assert all(out["same"]) and len(out["same"]) == 6, out
+    assert out["failed"] == {"rig": [], "studio": []} and out["passes_recorded"], out
+    assert all(out["same"]) and len(out["same"]) == 8, out
