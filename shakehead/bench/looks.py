@@ -35,6 +35,8 @@ RIG_DEFAULT = Option("default: lights 16", "lights", MJ, 16)  # the product's de
 #: with --assets: the pose measured, of a 24-frame turntable (as the issue of the looks' grain measured it)
 ASSET_FRAMES, ASSET_FRAME = 24, 5
 ADAPTIVE_THRESHOLDS = (0.05, 0.03)
+#: the errors a look's default is set against the rig's by (FLIP twice: HDR, and the picture as shown)
+ERRORS = ("relrmse", "flip67", "flip67_shown")
 
 
 def look_default(look: str) -> Option:
@@ -94,20 +96,17 @@ def bench_looks(scene, looks: list[str], rounds: int = 2, ref_spp: int = 1024, l
         rows = {r["label"]: r for r in res["rows"]}
         d = rows[default.label]
         if target is None:  # the first look is the yardstick: the rig at its default
-            target = {"relrmse": d["relrmse"], "flip67": d["flip67"], "flip67_shown": d["flip67_shown"],
-                      "flicker": d["flicker"],
-                      "seconds": d["seconds"], "look": look, "label": default.label}
+            target = {**{m: d[m] for m in (*ERRORS, "flicker", "seconds")}, "look": look, "label": default.label}
         family = [r for r in res["rows"] if r["denoise"] == "none" and r["family"] == f"lights {MJ}"
                   and "mis" not in r["label"] and r["noise_threshold"] is None]
         entry = {"rows": res["rows"], "settings": res["settings"]}
-        for metric in ("relrmse", "flip67", "flip67_shown"):
+        for metric in ERRORS:
             sec, extra = at_error([(r["seconds"], r[metric]) for r in family], target[metric])
             spp, _ = at_error([(float(r["spp"]), r[metric]) for r in family], target[metric])
             entry[f"at_rig_{metric}"] = {"seconds": round(sec, 4), "spp": round(spp, 1),
                                          "time_ratio": round(sec / target["seconds"], 3), "extrapolated": extra}
         entry["default"] = default.label
-        entry["default_over_rig"] = {m: round(d[m] / target[m], 3)
-                                    for m in ("relrmse", "flip67", "flip67_shown", "flicker", "seconds")}
+        entry["default_over_rig"] = {m: round(d[m] / target[m], 3) for m in (*ERRORS, "flicker", "seconds")}
         out["looks"][look] = entry
     out["target"] = target
     return out
@@ -127,7 +126,7 @@ def format_looks(res: dict[str, Any]) -> str:
     lines += ["", "at the yardstick's error (lights, multijitter; * = extrapolated):"]
     for look, e in res["looks"].items():
         parts = []
-        for m in ("relrmse", "flip67", "flip67_shown"):
+        for m in ERRORS:
             a = e[f"at_rig_{m}"]
             parts.append(f"{m} {a['spp']:.0f} spp, {a['seconds']:.3f} s ({a['time_ratio']:.2f}x the rig)"
                          f"{'*' if a['extrapolated'] else ''}")

@@ -94,25 +94,23 @@ def relrmse(x: np.ndarray, ref: np.ndarray) -> float:
     return float(np.sqrt(np.mean((x - ref) ** 2 / (ref * ref + 1e-2))))
 
 
-def flip(x: np.ndarray, ref: np.ndarray, ppd: float) -> float:
-    """Mean HDR FLIP error of ``x`` against ``ref`` at ``ppd`` pixels per degree (OpenImageIO)."""
+def flip(x: np.ndarray, ref: np.ndarray, ppd: float, hdr: bool = True) -> float:
+    """Mean FLIP error of ``x`` against ``ref`` at ``ppd`` pixels per degree (OpenImageIO): HDR, or LDR (values
+    in [0, 1])."""
     import OpenImageIO as oiio
 
     a = oiio.ImageBuf(np.ascontiguousarray(ref, dtype=np.float32))
     b = oiio.ImageBuf(np.ascontiguousarray(x, dtype=np.float32))
-    return float(oiio.ImageBufAlgo.FLIP_diff(a, b, ppd=float(ppd)).get_pixels(oiio.FLOAT)[..., 0].mean())
+    diff = oiio.ImageBufAlgo.FLIP_diff(a, b, hdr=int(hdr), ppd=float(ppd))
+    return float(diff.get_pixels(oiio.FLOAT)[..., 0].mean())
 
 
 def flip_shown(x: np.ndarray, ref: np.ndarray, ppd: float, view: str, exposure: float) -> float:
     """Mean LDR FLIP of ``x`` against ``ref`` at ``ppd`` pixels per degree, each as the 8-bit pictures show
     it: through ``view`` at ``exposure`` EV (:func:`shakehead.output.view.display`: display-linear, in [0, 1])."""
-    import OpenImageIO as oiio
-
     from ..output.view import display
 
-    a = oiio.ImageBuf(np.ascontiguousarray(display(ref, view, exposure), dtype=np.float32))
-    b = oiio.ImageBuf(np.ascontiguousarray(display(x, view, exposure), dtype=np.float32))
-    return float(oiio.ImageBufAlgo.FLIP_diff(a, b, hdr=0, ppd=float(ppd)).get_pixels(oiio.FLOAT)[..., 0].mean())
+    return flip(display(x, view, exposure), display(ref, view, exposure), ppd, hdr=False)
 
 
 def flicker(frames: list[np.ndarray], ref: np.ndarray) -> float:

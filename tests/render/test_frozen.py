@@ -163,32 +163,27 @@ from shakehead.api import load_scene
 from shakehead.job.plan import plan
 from shakehead.scene.parse import under_look
 
-out = {"same": [], "failed": {}}
-for look in ("rig", "studio"):
+def pair(look, keys, frames):  # the frozen renderer under look; each of frames checked against a traced one
     scene = under_look(load_scene(mesh=sys.argv[1], turntable=True, frames=12, size=[32, 24]), look)
-    job = plan(scene, ".", make_output=False).derive({"render.denoise": "none"})
-    renderers = {}
+    job = plan(scene, ".", make_output=False).derive({"render.denoise": "none", **keys})
+    renderers = []
     for mode in ("1", "0"):
         os.environ[frozen.ENV] = mode
-        renderers[mode] = Renderer(job)
-    for i in (0, 5, 9):
-        a, b = (r.render(job.track.matrix[i], int(job.track.seed[i])) for r in renderers.values())
-        out["same"].append(bool(np.array_equal(a, b)))
-    call = renderers["1"]._frozen
+        renderers.append(Renderer(job))
+    for i in frames:
+        a, b = (r.render(job.track.matrix[i], int(job.track.seed[i])) for r in renderers)
+        maps = [r.spp_map for r in renderers]
+        out["same"].append(bool(np.array_equal(a, b)) and (maps[0] is None or bool(np.array_equal(*maps))))
+    return renderers[0]
+
+
+out = {"same": [], "failed": {}}
+for look in ("rig", "studio"):
+    call = pair(look, {}, (0, 5, 9))._frozen
     out["failed"][look] = None if call is None else list(call.failed)
-    del renderers
 # adaptive sampling's passes, each pass size recorded, under the look's shadow catcher
-job = plan(under_look(load_scene(mesh=sys.argv[1], turntable=True, frames=12, size=[32, 24]), "studio"), ".",
-           make_output=False).derive({"render.denoise": "none", "render.adaptive": True, "render.min_spp": 4,
-                                      "render.noise_threshold": 0.03})
-renderers = {}
-for mode in ("1", "0"):
-    os.environ[frozen.ENV] = mode
-    renderers[mode] = Renderer(job)
-for i in (0, 5):
-    a, b = (r.render(job.track.matrix[i], int(job.track.seed[i])) for r in renderers.values())
-    out["same"].append(bool(np.array_equal(a, b)) and bool(np.array_equal(*[r.spp_map for r in renderers.values()])))
-passes = renderers["1"].adaptive._frozen
+adaptive = {"render.adaptive": True, "render.min_spp": 4, "render.noise_threshold": 0.03}
+passes = pair("studio", adaptive, (0, 5)).adaptive._frozen
 out["passes_recorded"] = passes is not None and len(passes) > 1
 print(json.dumps(out))
 """
