@@ -107,9 +107,11 @@ def test_a_signal_during_start_up_is_never_lost(tiny_scene, tmp_path, signum, co
     never exit 0. The delay counts from the moment the job catches SIGTERM (``signals.defer``, its first
     statement): before it, the interpreter itself is starting, and on a loaded machine that alone can take
     longer than the shortest delay."""
-    scene = tiny_scene(fpk=4, w=32, h=24)
-    proc = subprocess.Popen(_cmd(scene, tmp_path / "o"), env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True)
+    # frames enough to outlast the longest delay after start-up (16 frames of 16 spp took 0.15 s on a fast
+    # machine, and the job ended before the signal came)
+    scene = tiny_scene(fpk=10, w=32, h=24)
+    proc = subprocess.Popen(_cmd(scene, tmp_path / "o", "--spp", "256"), env=ENV, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
     deadline = time.time() + 60
     while not _catches(proc.pid, signal.SIGTERM) and proc.poll() is None and time.time() < deadline:
         time.sleep(0.001)
@@ -243,7 +245,9 @@ def test_a_job_whose_record_vanished_writes_it_again(tiny_scene, tmp_path):
     scene = tiny_scene(fpk=10, w=48, h=36)  # 40 frames
     out = tmp_path / "o"
     env = dict(ENV, SHAKEHEAD_TEST_FAULTS="renew_seconds=0.3")
-    a = subprocess.Popen(_cmd(scene, out, "--spp", "16"), env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+    # frames slow enough that the job outlives a heartbeat after the record goes: at 16 spp its last 36 frames took
+    # about 0.3 s on a fast machine, and its leaving wrote the record before the heartbeat found it gone
+    a = subprocess.Popen(_cmd(scene, out, "--spp", "256"), env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                          text=True)
     jobs = out / ".shakehead" / "jobs"
     _wait_for(out / "frames" / "0003.png")
@@ -252,7 +256,7 @@ def test_a_job_whose_record_vanished_writes_it_again(tiny_scene, tmp_path):
         fcntl.flock(lock, fcntl.LOCK_EX)  # never between the heartbeat's look for it and its rewrite
         record.unlink()
     _wait_for(record, timeout=30)  # written again within a heartbeat
-    b = subprocess.Popen(_cmd(scene, out, "--spp", "16"), env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+    b = subprocess.Popen(_cmd(scene, out, "--spp", "256"), env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                          text=True)
     (oa, ea), (ob, eb) = a.communicate(timeout=600), b.communicate(timeout=600)
     assert a.returncode == 0 and b.returncode == 0, ea + eb
