@@ -19,7 +19,11 @@ beside it, each look's default against the rig's: its relRMSE, FLIP and
 flicker over the rig's, and its time a frame over the rig's. FLIP is given
 twice: HDR FLIP of the linear frame (``flip67``), and LDR FLIP of the frame as
 its PNG shows it, through the look's view transform (``flip67_shown``, see
-:func:`.quality.flip_shown`).
+:func:`.quality.flip_shown`). Beside them, the default's HDR FLIP once its
+error is blurred by 5 pixels (``flip67_blurred``, see
+:func:`.quality.flip_error_blurred`) over the rig's FLIP67: what a perfect
+denoiser would leave, so above 1x no denoiser reaches the rig, only less
+variance does.
 """
 
 from __future__ import annotations
@@ -28,7 +32,7 @@ from typing import Any
 
 from ..scene.look import look_denoise
 from ..scene.parse import under_look
-from .quality import Option, at_error, bench_quality
+from .quality import ERROR_BLUR_PX, Option, at_error, bench_quality
 
 MJ = "multijitter"
 RIG_DEFAULT = Option("default: lights 16", "lights", MJ, 16)  # the product's default under the rig
@@ -107,6 +111,9 @@ def bench_looks(scene, looks: list[str], rounds: int = 2, ref_spp: int = 1024, l
                                          "time_ratio": round(sec / target["seconds"], 3), "extrapolated": extra}
         entry["default"] = default.label
         entry["default_over_rig"] = {m: round(d[m] / target[m], 3) for m in (*ERRORS, "flicker", "seconds")}
+        # the default's frame with its error blurred (a perfect denoiser, .quality.flip_error_blurred) against the
+        # yardstick's own FLIP67: above 1 no denoiser of that width is enough, only less variance is
+        entry["default_over_rig"]["flip67_blurred"] = round(d["flip67_blurred"] / target["flip67"], 3)
         out["looks"][look] = entry
     out["target"] = target
     return out
@@ -136,5 +143,6 @@ def format_looks(res: dict[str, Any]) -> str:
     for look, e in res["looks"].items():
         q = e["default_over_rig"]
         lines.append(f"  {look:<10}relRMSE {q['relrmse']:.2f}x, FLIP67 {q['flip67']:.2f}x, "
-                     f"shown {q['flip67_shown']:.2f}x, flicker {q['flicker']:.2f}x, time {q['seconds']:.2f}x")
+                     f"shown {q['flip67_shown']:.2f}x, flicker {q['flicker']:.2f}x, time {q['seconds']:.2f}x; "
+                     f"FLIP67 after a perfect {ERROR_BLUR_PX:g}-pixel denoiser {q['flip67_blurred']:.2f}x")
     return "\n".join(lines)

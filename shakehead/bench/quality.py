@@ -21,7 +21,12 @@ this process:
   also looks at each picture up to 2.5 stops brighter than it is shown
   (OpenImageIO's exposures for a peak of 2.0 and a median of 0.18), so that
   the noise of a dark floor, which the shown frame keeps dark, weighs in it
-  as on a mid-grey one;
+  as on a mid-grey one; and ``flip67_blurred``: FLIP67 of the reference plus the
+  frame's own error blurred by a Gaussian of ``ERROR_BLUR_PX`` pixels, what a
+  perfect denoiser of that width (one that knew the picture) would leave. It
+  takes the error's fine grain away and keeps its coarse part, which at 67
+  pixels per degree is most of what FLIP sees: where it stays above a target,
+  no denoiser of that reach brings the frame there, only less variance;
 - flicker: a short, slow turn (``FLICKER_FRAMES`` frames, 0.5 degrees a frame,
   each frame its own seed as in a job): the relative RMS of each interior
   frame's second difference in time, x_t - (x_{t-1} + x_{t+1}) / 2, scaled by
@@ -53,6 +58,8 @@ from ..render.pipeline import FramePipeline
 from ..render.renderer import Renderer
 
 FLICKER_FRAMES = 6
+#: ``flip67_blurred``: the width (Gaussian sigma, pixels) of the perfect denoiser it stands for
+ERROR_BLUR_PX = 5.0
 FLICKER_STEP_DEG = 0.5
 
 
@@ -111,6 +118,15 @@ def flip_shown(x: np.ndarray, ref: np.ndarray, ppd: float, view: str, exposure: 
     from ..output.view import display
 
     return flip(display(x, view, exposure), display(ref, view, exposure), ppd, hdr=False)
+
+
+def flip_error_blurred(x: np.ndarray, ref: np.ndarray, ppd: float, sigma: float = ERROR_BLUR_PX) -> float:
+    """HDR FLIP of ``ref`` plus ``x``'s error against it blurred by a Gaussian of ``sigma`` pixels (each channel):
+    the error a perfect denoiser of that width would leave."""
+    from scipy.ndimage import gaussian_filter
+
+    err = np.asarray(x, np.float64) - np.asarray(ref, np.float64)
+    return flip(np.asarray(ref, np.float64) + gaussian_filter(err, (sigma, sigma, 0), mode="nearest"), ref, ppd)
 
 
 def flicker(frames: list[np.ndarray], ref: np.ndarray) -> float:
@@ -179,7 +195,7 @@ def bench_quality(scene, rounds: int = 3, ref_spp: int = 4096, options: list[Opt
     turn_seeds = frame_seeds(scene.render.seed, np.arange(FLICKER_FRAMES))
     seeds = frame_seeds(scene.render.seed + 7, np.arange(rounds))
     acc: dict[Option, dict[str, list[float]]] = {
-        o: {"s": [], "cpu": [], "rel": [], "f30": [], "f67": [], "shown": [], "spp": []} for o in options}
+        o: {"s": [], "cpu": [], "rel": [], "f30": [], "f67": [], "shown": [], "blur": [], "spp": []} for o in options}
     turns: dict[Option, list[np.ndarray]] = {}
     for k in range(rounds):
         for o in options if k % 2 == 0 else options[::-1]:
@@ -198,6 +214,7 @@ def bench_quality(scene, rounds: int = 3, ref_spp: int = 4096, options: list[Opt
             acc[o]["f30"].append(flip(img, ref, 30))
             acc[o]["f67"].append(flip(img, ref, 67))
             acc[o]["shown"].append(flip_shown(img, ref, 67, scene.render.view, scene.render.exposure))
+            acc[o]["blur"].append(flip_error_blurred(img, ref, 67))
             if k == 0:
                 turns[o] = [r.picture(m, int(s)) for m, s in zip(turn, turn_seeds, strict=True)]
             del r
@@ -218,6 +235,7 @@ def bench_quality(scene, rounds: int = 3, ref_spp: int = 4096, options: list[Opt
                      "relrmse": round(float(np.mean(a["rel"])), 5),
                      "flip30": round(float(np.mean(a["f30"])), 5), "flip67": round(float(np.mean(a["f67"])), 5),
                      "flip67_shown": round(float(np.mean(a["shown"])), 5),
+                     "flip67_blurred": round(float(np.mean(a["blur"])), 5),
                      "flicker": round(flicker(frames, ref), 5)})
     base = next(x for x in rows if x["label"] == base_option.label)
     speedups = []

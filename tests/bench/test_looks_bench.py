@@ -28,11 +28,15 @@ def test_looks_bench_on_an_asset_gives_each_looks_default_against_the_rig(tmp_pa
     # studio's map keeps MIS compensation by default ("auto": no sun of its own): the row turns it off, at the
     # look's default otherwise
     assert "lights 16 indirect mis_compensation off" in {x["label"] for x in res["looks"]["studio"]["rows"]}
-    assert res["looks"]["rig"]["default_over_rig"] == {"relrmse": 1.0, "flip67": 1.0, "flip67_shown": 1.0,
-                                                       "flicker": 1.0, "seconds": 1.0}
+    rig = res["looks"]["rig"]["default_over_rig"]
+    assert {k: rig.pop(k) for k in list(rig) if k != "flip67_blurred"} == {
+        "relrmse": 1.0, "flip67": 1.0, "flip67_shown": 1.0, "flicker": 1.0, "seconds": 1.0}
+    # the rig's own frame with its error blurred: a perfect denoiser leaves less than the raw frame's FLIP
+    assert 0 < rig["flip67_blurred"] < 1.0
     studio = res["looks"]["studio"]["default_over_rig"]
     assert studio["seconds"] > 0 and studio["relrmse"] > 0 and studio["flip67_shown"] > 0
     assert all(0 < x["flip67_shown"] < 1 for e in res["looks"].values() for x in e["rows"])
+    assert all(0 < x["flip67_blurred"] < x["flip67"] for e in res["looks"].values() for x in e["rows"])
     assert "figure (frame 5)" in r.stdout and "each look's default over rig's default" in r.stdout
 
 
@@ -61,3 +65,24 @@ def test_the_shown_flip_sees_the_picture_through_its_view():
     darks[dark] = noisy[dark]
     assert 0.0 < flip_shown(darks, ref, 67, "standard", 0.0) < flip_shown(darks, ref, 67, "standard", 2.0)
     assert flip_shown(ref, ref, 67, "agx", 0.0) == 0.0
+
+
+def test_the_blurred_error_flip_is_what_a_perfect_denoiser_leaves():
+    """Blurring the frame's own error takes its grain away and keeps its coarse part: fine grain goes, a
+    smooth error of the same size stays."""
+    import numpy as np
+    from scipy.ndimage import gaussian_filter
+
+    from shakehead.bench.quality import flip, flip_error_blurred
+
+    rng = np.random.default_rng(5)
+    ref = np.full((96, 128, 3), 0.4, np.float32)
+    ref[:, 64:] = 0.1
+    grain = ref * (1.0 + 0.3 * rng.standard_normal(ref.shape)).astype(np.float32)
+    assert flip_error_blurred(grain, ref, 67) < 0.5 * flip(grain, ref, 67)
+    assert flip_error_blurred(grain, ref, 67, sigma=1.0) > flip_error_blurred(grain, ref, 67, sigma=5.0)
+    blotch = gaussian_filter(rng.standard_normal(ref.shape[:2]), 12)[..., None]  # an error 12 pixels wide
+    coarse = (ref * (1.0 + 0.1 * blotch / blotch.std())).astype(np.float32)
+    assert flip(coarse, ref, 67) > 0.01
+    assert flip_error_blurred(coarse, ref, 67) > 0.8 * flip(coarse, ref, 67)
+    assert flip_error_blurred(ref, ref, 67) == 0.0
