@@ -32,7 +32,7 @@ from typing import Any
 
 from ..scene.look import look_denoise
 from ..scene.parse import under_look
-from .quality import ERROR_BLUR_PX, Option, at_error, bench_quality
+from .quality import BRIGHTER, ERROR_BLUR_PX, Option, at_error, bench_quality
 
 MJ = "multijitter"
 RIG_DEFAULT = Option("default: lights 16", "lights", MJ, 16)  # the product's default under the rig
@@ -103,7 +103,7 @@ def bench_looks(scene, looks: list[str], rounds: int = 2, ref_spp: int = 1024, l
             target = {**{m: d[m] for m in (*ERRORS, "flicker", "seconds")}, "look": look, "label": default.label}
         family = [r for r in res["rows"] if r["denoise"] == "none" and r["family"] == f"lights {MJ}"
                   and "mis" not in r["label"] and r["noise_threshold"] is None]
-        entry = {"rows": res["rows"], "settings": res["settings"]}
+        entry = {"rows": res["rows"], "settings": res["settings"], "brighter": res["brighter"]}
         for metric in ERRORS:
             sec, extra = at_error([(r["seconds"], r[metric]) for r in family], target[metric])
             spp, _ = at_error([(float(r["spp"]), r[metric]) for r in family], target[metric])
@@ -145,4 +145,9 @@ def format_looks(res: dict[str, Any]) -> str:
         lines.append(f"  {look:<10}relRMSE {q['relrmse']:.2f}x, FLIP67 {q['flip67']:.2f}x, "
                      f"shown {q['flip67_shown']:.2f}x, flicker {q['flicker']:.2f}x, time {q['seconds']:.2f}x; "
                      f"FLIP67 after a perfect {ERROR_BLUR_PX:g}-pixel denoiser {q['flip67_blurred']:.2f}x")
+    lines += ["", f"for scale, each look's reference made {(BRIGHTER - 1) * 100:g}% brighter everywhere reads "
+                  "(against itself):"]
+    for look, e in res["looks"].items():
+        b = e["brighter"]
+        lines.append(f"  {look:<10}FLIP67 {b['flip67']:.4f}, shown {b['flip67_shown']:.4f}")
     return "\n".join(lines)

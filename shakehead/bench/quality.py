@@ -26,7 +26,9 @@ this process:
   perfect denoiser of that width (one that knew the picture) would leave. It
   takes the error's fine grain away and keeps its coarse part, which at 67
   pixels per degree is most of what FLIP sees: where it stays above a target,
-  no denoiser of that reach brings the frame there, only less variance;
+  no denoiser of that reach brings the frame there, only less variance; and
+  for scale (``brighter``), the FLIP67 and shown FLIP67 of the reference
+  itself made ``BRIGHTER`` (0.1%) brighter everywhere;
 - flicker: a short, slow turn (``FLICKER_FRAMES`` frames, 0.5 degrees a frame,
   each frame its own seed as in a job): the relative RMS of each interior
   frame's second difference in time, x_t - (x_{t-1} + x_{t+1}) / 2, scaled by
@@ -60,6 +62,8 @@ from ..render.renderer import Renderer
 FLICKER_FRAMES = 6
 #: ``flip67_blurred``: the width (Gaussian sigma, pixels) of the perfect denoiser it stands for
 ERROR_BLUR_PX = 5.0
+#: for scale: the FLIP of the reference made this much brighter everywhere (``brighter``)
+BRIGHTER = 1.001
 FLICKER_STEP_DEG = 0.5
 
 
@@ -261,7 +265,10 @@ def bench_quality(scene, rounds: int = 3, ref_spp: int = 4096, options: list[Opt
                          "reference_spp": ref_spp, "reference_cached": cached, "lights": len(scene.lights),
                          "flicker_frames": FLICKER_FRAMES, "flicker_step_deg": FLICKER_STEP_DEG,
                          "base": base_option.label, "target_relrmse": target, "frame": frame},
-            "rows": rows, "speedup_at_equal_error": speedups}
+            "rows": rows, "speedup_at_equal_error": speedups,
+            "brighter": {"factor": BRIGHTER, "flip67": round(flip(ref * BRIGHTER, ref, 67), 5),
+                         "flip67_shown": round(flip_shown(ref * BRIGHTER, ref, 67, scene.render.view,
+                                                          scene.render.exposure), 5)}}
 
 
 def format_quality(res: dict[str, Any]) -> str:

@@ -37,7 +37,10 @@ def test_looks_bench_on_an_asset_gives_each_looks_default_against_the_rig(tmp_pa
     assert studio["seconds"] > 0 and studio["relrmse"] > 0 and studio["flip67_shown"] > 0
     assert all(0 < x["flip67_shown"] < 1 for e in res["looks"].values() for x in e["rows"])
     assert all(0 < x["flip67_blurred"] < x["flip67"] for e in res["looks"].values() for x in e["rows"])
-    assert "figure (frame 5)" in r.stdout and "each look's default over rig's default" in r.stdout
+    # for scale, the reference 0.1% brighter: a small FLIP, but not none
+    assert all(0 < e["brighter"]["flip67"] < 0.05 and e["brighter"]["factor"] == 1.001 for e in res["looks"].values())
+    assert "figure (frame 5)" in r.stdout and "0.1% brighter everywhere" in r.stdout
+    assert "each look's default over rig's default" in r.stdout
 
 
 def test_a_missing_bench_asset_is_a_one_line_error(tmp_path):
