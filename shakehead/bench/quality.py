@@ -60,11 +60,11 @@ from ..render.pipeline import FramePipeline
 from ..render.renderer import Renderer
 
 FLICKER_FRAMES = 6
+FLICKER_STEP_DEG = 0.5
 #: ``flip67_blurred``: the width (Gaussian sigma, pixels) of the perfect denoiser it stands for
 ERROR_BLUR_PX = 5.0
 #: for scale: the FLIP of the reference made this much brighter everywhere (``brighter``)
 BRIGHTER = 1.001
-FLICKER_STEP_DEG = 0.5
 
 
 @dataclass(frozen=True)
@@ -129,8 +129,8 @@ def flip_error_blurred(x: np.ndarray, ref: np.ndarray, ppd: float, sigma: float 
     the error a perfect denoiser of that width would leave."""
     from scipy.ndimage import gaussian_filter
 
-    err = np.asarray(x, np.float64) - np.asarray(ref, np.float64)
-    return flip(np.asarray(ref, np.float64) + gaussian_filter(err, (sigma, sigma, 0), mode="nearest"), ref, ppd)
+    ref64 = np.asarray(ref, np.float64)
+    return flip(ref64 + gaussian_filter(np.asarray(x, np.float64) - ref64, (sigma, sigma, 0), mode="nearest"), ref, ppd)
 
 
 def flicker(frames: list[np.ndarray], ref: np.ndarray) -> float:

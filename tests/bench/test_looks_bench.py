@@ -29,7 +29,7 @@ def test_looks_bench_on_an_asset_gives_each_looks_default_against_the_rig(tmp_pa
     # look's default otherwise
     assert "lights 16 indirect mis_compensation off" in {x["label"] for x in res["looks"]["studio"]["rows"]}
     rig = res["looks"]["rig"]["default_over_rig"]
-    assert {k: rig.pop(k) for k in list(rig) if k != "flip67_blurred"} == {
+    assert {k: v for k, v in rig.items() if k != "flip67_blurred"} == {
         "relrmse": 1.0, "flip67": 1.0, "flip67_shown": 1.0, "flicker": 1.0, "seconds": 1.0}
     # the rig's own frame with its error blurred: a perfect denoiser leaves less than the raw frame's FLIP
     assert 0 < rig["flip67_blurred"] < 1.0
